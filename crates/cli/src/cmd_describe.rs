@@ -1,0 +1,10 @@
+//! `heatseek describe` (being built).
+
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("heatseek describe is not built yet")
+}

@@ -1,0 +1,133 @@
+//! heatseek-mesh: here is a file, give me a clean triangle mesh.
+//!
+//! [`TriMesh`] is the one mesh type of heatseek: positions and triangles, nothing else.
+//! Readers for OBJ, OFF, PLY and STL, writers, validation/repair ([`MeshReport`]),
+//! connected components and transforms live in the modules below.
+//!
+//! ```
+//! use heatseek_mesh::TriMesh;
+//! let m = TriMesh::new(
+//!     vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+//!     vec![[0, 1, 2]],
+//! );
+//! assert_eq!(m.vertex_count(), 3);
+//! assert!((m.total_area() - 0.5).abs() < 1e-12);
+//! ```
+
+pub mod components;
+pub mod transform;
+
+pub use components::{connected_components, Components};
+
+/// A triangle mesh: vertex positions and faces as indices into them (counter-clockwise
+/// seen from outside, when the source says so; nothing here depends on orientation).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TriMesh {
+    /// Vertex positions, in the file's order.
+    pub positions: Vec<[f64; 3]>,
+    /// Triangles as indices into `positions`.
+    pub faces: Vec<[u32; 3]>,
+}
+
+impl TriMesh {
+    /// A mesh from positions and faces, taken as they are (no validation).
+    pub fn new(positions: Vec<[f64; 3]>, faces: Vec<[u32; 3]>) -> Self {
+        Self { positions, faces }
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Number of triangles.
+    pub fn face_count(&self) -> usize {
+        self.faces.len()
+    }
+
+    /// The three corner positions of face `f`.
+    pub fn corners(&self, f: usize) -> [[f64; 3]; 3] {
+        let [a, b, c] = self.faces[f];
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
+    }
+
+    /// Area of face `f` (half the norm of the edge cross product).
+    pub fn face_area(&self, f: usize) -> f64 {
+        let [a, b, c] = self.corners(f);
+        0.5 * norm(cross(sub(b, a), sub(c, a)))
+    }
+
+    /// Sum of all face areas.
+    pub fn total_area(&self) -> f64 {
+        (0..self.faces.len()).map(|f| self.face_area(f)).sum()
+    }
+
+    /// Axis-aligned bounding box `(min, max)`; `None` for a mesh without vertices.
+    pub fn bounding_box(&self) -> Option<([f64; 3], [f64; 3])> {
+        let first = *self.positions.first()?;
+        let mut lo = first;
+        let mut hi = first;
+        for p in &self.positions {
+            for i in 0..3 {
+                lo[i] = lo[i].min(p[i]);
+                hi[i] = hi[i].max(p[i]);
+            }
+        }
+        Some((lo, hi))
+    }
+
+    /// The sub-mesh spanned by `vertices` (old ids, in the order given): the faces whose
+    /// three corners are all listed, re-indexed to positions in `vertices`.
+    pub fn submesh(&self, vertices: &[u32]) -> TriMesh {
+        let mut new_id = vec![u32::MAX; self.positions.len()];
+        for (i, &v) in vertices.iter().enumerate() {
+            new_id[v as usize] = i as u32;
+        }
+        let positions = vertices.iter().map(|&v| self.positions[v as usize]).collect();
+        let faces = self
+            .faces
+            .iter()
+            .filter_map(|f| {
+                let g = f.map(|v| new_id[v as usize]);
+                (!g.contains(&u32::MAX)).then_some(g)
+            })
+            .collect();
+        TriMesh { positions, faces }
+    }
+
+    /// Appends `other` as a separate part (its faces re-indexed after this mesh's vertices).
+    pub fn append(&mut self, other: &TriMesh) {
+        let offset = self.positions.len() as u32;
+        self.positions.extend_from_slice(&other.positions);
+        self.faces
+            .extend(other.faces.iter().map(|f| f.map(|v| v + offset)));
+    }
+}
+
+/// `a - b`.
+pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// Cross product `a × b`.
+pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// Dot product.
+pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Euclidean norm.
+pub fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}

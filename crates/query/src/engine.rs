@@ -1,0 +1,898 @@
+//! The search engine over a set of bags: "here is a bag, give me the k nearest shapes".
+//!
+//! Bags are V-dimensional histograms (V = 48 by default). In that many dimensions a k-d
+//! tree over the bags themselves is no faster than a scan (DESIGN.md, kiddo trap), so the
+//! engine offers three exact strategies and picks by measurement (benches/search.rs):
+//!
+//! * [`Strategy::Scan`]: the reference. A chunked f32 scan (8-lane accumulators that
+//!   LLVM vectorises; AVX2 chosen at run time) with a bounded top-k.
+//! * [`Strategy::Tree`]: a kiddo k-d tree over a low-dimensional linear projection `P`
+//!   of the bags (PCA, [`REDUCED_DIM`] dimensions). The projection is built so that the
+//!   reduced distance is a lower bound of the exact one: for L2, `P` has orthonormal rows
+//!   (`‖P(x−y)‖₂ ≤ ‖x−y‖₂`); for L1 the same bound is used (`‖x−y‖₂ ≤ ‖x−y‖₁`).
+//!   Branch and bound: take the `m` nearest candidates in the reduced space, rank them
+//!   exactly; if the `m`-th reduced distance exceeds the current k-th exact distance, no
+//!   other bag can enter the top-k and we stop, else `m` grows ×4. Exact by construction.
+//! * [`Strategy::Quantised`]: filter and refine over u8-quantised bags (a VA-file). Every
+//!   stored row keeps its exact quantisation error `e_x = ‖x − x̃‖`, so
+//!   `|‖x̃ − q‖ − ‖x − q‖| ≤ e_x` (triangle inequality, both for L1 and L2): a bag whose
+//!   lower bound exceeds the running k-th upper bound is dropped without reading its f32
+//!   row; the survivors are ranked exactly. Exact by construction; reads 48 bytes per bag
+//!   instead of 192.
+//!
+//! All strategies return the same top-k, in the same order: ascending exact distance
+//! (computed by one function, [`exact_distance`], so the bits agree), ties broken by the
+//! bag's key (the shape id), ascending.
+
+use std::num::NonZeroUsize;
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+
+/// How many dimensions the tree's reduced space has (PCA of the bags).
+pub const REDUCED_DIM: usize = 8;
+
+/// The exact distance between two bags (after any transform the caller applied).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Metric {
+    /// Σ |xᵢ − yᵢ| — the index default (Shape Google).
+    L1,
+    /// √Σ (xᵢ − yᵢ)².
+    L2,
+}
+
+/// Which exact search path answers a query.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Strategy {
+    /// Full f32 scan (the reference).
+    Scan,
+    /// kiddo tree over a PCA projection, branch and bound, exact re-rank.
+    Tree,
+    /// u8-quantised scan with exact error bounds, exact re-rank of survivors.
+    Quantised,
+}
+
+/// One result of the engine: which row, its key (shape id) and its exact distance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Neighbour {
+    /// Row in the bag matrix the engine was built from.
+    pub row: u32,
+    /// The row's key (shape id): the tie-breaker.
+    pub key: u32,
+    /// Exact distance (see [`exact_distance`]).
+    pub distance: f32,
+}
+
+/// Errors building an engine.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum EngineError {
+    /// The matrix length is not rows × dim, or dim is 0.
+    #[error("bag matrix of {len} values is not a whole number of rows of dimension {dim}")]
+    Shape {
+        /// Values given.
+        len: usize,
+        /// Dimension given.
+        dim: usize,
+    },
+    /// Keys and rows disagree.
+    #[error("{keys} keys for {rows} bags")]
+    Keys {
+        /// Keys given.
+        keys: usize,
+        /// Rows given.
+        rows: usize,
+    },
+    /// A bag holds NaN or infinity.
+    #[error("bag {row} holds a value that is not finite")]
+    NotFinite {
+        /// Offending row.
+        row: usize,
+    },
+    /// A query bag has the wrong length or is not finite.
+    #[error("query bag has {got} values, expected {want}, or a value that is not finite")]
+    Query {
+        /// Values given.
+        got: usize,
+        /// Engine dimension.
+        want: usize,
+    },
+}
+
+/// A bag matrix (row-major `rows × dim` f32) with one key per row.
+///
+/// Why a plain matrix: the engine is built from an index's shape records *or* from
+/// synthetic bags in benchmarks, without any index.
+#[derive(Clone, Debug)]
+pub struct BagMatrix {
+    dim: usize,
+    data: Vec<f32>,
+    keys: Vec<u32>,
+}
+
+impl BagMatrix {
+    /// Wraps a row-major matrix; `keys[i]` is the tie-breaking key (shape id) of row i.
+    pub fn new(dim: usize, data: Vec<f32>, keys: Vec<u32>) -> Result<Self, EngineError> {
+        if dim == 0 || data.len() % dim != 0 {
+            return Err(EngineError::Shape {
+                len: data.len(),
+                dim,
+            });
+        }
+        let rows = data.len() / dim;
+        if keys.len() != rows {
+            return Err(EngineError::Keys {
+                keys: keys.len(),
+                rows,
+            });
+        }
+        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+            return Err(EngineError::NotFinite { row: i / dim });
+        }
+        Ok(BagMatrix { dim, data, keys })
+    }
+
+    /// Rows keyed by their position (key = row index).
+    pub fn with_row_keys(dim: usize, data: Vec<f32>) -> Result<Self, EngineError> {
+        let rows = if dim == 0 { 0 } else { data.len() / dim };
+        Self::new(dim, data, (0..rows as u32).collect())
+    }
+
+    /// Bag dimension.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// Number of bags.
+    pub fn rows(&self) -> usize {
+        self.keys.len()
+    }
+    /// Bag of row i.
+    pub fn row(&self, i: usize) -> &[f32] {
+        &self.data[i * self.dim..(i + 1) * self.dim]
+    }
+    /// Key of row i.
+    pub fn key(&self, i: usize) -> u32 {
+        self.keys[i]
+    }
+    /// The raw row-major values.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Exact distance kernels. One generic body; an AVX2 copy selected at run time. The
+// summation order is fixed (8 lanes, then a fixed reduction tree, then the tail), so the
+// same inputs give the same bits on every path.
+
+#[inline(always)]
+fn l1_body(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let (ta, tb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += (x[l] - y[l]).abs();
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ta.iter().zip(tb) {
+        s += (x - y).abs();
+    }
+    s
+}
+
+#[inline(always)]
+fn l2sq_body(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let (ta, tb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            let d = x[l] - y[l];
+            acc[l] += d * d;
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ta.iter().zip(tb) {
+        let d = x - y;
+        s += d * d;
+    }
+    s
+}
+
+/// Scan kernel: distances from `q` to every row of `rows` (row-major, `dim` wide) into `out`.
+#[inline(always)]
+fn scan_body(metric: Metric, q: &[f32], rows: &[f32], dim: usize, out: &mut [f32]) {
+    match metric {
+        Metric::L1 => {
+            for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+                *o = l1_body(q, r);
+            }
+        }
+        Metric::L2 => {
+            for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+                *o = l2sq_body(q, r).sqrt();
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scan_avx2(metric: Metric, q: &[f32], rows: &[f32], dim: usize, out: &mut [f32]) {
+    scan_body(metric, q, rows, dim, out)
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Distances from `q` to each `dim`-wide row of `rows`, written to `out` (one per row).
+fn scan_distances(metric: Metric, q: &[f32], rows: &[f32], dim: usize, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 (checked above); the body is safe code.
+        unsafe { scan_avx2(metric, q, rows, dim, out) };
+        return;
+    }
+    scan_body(metric, q, rows, dim, out)
+}
+
+/// The exact distance between two bags under `metric` — the one function every path uses,
+/// so tree, quantised and scan paths agree to the bit.
+pub fn exact_distance(metric: Metric, a: &[f32], b: &[f32]) -> f32 {
+    let mut out = [0f32; 1];
+    scan_distances(metric, a, b, a.len(), &mut out);
+    out[0]
+}
+
+// ---------------------------------------------------------------------------------------
+// Top-k with deterministic ties.
+
+/// A bounded, sorted top-k list ordered by (distance, key).
+#[derive(Clone, Debug)]
+struct TopK {
+    k: usize,
+    items: Vec<Neighbour>,
+}
+
+#[inline]
+fn less(a_d: f32, a_key: u32, b: &Neighbour) -> bool {
+    match a_d.total_cmp(&b.distance) {
+        std::cmp::Ordering::Less => true,
+        std::cmp::Ordering::Equal => a_key < b.key,
+        std::cmp::Ordering::Greater => false,
+    }
+}
+
+impl TopK {
+    fn new(k: usize) -> Self {
+        TopK {
+            k,
+            items: Vec::with_capacity(k + 1),
+        }
+    }
+    fn full(&self) -> bool {
+        self.items.len() >= self.k
+    }
+    /// Distance of the current k-th item (infinity while not full).
+    fn worst(&self) -> f32 {
+        if self.k == 0 {
+            f32::NEG_INFINITY
+        } else if self.full() {
+            self.items[self.k - 1].distance
+        } else {
+            f32::INFINITY
+        }
+    }
+    #[inline]
+    fn offer(&mut self, n: Neighbour) {
+        if self.k == 0 {
+            return;
+        }
+        if self.full() && !less(n.distance, n.key, &self.items[self.k - 1]) {
+            return;
+        }
+        let pos = self.items.partition_point(|x| less(x.distance, x.key, &n));
+        self.items.insert(pos, n);
+        self.items.truncate(self.k);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// PCA (cyclic Jacobi on the covariance; V ≤ a few hundred).
+
+/// Eigen-decomposition of a symmetric `n × n` matrix (row-major) by cyclic Jacobi.
+/// Returns (eigenvalues, eigenvectors as rows), sorted by descending eigenvalue.
+fn symmetric_eigen(mut a: Vec<f64>, n: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let mut v = vec![0f64; n * n];
+    for i in 0..n {
+        v[i * n + i] = 1.0;
+    }
+    for _sweep in 0..64 {
+        let mut off = 0.0;
+        let mut diag = 0.0;
+        for i in 0..n {
+            diag += a[i * n + i] * a[i * n + i];
+            for j in i + 1..n {
+                off += a[i * n + j] * a[i * n + j];
+            }
+        }
+        if off <= 1e-30 * diag.max(1e-300) {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a[p * n + q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let app = a[p * n + p];
+                let aqq = a[q * n + q];
+                let theta = (aqq - app) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..n {
+                    let akp = a[k * n + p];
+                    let akq = a[k * n + q];
+                    a[k * n + p] = c * akp - s * akq;
+                    a[k * n + q] = s * akp + c * akq;
+                }
+                for k in 0..n {
+                    let apk = a[p * n + k];
+                    let aqk = a[q * n + k];
+                    a[p * n + k] = c * apk - s * aqk;
+                    a[q * n + k] = s * apk + c * aqk;
+                }
+                for k in 0..n {
+                    let vkp = v[k * n + p];
+                    let vkq = v[k * n + q];
+                    v[k * n + p] = c * vkp - s * vkq;
+                    v[k * n + q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| a[j * n + j].total_cmp(&a[i * n + i]).then(i.cmp(&j)));
+    let values = order.iter().map(|&i| a[i * n + i]).collect();
+    let vectors = order
+        .iter()
+        .map(|&i| (0..n).map(|k| v[k * n + i]).collect())
+        .collect();
+    (values, vectors)
+}
+
+/// Top-`m` principal directions of the rows (orthonormal, m × dim row-major, f64).
+/// Deterministic: the covariance is estimated on at most 100 000 evenly strided rows.
+fn principal_directions(bags: &BagMatrix, m: usize) -> Vec<f64> {
+    let (n, dim) = (bags.rows(), bags.dim());
+    let step = n.div_ceil(100_000).max(1);
+    let mut mean = vec![0f64; dim];
+    let mut count = 0usize;
+    for i in (0..n).step_by(step) {
+        for (mu, &x) in mean.iter_mut().zip(bags.row(i)) {
+            *mu += x as f64;
+        }
+        count += 1;
+    }
+    for mu in &mut mean {
+        *mu /= count.max(1) as f64;
+    }
+    let mut cov = vec![0f64; dim * dim];
+    let mut centred = vec![0f64; dim];
+    for i in (0..n).step_by(step) {
+        for ((c, &x), mu) in centred.iter_mut().zip(bags.row(i)).zip(&mean) {
+            *c = x as f64 - mu;
+        }
+        for a in 0..dim {
+            let ca = centred[a];
+            for b in a..dim {
+                cov[a * dim + b] += ca * centred[b];
+            }
+        }
+    }
+    for a in 0..dim {
+        for b in 0..a {
+            cov[a * dim + b] = cov[b * dim + a];
+        }
+    }
+    let (_, vectors) = symmetric_eigen(cov, dim);
+    let mut p = vec![0f64; m * dim];
+    for (j, vec) in vectors.iter().take(m).enumerate() {
+        p[j * dim..(j + 1) * dim].copy_from_slice(vec);
+    }
+    p
+}
+
+// ---------------------------------------------------------------------------------------
+// The reduced-space tree.
+
+/// Relative slack on the reduced lower bound, covering f32 rounding of the projection and
+/// of kiddo's distance (both ~1e-6 relative); plus an absolute slack for tiny distances.
+const BOUND_REL_SLACK: f32 = 1e-4;
+const BOUND_ABS_SLACK: f32 = 1e-6;
+
+/// kiddo tree over `P·x` (PCA, orthonormal rows), a lower bound for L2 and L1.
+struct ReducedTree {
+    proj: Vec<f32>, // REDUCED_DIM × dim
+    tree: ImmutableKdTree<f32, REDUCED_DIM>,
+}
+
+impl ReducedTree {
+    fn build(bags: &BagMatrix) -> Self {
+        let dim = bags.dim();
+        let p64 = principal_directions(bags, REDUCED_DIM.min(dim));
+        let mut proj = vec![0f32; REDUCED_DIM * dim];
+        for (d, s) in proj.iter_mut().zip(&p64) {
+            *d = *s as f32;
+        }
+        let points: Vec<[f32; REDUCED_DIM]> = (0..bags.rows())
+            .map(|i| project(&proj, dim, bags.row(i)))
+            .collect();
+        let tree = ImmutableKdTree::new_from_slice(&points)
+            .expect("kiddo construction of finite points cannot fail");
+        ReducedTree { proj, tree }
+    }
+}
+
+fn project(proj: &[f32], dim: usize, x: &[f32]) -> [f32; REDUCED_DIM] {
+    let mut out = [0f32; REDUCED_DIM];
+    for (j, o) in out.iter_mut().enumerate() {
+        let row = &proj[j * dim..(j + 1) * dim];
+        // f64 accumulation keeps the projection's rounding far below the slack.
+        *o = row
+            .iter()
+            .zip(x)
+            .map(|(&p, &v)| p as f64 * v as f64)
+            .sum::<f64>() as f32;
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------------------
+// The quantised scan.
+
+/// u8 codes of every bag (global scale), plus each row's exact quantisation error.
+struct Quantised {
+    scale: f32, // value = code * scale
+    codes: Vec<u8>,
+    err: Vec<f32>, // ‖x − x̃‖ under the engine metric, rounded up
+}
+
+impl Quantised {
+    fn build(bags: &BagMatrix, metric: Metric) -> Self {
+        let max = bags.data().iter().fold(0f32, |m, &v| m.max(v.abs()));
+        // Bags are non-negative histograms. A negative value would be clamped to code 0:
+        // the exact per-row error term keeps the bound valid whatever the clamp did.
+        let scale = if max > 0.0 { max / 255.0 } else { 1.0 };
+        let dim = bags.dim();
+        let mut codes = vec![0u8; bags.data().len()];
+        let mut err = vec![0f32; bags.rows()];
+        let mut deq = vec![0f32; dim];
+        for i in 0..bags.rows() {
+            let row = bags.row(i);
+            for (j, &v) in row.iter().enumerate() {
+                let c = (v / scale).round().clamp(0.0, 255.0) as u8;
+                codes[i * dim + j] = c;
+                deq[j] = c as f32 * scale;
+            }
+            // f64 error, then inflated to absorb the f32 arithmetic of the bound.
+            let e = match metric {
+                Metric::L1 => row
+                    .iter()
+                    .zip(&deq)
+                    .map(|(&a, &b)| (a as f64 - b as f64).abs())
+                    .sum::<f64>(),
+                Metric::L2 => row
+                    .iter()
+                    .zip(&deq)
+                    .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt(),
+            };
+            err[i] = (e * (1.0 + 1e-4) + 1e-6) as f32;
+        }
+        Quantised { scale, codes, err }
+    }
+}
+
+/// Integer distance between a code row and the query's codes: Σ|a−b| (L1) or Σ(a−b)² (L2).
+#[inline(always)]
+fn code_dist_body(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
+    match metric {
+        Metric::L1 => {
+            for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+                let mut s = 0u32;
+                for (a, b) in q.iter().zip(r) {
+                    s += a.abs_diff(*b) as u32;
+                }
+                *o = s;
+            }
+        }
+        Metric::L2 => {
+            for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+                let mut s = 0u32;
+                for (a, b) in q.iter().zip(r) {
+                    let d = a.abs_diff(*b) as u32;
+                    s += d * d;
+                }
+                *o = s;
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
+    code_dist_body(metric, q, rows, dim, out)
+}
+
+fn code_distances(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 (checked above); the body is safe code.
+        unsafe { code_dist_avx2(metric, q, rows, dim, out) };
+        return;
+    }
+    code_dist_body(metric, q, rows, dim, out)
+}
+
+// ---------------------------------------------------------------------------------------
+// The engine.
+
+/// Counters of one query: how much work the bound saved.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SearchStats {
+    /// Bags whose exact distance was computed.
+    pub exact_evaluations: usize,
+    /// Tree rounds (Tree strategy) — 0 otherwise.
+    pub rounds: usize,
+}
+
+/// An exact k-nearest-bag search structure: the bags, plus the tree and the quantised
+/// codes when built. Immutable once built; `Send + Sync`, shareable across threads.
+pub struct Engine {
+    bags: BagMatrix,
+    metric: Metric,
+    strategy: Strategy,
+    tree: Option<ReducedTree>,
+    quant: Option<Quantised>,
+}
+
+impl std::fmt::Debug for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Engine")
+            .field("rows", &self.bags.rows())
+            .field("dim", &self.bags.dim())
+            .field("metric", &self.metric)
+            .field("strategy", &self.strategy)
+            .finish()
+    }
+}
+
+/// Rows per scan block: distances are computed into a stack buffer, then selected.
+const BLOCK: usize = 256;
+
+impl Engine {
+    /// Builds the structures `strategy` needs (the scan needs none; the tree costs a PCA and
+    /// a kiddo build; the quantised scan one pass over the bags).
+    pub fn build(bags: BagMatrix, metric: Metric, strategy: Strategy) -> Self {
+        let tree =
+            (strategy == Strategy::Tree && bags.rows() > 0).then(|| ReducedTree::build(&bags));
+        let quant = (strategy == Strategy::Quantised).then(|| Quantised::build(&bags, metric));
+        Engine {
+            bags,
+            metric,
+            strategy,
+            tree,
+            quant,
+        }
+    }
+
+    /// The bags searched.
+    pub fn bags(&self) -> &BagMatrix {
+        &self.bags
+    }
+    /// The exact metric.
+    pub fn metric(&self) -> Metric {
+        self.metric
+    }
+    /// The strategy used by [`Engine::search`].
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
+    }
+
+    fn check_query(&self, q: &[f32]) -> Result<(), EngineError> {
+        if q.len() != self.bags.dim() || q.iter().any(|v| !v.is_finite()) {
+            return Err(EngineError::Query {
+                got: q.len(),
+                want: self.bags.dim(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The k nearest bags to `q` by the engine's strategy, skipping rows for which
+    /// `exclude(row)` is true. Sorted by (distance, key).
+    pub fn search(
+        &self,
+        q: &[f32],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> Result<(Vec<Neighbour>, SearchStats), EngineError> {
+        self.check_query(q)?;
+        Ok(match self.strategy {
+            Strategy::Scan => self.scan(q, k, exclude),
+            Strategy::Tree => self.tree_search(q, k, exclude),
+            Strategy::Quantised => self.quantised(q, k, exclude),
+        })
+    }
+
+    /// The reference: exact scan over every bag.
+    pub fn search_scan(
+        &self,
+        q: &[f32],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> Result<Vec<Neighbour>, EngineError> {
+        self.check_query(q)?;
+        Ok(self.scan(q, k, exclude).0)
+    }
+
+    fn scan(
+        &self,
+        q: &[f32],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> (Vec<Neighbour>, SearchStats) {
+        let dim = self.bags.dim();
+        let mut top = TopK::new(k);
+        let mut buf = [0f32; BLOCK];
+        let data = self.bags.data();
+        for (b, block) in data.chunks(BLOCK * dim).enumerate() {
+            let rows = block.len() / dim;
+            scan_distances(self.metric, q, block, dim, &mut buf[..rows]);
+            let base = b * BLOCK;
+            let mut worst = top.worst();
+            for (i, &d) in buf[..rows].iter().enumerate() {
+                if d <= worst {
+                    let row = (base + i) as u32;
+                    if exclude(row) {
+                        continue;
+                    }
+                    top.offer(Neighbour {
+                        row,
+                        key: self.bags.key(row as usize),
+                        distance: d,
+                    });
+                    worst = top.worst();
+                }
+            }
+        }
+        let stats = SearchStats {
+            exact_evaluations: self.bags.rows(),
+            rounds: 0,
+        };
+        (top.items, stats)
+    }
+
+    fn exact_row(&self, q: &[f32], row: usize) -> f32 {
+        exact_distance(self.metric, q, self.bags.row(row))
+    }
+
+    fn tree_search(
+        &self,
+        q: &[f32],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> (Vec<Neighbour>, SearchStats) {
+        let n = self.bags.rows();
+        let Some(tree) = &self.tree else {
+            return self.scan(q, k, exclude);
+        };
+        if k == 0 || n == 0 {
+            return (Vec::new(), SearchStats::default());
+        }
+        let pq = project(&tree.proj, self.bags.dim(), q);
+        let mut m = (8 * k).max(64).min(n);
+        let mut stats = SearchStats::default();
+        loop {
+            stats.rounds += 1;
+            let cands = tree
+                .tree
+                .query(&pq)
+                .nearest_n::<SquaredEuclidean<f32>>(NonZeroUsize::new(m).expect("m ≥ 1"))
+                .execute();
+            let mut top = TopK::new(k);
+            let mut max_lb_sq = 0f32;
+            for c in &cands {
+                max_lb_sq = max_lb_sq.max(c.distance);
+                if exclude(c.item) {
+                    continue;
+                }
+                stats.exact_evaluations += 1;
+                let d = self.exact_row(q, c.item as usize);
+                top.offer(Neighbour {
+                    row: c.item,
+                    key: self.bags.key(c.item as usize),
+                    distance: d,
+                });
+            }
+            if m >= n {
+                return (top.items, stats);
+            }
+            // Every bag not returned has reduced distance ≥ lb ≥ (its exact distance's bound).
+            let lb = max_lb_sq.max(0.0).sqrt();
+            let safe_lb = lb * (1.0 - BOUND_REL_SLACK) - BOUND_ABS_SLACK;
+            if top.full() && top.worst() < safe_lb {
+                return (top.items, stats);
+            }
+            m = (m * 4).min(n);
+        }
+    }
+
+    fn quantised(
+        &self,
+        q: &[f32],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> (Vec<Neighbour>, SearchStats) {
+        let Some(qz) = &self.quant else {
+            return self.scan(q, k, exclude);
+        };
+        let dim = self.bags.dim();
+        let n = self.bags.rows();
+        let mut stats = SearchStats::default();
+        if k == 0 || n == 0 {
+            return (Vec::new(), stats);
+        }
+        // Query codes and the query's own quantisation error.
+        let qc: Vec<u8> = q
+            .iter()
+            .map(|&v| (v / qz.scale).round().clamp(0.0, 255.0) as u8)
+            .collect();
+        let qdeq: Vec<f32> = qc.iter().map(|&c| c as f32 * qz.scale).collect();
+        let qerr = match self.metric {
+            Metric::L1 => q
+                .iter()
+                .zip(&qdeq)
+                .map(|(&a, &b)| (a as f64 - b as f64).abs())
+                .sum::<f64>(),
+            Metric::L2 => q
+                .iter()
+                .zip(&qdeq)
+                .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+        };
+        let qerr = (qerr * (1.0 + 1e-4) + 1e-6) as f32;
+        let scale = qz.scale;
+        // Approximate distance in real units: L1 = s·Σ|Δc|, L2 = s·√ΣΔc². The bounds:
+        // exact ∈ [approx − e_x − e_q, approx + e_x + e_q]; a small relative slack covers the
+        // f32 rounding of these few operations.
+        let to_real = |c: u32| -> f32 {
+            match self.metric {
+                Metric::L1 => c as f32 * scale,
+                Metric::L2 => (c as f32).sqrt() * scale,
+            }
+        };
+        // Pass 1: running k-th smallest upper bound; keep candidates whose lower bound ≤ it.
+        // A k-sized max-structure of upper bounds (sorted small vec).
+        let mut ub_top: Vec<f32> = Vec::with_capacity(k + 1);
+        let mut cands: Vec<(f32, u32)> = Vec::new(); // (lower bound, row)
+        let mut buf = [0u32; BLOCK];
+        let mut thresh = f32::INFINITY;
+        for (b, block) in qz.codes.chunks(BLOCK * dim).enumerate() {
+            let rows = block.len() / dim;
+            code_distances(self.metric, &qc, block, dim, &mut buf[..rows]);
+            let base = b * BLOCK;
+            for (i, &c) in buf[..rows].iter().enumerate() {
+                let row = base + i;
+                let approx = to_real(c);
+                let e = qz.err[row] + qerr;
+                let lower = (approx - e) * (1.0 - BOUND_REL_SLACK) - BOUND_ABS_SLACK;
+                if lower > thresh {
+                    continue;
+                }
+                if exclude(row as u32) {
+                    continue;
+                }
+                let upper = (approx + e) * (1.0 + BOUND_REL_SLACK) + BOUND_ABS_SLACK;
+                cands.push((lower, row as u32));
+                if ub_top.len() < k || upper < ub_top[k - 1] {
+                    let pos = ub_top.partition_point(|&x| x < upper);
+                    ub_top.insert(pos, upper);
+                    ub_top.truncate(k);
+                    if ub_top.len() == k {
+                        thresh = ub_top[k - 1];
+                    }
+                }
+            }
+        }
+        // Pass 2: exact re-rank of survivors in increasing lower bound; stop once the lower
+        // bound exceeds the exact k-th distance.
+        cands.retain(|c| c.0 <= thresh);
+        cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut top = TopK::new(k);
+        for &(lower, row) in &cands {
+            if top.full() && lower > top.worst() {
+                break;
+            }
+            stats.exact_evaluations += 1;
+            let d = self.exact_row(q, row as usize);
+            top.offer(Neighbour {
+                row,
+                key: self.bags.key(row as usize),
+                distance: d,
+            });
+        }
+        (top.items, stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_recovers_a_diagonalisable_matrix() {
+        // A = Q diag(5,2,1) Qᵀ with a rotation Q.
+        let (c, s) = (0.6f64, 0.8f64);
+        let q = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let d = [5.0, 2.0, 1.0];
+        let mut a = vec![0f64; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i * 3 + j] = (0..3).map(|k| q[i][k] * d[k] * q[j][k]).sum();
+            }
+        }
+        let (vals, vecs) = symmetric_eigen(a, 3);
+        for (v, e) in vals.iter().zip(d) {
+            assert!((v - e).abs() < 1e-12, "{vals:?}");
+        }
+        // First eigenvector ∥ first column of Q.
+        let dotp: f64 = (0..3).map(|k| vecs[0][k] * q[k][0]).sum();
+        assert!((dotp.abs() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn topk_orders_by_distance_then_key() {
+        let mut t = TopK::new(3);
+        for (d, key) in [(0.5, 9), (0.1, 4), (0.5, 2), (0.3, 7), (0.5, 1), (0.9, 0)] {
+            t.offer(Neighbour {
+                row: key,
+                key,
+                distance: d,
+            });
+        }
+        let got: Vec<(f32, u32)> = t.items.iter().map(|n| (n.distance, n.key)).collect();
+        assert_eq!(got, vec![(0.1, 4), (0.3, 7), (0.5, 1)]);
+    }
+
+    #[test]
+    fn bad_shapes_are_refused() {
+        assert!(BagMatrix::new(0, vec![], vec![]).is_err());
+        assert!(BagMatrix::new(3, vec![0.0; 4], vec![0]).is_err());
+        assert!(BagMatrix::new(2, vec![0.0; 4], vec![0]).is_err());
+        assert!(BagMatrix::new(2, vec![0.0, f32::NAN], vec![0]).is_err());
+        let e = Engine::build(
+            BagMatrix::with_row_keys(2, vec![0.5, 0.5]).unwrap(),
+            Metric::L1,
+            Strategy::Scan,
+        );
+        assert!(e.search(&[0.5], 1, &|_| false).is_err());
+        assert!(e.search(&[0.5, f32::NAN], 1, &|_| false).is_err());
+    }
+}

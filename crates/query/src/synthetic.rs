@@ -1,0 +1,96 @@
+//! Synthetic bag matrices for tests and benchmarks: "give me n bags that look like an
+//! index's, without an index".
+//!
+//! Two families, because the exactness of the search does not depend on the data but its
+//! speed does:
+//! * [`BagKind::Uniform`]: i.i.d. Dirichlet(1) bags — no structure at all, the worst case
+//!   for any bound (intrinsic dimension = V − 1).
+//! * [`BagKind::Clustered`]: bags as mixtures of a few "topics" (word distributions) plus
+//!   noise, the way a real library's bags sit near a few shape families — low intrinsic
+//!   dimension, many near neighbours.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::engine::BagMatrix;
+
+/// Which synthetic family (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BagKind {
+    /// Dirichlet(1): no structure.
+    Uniform,
+    /// Mixtures of 8 topics (Dirichlet(0.5) each) with 10 % uniform noise.
+    Clustered,
+}
+
+fn exp1(rng: &mut ChaCha8Rng) -> f64 {
+    let u: f64 = rng.random::<f64>();
+    -(1.0 - u).ln()
+}
+
+/// Gamma(a, 1) for a ≤ 1 via Ahrens–Dieter-free trick: Gamma(a) = Gamma(a+1)·U^(1/a),
+/// Gamma(a+1) by Marsaglia–Tsang.
+fn gamma(rng: &mut ChaCha8Rng, a: f64) -> f64 {
+    if a < 1.0 {
+        let u: f64 = rng.random::<f64>();
+        return gamma(rng, a + 1.0) * u.max(1e-300).powf(1.0 / a);
+    }
+    let d = a - 1.0 / 3.0;
+    let c = 1.0 / (9.0 * d).sqrt();
+    loop {
+        // Standard normal by Box–Muller.
+        let (u1, u2): (f64, f64) = (rng.random(), rng.random());
+        let z = (-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+        let v = (1.0 + c * z).powi(3);
+        if v <= 0.0 {
+            continue;
+        }
+        let u: f64 = rng.random();
+        if u.ln() < 0.5 * z * z + d - d * v + d * v.ln() {
+            return d * v;
+        }
+    }
+}
+
+fn dirichlet(rng: &mut ChaCha8Rng, a: f64, dim: usize) -> Vec<f64> {
+    let mut v: Vec<f64> = (0..dim)
+        .map(|_| if a == 1.0 { exp1(rng) } else { gamma(rng, a) })
+        .collect();
+    let s: f64 = v.iter().sum();
+    for x in &mut v {
+        *x /= s.max(1e-300);
+    }
+    v
+}
+
+/// `n` synthetic bags of dimension `dim` (each sums to 1), keyed by row, from `seed`.
+pub fn synthetic_bags(n: usize, dim: usize, kind: BagKind, seed: u64) -> BagMatrix {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut data = Vec::with_capacity(n * dim);
+    match kind {
+        BagKind::Uniform => {
+            for _ in 0..n {
+                data.extend(dirichlet(&mut rng, 1.0, dim).into_iter().map(|x| x as f32));
+            }
+        }
+        BagKind::Clustered => {
+            let topics: Vec<Vec<f64>> = (0..8).map(|_| dirichlet(&mut rng, 0.5, dim)).collect();
+            for _ in 0..n {
+                let w = dirichlet(&mut rng, 0.5, topics.len());
+                let noise = dirichlet(&mut rng, 1.0, dim);
+                let mut bag = vec![0f64; dim];
+                for (t, wt) in topics.iter().zip(&w) {
+                    for (b, x) in bag.iter_mut().zip(t) {
+                        *b += 0.9 * wt * x;
+                    }
+                }
+                for (b, x) in bag.iter_mut().zip(&noise) {
+                    *b += 0.1 * x;
+                }
+                let s: f64 = bag.iter().sum();
+                data.extend(bag.iter().map(|x| (x / s) as f32));
+            }
+        }
+    }
+    BagMatrix::with_row_keys(dim, data).expect("synthetic bags are finite and well shaped")
+}

@@ -15,6 +15,7 @@
 //! ```
 
 pub mod components;
+pub mod subdivide;
 pub mod transform;
 
 pub use components::{connected_components, Components};
@@ -87,7 +88,10 @@ impl TriMesh {
         for (i, &v) in vertices.iter().enumerate() {
             new_id[v as usize] = i as u32;
         }
-        let positions = vertices.iter().map(|&v| self.positions[v as usize]).collect();
+        let positions = vertices
+            .iter()
+            .map(|&v| self.positions[v as usize])
+            .collect();
         let faces = self
             .faces
             .iter()

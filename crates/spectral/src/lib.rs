@@ -1,1 +1,60 @@
-//! placeholder
+//! heatseek-spectral: here is a mesh, give me its vibration modes.
+//!
+//! [`laplacian`] builds the cotangent stiffness W and a lumped mass A (libigl conventions);
+//! [`eigs`] returns the k smallest eigenpairs of `W φ = λ A φ`, ascending, A-orthonormal,
+//! with every connected component's zero mode exactly separated; [`quality`] measures the
+//! result (residual and A-orthogonality).
+//!
+//! ```
+//! use heatseek_spectral::{eigs, laplacian, quality, EigOptions, MassKind};
+//! let sphere = heatseek_mesh::subdivide::icosphere(2);
+//! let lap = laplacian(&sphere, MassKind::Barycentric);
+//! let ep = eigs(&lap, 4, &EigOptions::default()).unwrap();
+//! assert_eq!(ep.values[0], 0.0);
+//! assert!((ep.values[1] - 2.0).abs() < 0.05); // l(l+1) for l = 1 on the unit sphere
+//! let q = quality(&lap, &ep);
+//! assert!(q.residual < 1e-10 && q.orthogonality < 1e-10);
+//! ```
+
+mod dense;
+mod eigs;
+mod lanczos;
+pub mod laplacian;
+
+pub use eigs::{eigs, quality, EigOptions, EigStats, Eigenpairs, Quality};
+pub use laplacian::{laplacian, Laplacian, MassKind};
+
+/// What can go wrong computing a spectrum.
+#[derive(Debug, thiserror::Error)]
+pub enum SpectralError {
+    /// A vertex has zero (or non-finite) lumped mass: unreferenced, or only in degenerate
+    /// faces. The mesh should have been cleaned by `heatseek_mesh::load`.
+    #[error("vertex {vertex} has mass {mass} (unreferenced or only in degenerate faces)")]
+    BadMass {
+        /// The vertex.
+        vertex: usize,
+        /// Its mass.
+        mass: f64,
+    },
+    /// The stiffness matrix is not n×n for n masses, or holds NaN/infinity.
+    #[error("invalid Laplacian: {0}")]
+    Invalid(String),
+    /// The sparse Cholesky factorization of the shifted operator failed.
+    #[error("sparse Cholesky factorization failed: {0}")]
+    Factorization(String),
+    /// The dense eigensolver failed.
+    #[error("dense eigensolver failed: {0}")]
+    Dense(String),
+    /// Lanczos did not converge within `max_restarts`.
+    #[error(
+        "Lanczos did not converge: {converged} of {wanted} eigenpairs after {restarts} restarts"
+    )]
+    NoConvergence {
+        /// Converged pairs.
+        converged: usize,
+        /// Wanted pairs.
+        wanted: usize,
+        /// Restarts done.
+        restarts: usize,
+    },
+}

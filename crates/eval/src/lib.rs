@@ -17,3 +17,5 @@
 //! ```
 
 pub mod metrics;
+pub mod plots;
+pub mod report;

@@ -108,7 +108,13 @@ pub fn query_metrics(ranked: &[bool], relevant: usize) -> Result<QueryMetrics, M
         2.0 * p * r / (p + r)
     };
 
-    let gain = |i: usize| if i == 0 { 1.0 } else { 1.0 / ((i + 1) as f64).log2() };
+    let gain = |i: usize| {
+        if i == 0 {
+            1.0
+        } else {
+            1.0 / ((i + 1) as f64).log2()
+        }
+    };
     let dcg_sum: f64 = ranked
         .iter()
         .enumerate()

@@ -1,1 +1,102 @@
-//! placeholder
+//! heatseek-descriptor: here is a mesh, give me one scale-invariant descriptor per vertex.
+//!
+//! The pipeline is `mesh → spectrum → SI-HKS`:
+//!
+//! * [`spectrum`] decomposes the mesh **per connected component** (each part its own K
+//!   eigenpairs, capped by its size, and its own zero mode), so no part's descriptor
+//!   depends on another part's size — the fix for the "disjoint parts" failure in DESIGN.md.
+//! * [`sihks`] turns a [`ShapeSpectrum`] into the scale-invariant heat kernel signature
+//!   (Bronstein & Kokkinos 2010): the analytic log-derivative of the HKS along τ = log_α t,
+//!   then |DFT| along τ, keeping bins `first_bin..first_bin + bins` (default 1..=6).
+//!   [`hks`] gives the plain heat kernel signature for comparison.
+//! * [`describe`] = `sihks(spectrum(mesh))`: the one function ingest and query share.
+//! * [`window`] chooses the τ window for a library ([`choose_window`]) from the
+//!   spectra's informative bands ([`band`], or the cheap [`weyl_band`] estimate) and says
+//!   whether a query fits it ([`window_fit`]).
+//!
+//! ```no_run
+//! use heatseek_descriptor::{describe, Params};
+//! # let mesh = heatseek_mesh::TriMesh::default();
+//! let d = describe(&mesh, &Params::default()).unwrap();
+//! println!("{} vertices × {} numbers; vertex 0: {:?}", d.len(), d.dim, d.row(0));
+//! ```
+//!
+//! Everything here is deterministic and single-threaded inside one mesh (faer `Par::Seq`):
+//! ingest parallelises across meshes, and the same mesh must give bit-identical descriptors
+//! at ingest and at query time.
+
+pub mod signature;
+pub mod spectrum;
+pub mod window;
+
+pub use signature::{
+    hks, hks_curves, sihks, Derivative, Descriptors, HksParams, SiHksParams, VertexCurves,
+};
+pub use spectrum::{
+    spectrum, spectrum_from_eigenpairs, ComponentSpectrum, ShapeSpectrum, SpectrumParams,
+    DEFAULT_MIN_COMPONENT_VERTICES,
+};
+pub use window::{
+    band, band_alpha, choose_window, weyl_band, window_fit, TauWindow, WindowFit, BAND_HI_DECAY,
+    BAND_LO_FLAT, WINDOW_MARGIN,
+};
+
+use heatseek_mesh::TriMesh;
+use serde::{Deserialize, Serialize};
+
+/// Everything that decides a mesh's descriptors: the spectrum and the SI-HKS settings.
+/// It goes into the index file, so a query is always described exactly as the library was.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    /// How the eigenpairs are computed (K, mass matrix, per-component decomposition).
+    pub spectrum: SpectrumParams,
+    /// How the eigenpairs become SI-HKS (α, τ window, kept frequency bins).
+    pub sihks: SiHksParams,
+}
+
+/// Why a mesh could not be described.
+#[derive(Debug, thiserror::Error)]
+pub enum DescriptorError {
+    /// The mesh has no vertices or no faces: there is no surface to diffuse heat on.
+    #[error("mesh has no surface ({vertices} vertices, {faces} faces)")]
+    Empty {
+        /// Vertex count.
+        vertices: usize,
+        /// Face count.
+        faces: usize,
+    },
+    /// A vertex position is NaN or infinite.
+    #[error("vertex {0} has a non-finite position")]
+    NonFinite(usize),
+    /// A face refers to a vertex that does not exist.
+    #[error("face {face} refers to vertex {vertex}, but the mesh has {n} vertices")]
+    BadIndex {
+        /// Face id.
+        face: usize,
+        /// The offending vertex id.
+        vertex: u32,
+        /// Vertex count.
+        n: usize,
+    },
+    /// The eigensolver failed on one component.
+    #[error("eigensolver failed on component {component} ({vertices} vertices): {source}")]
+    Spectral {
+        /// Component id (numbered as `heatseek_mesh::connected_components` does).
+        component: usize,
+        /// Its vertex count.
+        vertices: usize,
+        /// The solver's error.
+        #[source]
+        source: heatseek_spectral::SpectralError,
+    },
+}
+
+/// SI-HKS descriptors of a mesh: `sihks(&spectrum(mesh, &p.spectrum)?, &p.sihks)`.
+///
+/// This is the one path from a mesh to descriptors; ingest and query both call it (through
+/// the index crate), so a library shape and the same shape given as a query get
+/// bit-identical descriptors.
+pub fn describe(mesh: &TriMesh, params: &Params) -> Result<Descriptors, DescriptorError> {
+    let s = spectrum(mesh, &params.spectrum)?;
+    Ok(sihks(&s, &params.sihks))
+}

@@ -1,0 +1,694 @@
+//! HKS and SI-HKS from eigenpairs, as dense matrix products.
+//!
+//! For one component with eigenvalues λ (k), eigenvectors Φ (n × k) and the τ grid
+//! t_j = α^τ_j (N samples), everything is two products:
+//!
+//! ```text
+//! P = Φ ∘ Φ                         n × k   (squared eigenvectors)
+//! R = [ E | Λ E ],  E_ij = exp(-(λ_i - λ_min) t_j)      k × 2N
+//! H = P · R                         n × 2N  (shifted HKS and its λ-weighted sum)
+//! s(x, τ_j) = -ln α · t_j · (λ_min + H[x, N+j] / H[x, j])   analytic log-derivative
+//! D = s · W,  W = Δτ [cos | -sin](2π b n / N)             N × 2B (kept bins only)
+//! SI-HKS = |D|                      n × B
+//! ```
+//!
+//! Factoring e^{-λ_min t} out of both sums (the shift by λ_min) keeps H away from
+//! underflow at large t even for a spectrum without an exact zero mode; with the usual
+//! zero mode λ_min = 0 and nothing changes. Zero modes are exactly 0 before exp
+//! ([`crate::ComponentSpectrum::clamped_values`]). Rows are processed in blocks of
+//! [`ROW_BLOCK`] so the temporaries stay small (≈ 1.6 MB for 400 τ samples).
+//!
+//! **Why the DC bin is skipped (default bins 1..=6).** The DC bin is Σ s Δτ =
+//! log h(τ_max) − log h(τ_min), the total fall of log h across the window: the ratio of
+//! the large-t plateau (1/area) to the small-t plateau Σ_{i<k} φ_i(x)², which is set by
+//! the truncation k (local Weyl law: ≈ k / area) and by the local triangulation, not by
+//! the geometry between. It is the largest entry (4.6 of [4.6, 3.6, 1.7, 0.7, 0.5, 0.2] at
+//! cat vertex 0 in refpy's output), so with it the distances between descriptors would be
+//! mostly about k: a component whose k is capped by its size, or a remeshed copy, would
+//! sit far from the same shape with full k. Bins ≥ 1 only see how log h falls, which is
+//! what the heat diffusion says about the shape. The pose test prints both variants.
+//!
+//! **Normalisation.** The analytic mode multiplies the DFT by Δτ (a Riemann sum of the
+//! continuous Fourier transform), so its values do not depend on the τ step and are close
+//! to the finite-difference mode's (refpy's), which sums per-step differences
+//! d = Δτ · s + O(Δτ²).
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
+use serde::{Deserialize, Serialize};
+
+use crate::spectrum::{ComponentSpectrum, ShapeSpectrum};
+use crate::window::TauWindow;
+
+/// Rows per block in the products (bounds temporaries; large enough for full-speed GEMM).
+pub const ROW_BLOCK: usize = 512;
+
+/// How the τ-derivative of log h is taken.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Derivative {
+    /// s = −ln α · t · Σ λ e^{−λt} φ² / Σ e^{−λt} φ², exact at every τ sample (default);
+    /// the DFT is scaled by Δτ.
+    #[default]
+    Analytic,
+    /// refpy's d = diff(log h) along τ (N − 1 samples), then |rfft(d)| unscaled: for
+    /// comparing against the Python reference number for number.
+    FiniteDifference,
+}
+
+/// SI-HKS settings. Serialised into the index (the window is the library's).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SiHksParams {
+    /// Base of the time grid t = α^τ (2, as the paper).
+    pub alpha: f64,
+    /// The τ grid. The default suits unit-size meshes across the promised 0.01×..100×
+    /// ([`TauWindow::default`]); an index stores the one chosen for its library.
+    pub window: TauWindow,
+    /// First kept DFT bin (1: skip DC, see the module doc).
+    pub first_bin: usize,
+    /// Number of kept bins (6, as the paper): the descriptor dimension.
+    pub bins: usize,
+    /// Analytic derivative (default) or refpy's finite difference.
+    pub derivative: Derivative,
+}
+
+impl Default for SiHksParams {
+    fn default() -> Self {
+        Self {
+            alpha: 2.0,
+            window: TauWindow::default(),
+            first_bin: 1,
+            bins: 6,
+            derivative: Derivative::Analytic,
+        }
+    }
+}
+
+/// Plain HKS settings: the times t at which h(x, t) is evaluated.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HksParams {
+    /// Diffusion times (any order; one output column each).
+    pub times: Vec<f64>,
+}
+
+impl HksParams {
+    /// `count` times log-spaced over the window (t = α^τ): the same times SI-HKS samples,
+    /// thinned, so the two can be compared.
+    pub fn log_spaced(window: &TauWindow, alpha: f64, count: usize) -> Self {
+        let count = count.max(1);
+        let times = (0..count)
+            .map(|i| {
+                let f = if count == 1 {
+                    0.5
+                } else {
+                    i as f64 / (count - 1) as f64
+                };
+                alpha.powf(window.min + f * (window.max - window.min))
+            })
+            .collect();
+        Self { times }
+    }
+}
+
+/// Per-vertex descriptors of a mesh.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Descriptors {
+    /// Numbers per vertex.
+    pub dim: usize,
+    /// Row-major `n × dim`.
+    pub values: Vec<f32>,
+    /// Lumped area per vertex (bag weights).
+    pub vertex_area: Vec<f64>,
+    /// Component index per vertex (into `ShapeSpectrum::components`).
+    pub component: Vec<u32>,
+    /// False for vertices of components too small to describe (their row is all zero):
+    /// leave them out of bags and statistics.
+    pub valid: Vec<bool>,
+}
+
+impl Descriptors {
+    /// Descriptor of vertex `v`.
+    pub fn row(&self, v: usize) -> &[f32] {
+        &self.values[v * self.dim..(v + 1) * self.dim]
+    }
+
+    /// Number of vertices.
+    pub fn len(&self) -> usize {
+        self.vertex_area.len()
+    }
+
+    /// True for a mesh without vertices.
+    pub fn is_empty(&self) -> bool {
+        self.vertex_area.is_empty()
+    }
+
+    /// Mean over vertices of ‖a_v − b_v‖ / ‖a_v‖ (refpy's `rel_diff`): rows of `self`
+    /// with norm ≤ `1e-12`, and invalid rows, are left out; NaN when no row is left or the
+    /// shapes differ in size.
+    pub fn mean_relative_difference(&self, other: &Descriptors) -> f64 {
+        if self.len() != other.len() || self.dim != other.dim {
+            return f64::NAN;
+        }
+        let (mut sum, mut count) = (0.0, 0usize);
+        for v in 0..self.len() {
+            if !self.valid[v] || !other.valid[v] {
+                continue;
+            }
+            let (a, b) = (self.row(v), other.row(v));
+            let den: f64 = a.iter().map(|&x| (x as f64).powi(2)).sum::<f64>().sqrt();
+            if den <= 1e-12 {
+                continue;
+            }
+            let num: f64 = a
+                .iter()
+                .zip(b)
+                .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            sum += num / den;
+            count += 1;
+        }
+        if count == 0 {
+            f64::NAN
+        } else {
+            sum / count as f64
+        }
+    }
+}
+
+fn empty_descriptors(s: &ShapeSpectrum, dim: usize) -> Descriptors {
+    let component = s.vertex_component();
+    let mut valid = vec![false; s.n_vertices];
+    for c in &s.components {
+        if !c.too_small && c.k() > 0 {
+            for &v in &c.vertices {
+                valid[v as usize] = true;
+            }
+        }
+    }
+    Descriptors {
+        dim,
+        values: vec![0.0; s.n_vertices * dim],
+        vertex_area: s.vertex_area.clone(),
+        component,
+        valid,
+    }
+}
+
+/// Φ of a component as a faer view.
+fn phi(c: &ComponentSpectrum) -> MatRef<'_, f64> {
+    MatRef::from_column_major_slice(&c.vectors, c.vertices.len(), c.k())
+}
+
+/// P = Φ∘Φ for rows `r0..r1`.
+fn squared_rows(phi: MatRef<'_, f64>, r0: usize, r1: usize) -> Mat<f64> {
+    Mat::from_fn(r1 - r0, phi.ncols(), |i, j| {
+        let x = phi[(r0 + i, j)];
+        x * x
+    })
+}
+
+/// Plain HKS h(x, t) = Σ_i e^{−λ_i t} φ_i(x)² at `params.times`, one product (Φ∘Φ)·E per
+/// component. Zero modes are exactly 0. Not scale-invariant: scaling the shape by β gives
+/// β^{-2} h(x, t/β²) — the comparison that shows what SI-HKS is for.
+pub fn hks(s: &ShapeSpectrum, params: &HksParams) -> Descriptors {
+    let dim = params.times.len();
+    let mut out = empty_descriptors(s, dim);
+    for c in &s.components {
+        if c.too_small || c.k() == 0 || dim == 0 {
+            continue;
+        }
+        let lam = c.clamped_values();
+        let e = Mat::from_fn(c.k(), dim, |i, j| (-lam[i] * params.times[j]).exp());
+        let phi = phi(c);
+        let nc = c.vertices.len();
+        for r0 in (0..nc).step_by(ROW_BLOCK) {
+            let r1 = (r0 + ROW_BLOCK).min(nc);
+            let p = squared_rows(phi, r0, r1);
+            let mut h = Mat::<f64>::zeros(r1 - r0, dim);
+            matmul(&mut h, Accum::Replace, &p, &e, 1.0, Par::Seq);
+            for i in 0..r1 - r0 {
+                let v = c.vertices[r0 + i] as usize;
+                for j in 0..dim {
+                    let x = h[(i, j)];
+                    out.values[v * dim + j] = if x.is_finite() { x as f32 } else { 0.0 };
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Precomputed per-component pieces of the SI-HKS products.
+struct Kernel {
+    /// t_j = α^τ_j.
+    t: Vec<f64>,
+    lam_min: f64,
+    /// k × 2N (analytic) or k × N (finite difference).
+    r: Mat<f64>,
+    /// Signal length L × 2B DFT weights (cos | −sin).
+    w: Mat<f64>,
+    n_tau: usize,
+}
+
+impl Kernel {
+    fn new(c: &ComponentSpectrum, p: &SiHksParams, first_bin: usize, bins: usize) -> Self {
+        let taus = p.window.taus();
+        let n_tau = taus.len();
+        let t: Vec<f64> = taus.iter().map(|&tau| p.alpha.powf(tau)).collect();
+        let lam = c.clamped_values();
+        let lam_min = lam.iter().cloned().fold(f64::INFINITY, f64::min);
+        let lam_min = if lam_min.is_finite() { lam_min } else { 0.0 };
+        let analytic = p.derivative == Derivative::Analytic;
+        let cols = if analytic { 2 * n_tau } else { n_tau };
+        let r = Mat::from_fn(c.k(), cols, |i, j| {
+            let d = lam[i] - lam_min;
+            if j < n_tau {
+                (-d * t[j]).exp()
+            } else {
+                d * (-d * t[j - n_tau]).exp()
+            }
+        });
+        let (len, scale) = if analytic {
+            (n_tau, p.window.step)
+        } else {
+            (n_tau.saturating_sub(1), 1.0)
+        };
+        let w = Mat::from_fn(len, 2 * bins, |n, b| {
+            let (bin, im) = if b < bins {
+                (b, false)
+            } else {
+                (b - bins, true)
+            };
+            let ang = 2.0 * std::f64::consts::PI * ((first_bin + bin) * n % len.max(1)) as f64
+                / len.max(1) as f64;
+            if im {
+                -scale * ang.sin()
+            } else {
+                scale * ang.cos()
+            }
+        });
+        Self {
+            t,
+            lam_min,
+            r,
+            w,
+            n_tau,
+        }
+    }
+
+    /// The signal whose |DFT| is SI-HKS, for rows `r0..r1` of the component: the analytic
+    /// log-derivative s (b × N) or refpy's diff(log h) (b × N−1). Also returns log h
+    /// (b × N) when `want_logh`.
+    fn signal(
+        &self,
+        phi: MatRef<'_, f64>,
+        r0: usize,
+        r1: usize,
+        p: &SiHksParams,
+        want_logh: bool,
+    ) -> (Mat<f64>, Option<Mat<f64>>) {
+        let b = r1 - r0;
+        let n = self.n_tau;
+        let pm = squared_rows(phi, r0, r1);
+        let mut h = Mat::<f64>::zeros(b, self.r.ncols());
+        matmul(&mut h, Accum::Replace, &pm, &self.r, 1.0, Par::Seq);
+        let logh = |i: usize, j: usize| {
+            let x = h[(i, j)];
+            let x = if x > 0.0 { x } else { f64::MIN_POSITIVE };
+            x.ln() - self.lam_min * self.t[j]
+        };
+        let ln_a = p.alpha.ln();
+        let s = match p.derivative {
+            Derivative::Analytic => Mat::from_fn(b, n, |i, j| {
+                let v = -ln_a * self.t[j] * (self.lam_min + h[(i, n + j)] / h[(i, j)]);
+                if v.is_finite() {
+                    v
+                } else {
+                    0.0
+                }
+            }),
+            Derivative::FiniteDifference => Mat::from_fn(b, n.saturating_sub(1), |i, j| {
+                let v = logh(i, j + 1) - logh(i, j);
+                if v.is_finite() {
+                    v
+                } else {
+                    0.0
+                }
+            }),
+        };
+        let lh = want_logh.then(|| Mat::from_fn(b, n, logh));
+        (s, lh)
+    }
+}
+
+/// SI-HKS of every vertex: per component, the log-derivative of its HKS along τ, then the
+/// modulus of its DFT at bins `first_bin..first_bin + bins`, all as matrix products (see
+/// the module doc). Vertices of too-small components get zero rows and `valid = false`.
+/// Never NaN: non-finite intermediate values become 0.
+pub fn sihks(s: &ShapeSpectrum, params: &SiHksParams) -> Descriptors {
+    let dim = params.bins;
+    let mut out = empty_descriptors(s, dim);
+    if dim == 0 || params.window.taus().len() < 2 {
+        return out;
+    }
+    for c in &s.components {
+        if c.too_small || c.k() == 0 {
+            continue;
+        }
+        let kernel = Kernel::new(c, params, params.first_bin, dim);
+        let phi = phi(c);
+        let nc = c.vertices.len();
+        for r0 in (0..nc).step_by(ROW_BLOCK) {
+            let r1 = (r0 + ROW_BLOCK).min(nc);
+            let (sig, _) = kernel.signal(phi, r0, r1, params, false);
+            let mut f = Mat::<f64>::zeros(r1 - r0, 2 * dim);
+            matmul(&mut f, Accum::Replace, &sig, &kernel.w, 1.0, Par::Seq);
+            for i in 0..r1 - r0 {
+                let v = c.vertices[r0 + i] as usize;
+                for j in 0..dim {
+                    let m = f[(i, j)].hypot(f[(i, dim + j)]);
+                    out.values[v * dim + j] = if m.is_finite() { m as f32 } else { 0.0 };
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Everything about one vertex's signature, for plots: log h, the log-derivative and the
+/// |DFT| over many bins.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VertexCurves {
+    /// The vertex.
+    pub vertex: u32,
+    /// τ samples of the window.
+    pub taus: Vec<f64>,
+    /// t = α^τ.
+    pub times: Vec<f64>,
+    /// h(x, t) (may underflow to 0 at large t only without a zero mode).
+    pub hks: Vec<f64>,
+    /// The signal transformed: analytic s(τ) (length N) or diff(log h) (N − 1).
+    pub log_derivative: Vec<f64>,
+    /// |DFT| at bins 0..`spectrum.len()` (same scaling as [`sihks`]).
+    pub spectrum: Vec<f64>,
+    /// Frequency of each bin in cycles per unit τ.
+    pub frequencies: Vec<f64>,
+}
+
+/// The curves behind the SI-HKS of a few vertices (bins 0..`n_bins`); empty curves for
+/// vertices out of range or in too-small components.
+pub fn hks_curves(
+    s: &ShapeSpectrum,
+    params: &SiHksParams,
+    vertices: &[u32],
+    n_bins: usize,
+) -> Vec<VertexCurves> {
+    let comp_of = s.vertex_component();
+    let taus = params.window.taus();
+    let times: Vec<f64> = taus.iter().map(|&t| params.alpha.powf(t)).collect();
+    vertices
+        .iter()
+        .map(|&v| {
+            let mut vc = VertexCurves {
+                vertex: v,
+                taus: taus.clone(),
+                times: times.clone(),
+                hks: Vec::new(),
+                log_derivative: Vec::new(),
+                spectrum: Vec::new(),
+                frequencies: Vec::new(),
+            };
+            let Some(&ci) = comp_of.get(v as usize) else {
+                return vc;
+            };
+            let Some(c) = s.components.get(ci as usize) else {
+                return vc;
+            };
+            if c.too_small || c.k() == 0 || taus.len() < 2 {
+                return vc;
+            }
+            let row = c.vertices.binary_search(&v).unwrap_or(0);
+            let kernel = Kernel::new(c, params, 0, n_bins);
+            let (sig, logh) = kernel.signal(phi(c), row, row + 1, params, true);
+            let logh = logh.expect("requested");
+            let mut f = Mat::<f64>::zeros(1, 2 * n_bins);
+            matmul(&mut f, Accum::Replace, &sig, &kernel.w, 1.0, Par::Seq);
+            let len = sig.ncols();
+            let span = len as f64 * params.window.step;
+            vc.hks = (0..logh.ncols()).map(|j| logh[(0, j)].exp()).collect();
+            vc.log_derivative = (0..len).map(|j| sig[(0, j)]).collect();
+            vc.spectrum = (0..n_bins)
+                .map(|b| f[(0, b)].hypot(f[(0, n_bins + b)]))
+                .collect();
+            vc.frequencies = (0..n_bins).map(|b| b as f64 / span).collect();
+            vc
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spectrum::spectrum_from_eigenpairs;
+
+    /// A deterministic pseudo-random spectrum: a constant zero mode (λ0 given) and k−1
+    /// modes with λ_i ≈ 4πi/area and values in [−1, 1]/√area.
+    fn synthetic(n: usize, k: usize, lam0: f64, scale: f64) -> ShapeSpectrum {
+        let mut state = 0x9e3779b97f4a7c15u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let area = 2.0 * scale * scale;
+        let mut values = vec![lam0];
+        for i in 1..k {
+            values.push((4.0 * std::f64::consts::PI * i as f64 / 2.0) * (1.0 + 0.3 * rnd().abs()));
+        }
+        values.sort_by(f64::total_cmp);
+        for v in values.iter_mut().skip(1) {
+            *v /= scale * scale;
+        }
+        let mut vectors = vec![1.0 / area.sqrt(); n];
+        for _ in 1..k {
+            for _ in 0..n {
+                vectors.push(rnd() / scale);
+            }
+        }
+        spectrum_from_eigenpairs(values, vectors, vec![area / n as f64; n])
+    }
+
+    fn naive_logh(s: &ShapeSpectrum, v: usize, t: f64) -> f64 {
+        let c = &s.components[0];
+        let lam = c.clamped_values();
+        let n = c.vertices.len();
+        let h: f64 = (0..c.k())
+            .map(|i| (-lam[i] * t).exp() * c.vectors[i * n + v].powi(2))
+            .sum();
+        h.ln()
+    }
+
+    #[test]
+    fn hks_is_the_sum_over_modes() {
+        let s = synthetic(700, 30, 0.0, 1.0);
+        let times = vec![1e-4, 1e-2, 0.1, 1.0, 10.0];
+        let d = hks(
+            &s,
+            &HksParams {
+                times: times.clone(),
+            },
+        );
+        assert_eq!((d.len(), d.dim), (700, 5));
+        for v in [0, 1, 511, 512, 699] {
+            for (j, &t) in times.iter().enumerate() {
+                let want = naive_logh(&s, v, t).exp();
+                let got = d.row(v)[j] as f64;
+                assert!(
+                    (got - want).abs() <= 1e-6 * want,
+                    "v {v} t {t}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn analytic_log_derivative_is_the_derivative_of_log_h() {
+        let s = synthetic(50, 20, 0.0, 1.0);
+        let p = SiHksParams {
+            window: TauWindow {
+                min: -8.0,
+                max: 4.0,
+                step: 0.25,
+            },
+            ..Default::default()
+        };
+        let c = hks_curves(&s, &p, &[3, 40], 8);
+        for vc in &c {
+            for (j, &tau) in vc.taus.iter().enumerate() {
+                let e = 1e-5;
+                let num = (naive_logh(&s, vc.vertex as usize, 2f64.powf(tau + e))
+                    - naive_logh(&s, vc.vertex as usize, 2f64.powf(tau - e)))
+                    / (2.0 * e);
+                let got = vc.log_derivative[j];
+                assert!(
+                    (got - num).abs() < 1e-6 * (1.0 + num.abs()),
+                    "τ {tau}: {got} vs {num}"
+                );
+                let h = naive_logh(&s, vc.vertex as usize, vc.times[j]).exp();
+                assert!((vc.hks[j] - h).abs() <= 1e-12 * h);
+            }
+        }
+    }
+
+    /// The finite-difference mode, by the book: log, diff, a plain DFT loop.
+    #[test]
+    fn finite_difference_mode_is_refpys_formula() {
+        let s = synthetic(600, 25, 1e-13, 1.0);
+        let w = TauWindow {
+            min: -10.0,
+            max: 3.0,
+            step: 1.0 / 16.0,
+        };
+        let p = SiHksParams {
+            window: w,
+            first_bin: 0,
+            bins: 6,
+            derivative: Derivative::FiniteDifference,
+            ..Default::default()
+        };
+        let d = sihks(&s, &p);
+        let taus = w.taus();
+        for v in [0usize, 77, 599] {
+            let lh: Vec<f64> = taus
+                .iter()
+                .map(|&t| naive_logh(&s, v, 2f64.powf(t)))
+                .collect();
+            let dd: Vec<f64> = lh.windows(2).map(|x| x[1] - x[0]).collect();
+            let m = dd.len();
+            for b in 0..6 {
+                let (mut re, mut im) = (0.0, 0.0);
+                for (n, x) in dd.iter().enumerate() {
+                    let a = 2.0 * std::f64::consts::PI * (b * n) as f64 / m as f64;
+                    re += x * a.cos();
+                    im -= x * a.sin();
+                }
+                let want = re.hypot(im);
+                let got = d.row(v)[b] as f64;
+                assert!(
+                    (got - want).abs() <= 1e-5 * want.max(1e-3),
+                    "v {v} bin {b}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn analytic_and_finite_difference_modes_agree_at_fine_steps() {
+        let s = synthetic(100, 40, 0.0, 1.0);
+        let w = TauWindow {
+            min: -14.0,
+            max: 6.0,
+            step: 1.0 / 64.0,
+        };
+        let a = sihks(
+            &s,
+            &SiHksParams {
+                window: w,
+                ..Default::default()
+            },
+        );
+        let f = sihks(
+            &s,
+            &SiHksParams {
+                window: w,
+                derivative: Derivative::FiniteDifference,
+                ..Default::default()
+            },
+        );
+        let r = a.mean_relative_difference(&f);
+        assert!(r < 0.02, "analytic vs finite difference: {r}");
+    }
+
+    #[test]
+    fn scaled_spectrum_gives_the_same_sihks_but_not_the_same_hks() {
+        let w = TauWindow {
+            min: -34.0,
+            max: 16.0,
+            step: 0.125,
+        };
+        let p = SiHksParams {
+            window: w,
+            ..Default::default()
+        };
+        let a = synthetic(200, 40, 0.0, 1.0);
+        for beta in [0.01, 0.5, 11.0] {
+            let b = synthetic(200, 40, 0.0, beta);
+            let r = sihks(&a, &p).mean_relative_difference(&sihks(&b, &p));
+            assert!(r < 1e-4, "β = {beta}: {r}");
+            let hp = HksParams::log_spaced(
+                &TauWindow {
+                    min: -8.0,
+                    max: 0.0,
+                    step: 1.0,
+                },
+                2.0,
+                8,
+            );
+            let rh = hks(&a, &hp).mean_relative_difference(&hks(&b, &hp));
+            assert!(rh > 0.5, "β = {beta}: HKS changed only {rh}");
+        }
+    }
+
+    #[test]
+    fn zero_modes_are_exactly_zero() {
+        let p = SiHksParams {
+            window: TauWindow {
+                min: -10.0,
+                max: 25.0,
+                step: 0.125,
+            },
+            ..Default::default()
+        };
+        let a = sihks(&synthetic(64, 20, 0.0, 1.0), &p);
+        let b = sihks(&synthetic(64, 20, 3e-13, 1.0), &p);
+        assert_eq!(a.values, b.values);
+    }
+
+    #[test]
+    fn no_zero_mode_and_huge_times_stay_finite() {
+        // λ_min = 40 at t up to 2^30: exp(−λt) underflows unless it is factored out.
+        let mut s = synthetic(64, 20, 0.0, 1.0);
+        for l in s.components[0].values.iter_mut() {
+            *l += 40.0;
+        }
+        let p = SiHksParams {
+            window: TauWindow {
+                min: -6.0,
+                max: 30.0,
+                step: 0.25,
+            },
+            ..Default::default()
+        };
+        let d = sihks(&s, &p);
+        assert!(d.values.iter().all(|x| x.is_finite()));
+        let c = hks_curves(&s, &p, &[5], 4);
+        // At large t the log-derivative is −ln2 · t · λ_min (the slowest mode alone).
+        let last = *c[0].log_derivative.last().unwrap();
+        let want = -(2f64.ln()) * 2f64.powi(30) * 40.0;
+        assert!((last - want).abs() < 1e-9 * want.abs(), "{last} vs {want}");
+    }
+
+    #[test]
+    fn too_small_components_are_zero_and_invalid() {
+        let mut s = synthetic(64, 10, 0.0, 1.0);
+        s.components[0].too_small = true;
+        s.components[0].values.clear();
+        s.components[0].vectors.clear();
+        let d = sihks(&s, &SiHksParams::default());
+        assert!(d.values.iter().all(|&x| x == 0.0));
+        assert!(d.valid.iter().all(|&x| !x));
+        assert!(d.mean_relative_difference(&d).is_nan());
+    }
+}

@@ -1,0 +1,265 @@
+//! Per-component spectra: each connected part of a mesh gets its own eigenpairs.
+//!
+//! Heat never crosses between connected components, so the exact heat kernel of a mesh is
+//! block-diagonal over its parts. A solver asked for the K smallest eigenpairs of the
+//! whole mesh, however, hands out those K slots between the parts by eigenvalue: scale one
+//! part and its share of the slots changes, and the *other* part's truncated HKS (and so
+//! its SI-HKS) changes with it. refpy measured 0.14 relative change on an untouched box
+//! when only the sphere above it was scaled by 2 (the sphere's share moved from 36 to 66
+//! of 100). Decomposing each component on its own — its own K pairs (capped by its size)
+//! and its own zero mode — removes that coupling; `tests/disjoint.rs` shows both sides.
+
+use heatseek_mesh::{connected_components, TriMesh};
+use heatseek_spectral::{eigs, laplacian, EigOptions, Eigenpairs, MassKind};
+use serde::{Deserialize, Serialize};
+
+use crate::DescriptorError;
+
+/// Components with fewer vertices than this get no spectrum (see
+/// [`SpectrumParams::min_component_vertices`]).
+///
+/// Why 50: a part that small has at most 50 eigenpairs, its SI-HKS is built from a
+/// handful of modes and is dominated by how it happens to be triangulated, and such parts
+/// in real data are mostly debris (loose triangles, screws, floating scan fragments). On an
+/// icosphere, the SI-HKS of the 42-vertex sphere differs from the 2562-vertex sphere's by
+/// more than the typical difference between two vertices of the cat (see the
+/// `small_sphere_resolution` test, which prints the numbers), while at 162 vertices it is
+/// already much closer. 50 keeps the 162-vertex level and drops the 42-vertex one.
+pub const DEFAULT_MIN_COMPONENT_VERTICES: usize = 50;
+
+/// How a mesh's eigenpairs are computed. Serialised into the index.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SpectrumParams {
+    /// Eigenpairs per component (capped at the component's vertex count). 100 by default:
+    /// the paper's and refpy's choice; more pairs extend the informative τ band to smaller t.
+    pub k: usize,
+    /// Lumped mass matrix (barycentric by default, as `igl-bary`).
+    pub mass: MassKind,
+    /// Decompose each connected component on its own (default true). Switching it off
+    /// reproduces the shared-K behaviour of published pipelines, for the test that shows
+    /// why it is on.
+    pub per_component: bool,
+    /// Components with fewer vertices than this (or without area) get no eigenpairs:
+    /// their vertices' descriptors are all zero and flagged invalid
+    /// ([`crate::Descriptors::valid`]), never NaN. See [`DEFAULT_MIN_COMPONENT_VERTICES`].
+    pub min_component_vertices: usize,
+}
+
+impl Default for SpectrumParams {
+    fn default() -> Self {
+        Self {
+            k: 100,
+            mass: MassKind::default(),
+            per_component: true,
+            min_component_vertices: DEFAULT_MIN_COMPONENT_VERTICES,
+        }
+    }
+}
+
+/// The eigenpairs of one connected component (or of the whole mesh when
+/// `per_component` is off).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ComponentSpectrum {
+    /// The component's vertices (ids in the whole mesh, ascending); row `i` of `vectors`
+    /// belongs to `vertices[i]`.
+    pub vertices: Vec<u32>,
+    /// Eigenvalues, ascending (empty for a component that was too small).
+    pub values: Vec<f64>,
+    /// Eigenvectors, column-major `vertices.len() × values.len()`, mass-orthonormal.
+    pub vectors: Vec<f64>,
+    /// Surface area of the component (sum of its vertices' lumped mass).
+    pub area: f64,
+    /// True when the component was under `min_component_vertices` or had no area:
+    /// no eigenpairs, zero descriptors, flagged invalid.
+    pub too_small: bool,
+}
+
+impl ComponentSpectrum {
+    /// Number of eigenpairs.
+    pub fn k(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Eigenvalues with the zero modes made exactly zero: values below `1e-8 · λ_max`
+    /// (and negative round-off) become 0. A λ0 of 3e-13 at t = 2^25 would otherwise be the
+    /// whole SI-HKS signal (DESIGN.md, "The τ window").
+    pub fn clamped_values(&self) -> Vec<f64> {
+        let top = self.values.iter().cloned().fold(0.0_f64, f64::max);
+        self.values
+            .iter()
+            .map(|&l| {
+                if l < ZERO_REL * top || l < 0.0 {
+                    0.0
+                } else {
+                    l
+                }
+            })
+            .collect()
+    }
+
+    /// The smallest non-zero eigenvalue (after [`Self::clamped_values`]); `None` when
+    /// there is none.
+    pub fn first_nonzero(&self) -> Option<f64> {
+        self.clamped_values().into_iter().find(|&l| l > 0.0)
+    }
+}
+
+/// Relative threshold below which an eigenvalue is a zero mode (as refpy: 1e-8 · λ_k).
+pub const ZERO_REL: f64 = 1e-8;
+
+/// The spectrum of a whole mesh, as the descriptor functions need it. Serialisable so
+/// ingest can cache it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShapeSpectrum {
+    /// Vertex count of the mesh.
+    pub n_vertices: usize,
+    /// One entry per connected component (one entry when `per_component` is off), in the
+    /// order of `heatseek_mesh::connected_components`.
+    pub components: Vec<ComponentSpectrum>,
+    /// Lumped mass (area) per vertex: the weight of each vertex's descriptor in a bag.
+    pub vertex_area: Vec<f64>,
+}
+
+impl ShapeSpectrum {
+    /// Component index of every vertex (`u32::MAX` for a vertex in no component entry,
+    /// which [`spectrum`] never produces).
+    pub fn vertex_component(&self) -> Vec<u32> {
+        let mut out = vec![u32::MAX; self.n_vertices];
+        for (c, comp) in self.components.iter().enumerate() {
+            for &v in &comp.vertices {
+                out[v as usize] = c as u32;
+            }
+        }
+        out
+    }
+
+    /// Total eigenpair count over all components.
+    pub fn total_pairs(&self) -> usize {
+        self.components.iter().map(|c| c.k()).sum()
+    }
+}
+
+/// Computes the eigenpairs of `mesh`: per connected component when `params.per_component`
+/// (each its own `min(k, n_c)` pairs and its own zero mode), else one shared set of `k`.
+///
+/// Components under `params.min_component_vertices` vertices, or without area, get no
+/// eigenpairs (`too_small`); their descriptors are zero and flagged invalid. Errors: an
+/// empty mesh, non-finite positions, face indices out of range, or a solver failure on a
+/// component (named by its index and size).
+pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum, DescriptorError> {
+    let n = mesh.vertex_count();
+    if n == 0 || mesh.face_count() == 0 {
+        return Err(DescriptorError::Empty {
+            vertices: n,
+            faces: mesh.face_count(),
+        });
+    }
+    for (i, p) in mesh.positions.iter().enumerate() {
+        if !p.iter().all(|x| x.is_finite()) {
+            return Err(DescriptorError::NonFinite(i));
+        }
+    }
+    for (f, face) in mesh.faces.iter().enumerate() {
+        if let Some(&v) = face.iter().find(|&&v| v as usize >= n) {
+            return Err(DescriptorError::BadIndex {
+                face: f,
+                vertex: v,
+                n,
+            });
+        }
+    }
+    let opts = EigOptions::default();
+    let mut vertex_area = vec![0.0; n];
+    let groups: Vec<Vec<u32>> = if params.per_component {
+        connected_components(mesh).members()
+    } else {
+        vec![(0..n as u32).collect()]
+    };
+    let mut components = Vec::with_capacity(groups.len());
+    for (ci, vertices) in groups.into_iter().enumerate() {
+        let sub = if params.per_component {
+            mesh.submesh(&vertices)
+        } else {
+            mesh.clone()
+        };
+        let nc = vertices.len();
+        let lap = if sub.face_count() > 0 {
+            Some(laplacian(&sub, params.mass))
+        } else {
+            None
+        };
+        let mass: Vec<f64> = lap
+            .as_ref()
+            .map(|l| l.mass.clone())
+            .unwrap_or_else(|| vec![0.0; nc]);
+        for (i, &v) in vertices.iter().enumerate() {
+            vertex_area[v as usize] = mass[i];
+        }
+        let area: f64 = mass.iter().sum();
+        let small = params.per_component && nc < params.min_component_vertices;
+        let usable = lap.is_some() && area > 0.0 && area.is_finite() && !small;
+        if !usable {
+            components.push(ComponentSpectrum {
+                vertices,
+                values: Vec::new(),
+                vectors: Vec::new(),
+                area,
+                too_small: true,
+            });
+            continue;
+        }
+        let lap = lap.expect("checked above");
+        let k = params.k.min(nc);
+        let pairs = eigs(&lap, k, &opts).map_err(|source| DescriptorError::Spectral {
+            component: ci,
+            vertices: nc,
+            source,
+        })?;
+        components.push(component_from_pairs(vertices, &pairs, area));
+    }
+    Ok(ShapeSpectrum {
+        n_vertices: n,
+        components,
+        vertex_area,
+    })
+}
+
+fn component_from_pairs(vertices: Vec<u32>, pairs: &Eigenpairs, area: f64) -> ComponentSpectrum {
+    let nc = pairs.vectors.nrows();
+    let k = pairs.vectors.ncols();
+    let mut vectors = Vec::with_capacity(nc * k);
+    for j in 0..k {
+        vectors.extend_from_slice(pairs.vectors.col_as_slice(j));
+    }
+    ComponentSpectrum {
+        vertices,
+        values: pairs.values.clone(),
+        vectors,
+        area,
+        too_small: false,
+    }
+}
+
+/// A one-component [`ShapeSpectrum`] from eigenpairs computed elsewhere (tests, cached
+/// solves, synthetic spectra): `values` ascending, `vectors` column-major `n × k`.
+pub fn spectrum_from_eigenpairs(
+    values: Vec<f64>,
+    vectors: Vec<f64>,
+    vertex_area: Vec<f64>,
+) -> ShapeSpectrum {
+    let n = vertex_area.len();
+    assert_eq!(vectors.len(), n * values.len(), "vectors must be n × k");
+    let area = vertex_area.iter().sum();
+    ShapeSpectrum {
+        n_vertices: n,
+        components: vec![ComponentSpectrum {
+            vertices: (0..n as u32).collect(),
+            values,
+            vectors,
+            area,
+            too_small: false,
+        }],
+        vertex_area,
+    }
+}

@@ -1,0 +1,286 @@
+//! The τ window: which part of the time axis SI-HKS looks at.
+//!
+//! Scaling a shape by β shifts its log-derivative signal by 2·log₂β along τ; the |DFT|
+//! removes that shift only when the whole signal, with flat margins, lies inside the
+//! window. So the window is a property of the library: chosen at ingest from every
+//! shape's informative band ([`band`], or [`weyl_band`] before any eigensolve) widened by
+//! the promised scale range ([`choose_window`]), stored in the index, used unchanged for
+//! every query, and a query whose band does not fit gets a warning ([`window_fit`]).
+//!
+//! All bands and windows here are in τ = log₂ t (α = 2, the default of
+//! [`crate::SiHksParams::alpha`]); [`band_alpha`] gives a band for another α.
+
+use serde::{Deserialize, Serialize};
+
+use crate::spectrum::ShapeSpectrum;
+
+/// Lower edge of the informative band: t = `BAND_LO_FLAT / λ_max`. Below it every
+/// retained mode has e^{−λt} > 0.99, so h is flat to the truncation and
+/// |s| < 0.007, halving per unit of τ further down.
+pub const BAND_LO_FLAT: f64 = 0.01;
+
+/// Upper edge of the informative band: t = `BAND_HI_DECAY / λ₁`. Above it the first
+/// non-constant mode has decayed by e^{−7} < 1e-3 and s vanishes faster than
+/// exponentially in τ.
+pub const BAND_HI_DECAY: f64 = 7.0;
+
+/// Flat margin (in τ units) that [`choose_window`] adds on each side of the promised
+/// range and [`window_fit`] requires. Measured on cat-reference (k = 100, step 1/8, the
+/// `window_margin_sweep` test prints the table): the mean relative SI-HKS change between
+/// the cat and the cat scaled to either end of the range falls below 1e-4 at this margin.
+pub const WINDOW_MARGIN: f64 = 3.0;
+
+/// A uniform τ grid τ_i = min + i·step, i = 0..=round((max − min)/step) (both ends
+/// included, as refpy's `tau_grid`); t = α^τ.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TauWindow {
+    /// First τ sample.
+    pub min: f64,
+    /// Last τ sample.
+    pub max: f64,
+    /// Spacing. 1/8 by default: the log-derivative is smooth on the scale of one τ unit,
+    /// so the kept low bins do not change at 1/16 (the `step_sweep` test prints it) and
+    /// the grid costs half as much.
+    pub step: f64,
+}
+
+impl Default for TauWindow {
+    /// −34..14 step 1/8 (385 samples): the three shared unit-size meshes' bands
+    /// (cat [−18.4, −1.4], lion and horse similar) widened for 0.01×..100× (±13.3) and
+    /// [`WINDOW_MARGIN`], i.e. [`choose_window`] on them. An index replaces it with the
+    /// window chosen for its own library.
+    fn default() -> Self {
+        Self {
+            min: -34.0,
+            max: 14.0,
+            step: 0.125,
+        }
+    }
+}
+
+impl TauWindow {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        if !(self.step > 0.0) || !(self.max >= self.min) || !self.min.is_finite() {
+            return 0;
+        }
+        ((self.max - self.min) / self.step).round() as usize + 1
+    }
+
+    /// True when the window has no samples (bad step or max < min).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The τ samples.
+    pub fn taus(&self) -> Vec<f64> {
+        (0..self.len())
+            .map(|i| self.min + self.step * i as f64)
+            .collect()
+    }
+}
+
+/// The informative τ band (α = 2) of a spectrum: the union over its described components
+/// of [log₂(`BAND_LO_FLAT`/λ_max), log₂(`BAND_HI_DECAY`/λ₁)]. Cheap: eigenvalues only.
+/// (NaN, NaN) when no component has eigenpairs.
+pub fn band(s: &ShapeSpectrum) -> (f64, f64) {
+    band_alpha(s, 2.0)
+}
+
+/// [`band`] in τ = log_α t.
+pub fn band_alpha(s: &ShapeSpectrum, alpha: f64) -> (f64, f64) {
+    let lg = |x: f64| x.ln() / alpha.ln();
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for c in &s.components {
+        if c.too_small || c.k() == 0 {
+            continue;
+        }
+        let lam = c.clamped_values();
+        let top = lam.iter().cloned().fold(0.0, f64::max);
+        let Some(first) = c.first_nonzero() else {
+            continue;
+        };
+        lo = lo.min(lg(BAND_LO_FLAT / top));
+        hi = hi.max(lg(BAND_HI_DECAY / first));
+    }
+    if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (f64::NAN, f64::NAN)
+    }
+}
+
+/// λ₁ · area / 4π measured on the shared meshes (cat, lion, horse: see the
+/// `weyl_constants` test); the smallest of them with a safety factor of 2, because a
+/// more elongated shape has a smaller λ₁.
+pub const WEYL_LAMBDA1: f64 = 0.25;
+
+/// A band estimate before any eigensolve, from the surface area alone (Weyl's law
+/// λ_k ≈ 4πk / area): lower edge from λ_k, upper edge from λ₁ ≈ `WEYL_LAMBDA1`·4π/area.
+/// Good to about ±1 in τ on the shared meshes at the lower edge; the upper edge is
+/// deliberately generous (elongated shapes have small λ₁). Use [`band`] when eigenvalues
+/// exist.
+pub fn weyl_band(area: f64, k: usize) -> (f64, f64) {
+    if !(area > 0.0) || k < 2 {
+        return (f64::NAN, f64::NAN);
+    }
+    let four_pi = 4.0 * std::f64::consts::PI;
+    let lam_k = four_pi * (k - 1) as f64 / area;
+    let lam_1 = WEYL_LAMBDA1 * four_pi / area;
+    (
+        (BAND_LO_FLAT / lam_k).log2(),
+        (BAND_HI_DECAY / lam_1).log2(),
+    )
+}
+
+/// The window that holds every band, scaled by any factor in `scale_range`, with
+/// [`WINDOW_MARGIN`] on both sides; the ends snapped outwards to multiples of `step`.
+/// Non-finite bands are ignored; with none left, the default window (with `step`).
+pub fn choose_window(bands: &[(f64, f64)], scale_range: (f64, f64), step: f64) -> TauWindow {
+    let (s_lo, s_hi) = ordered(scale_range);
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for &(a, b) in bands {
+        if a.is_finite() && b.is_finite() {
+            lo = lo.min(a.min(b));
+            hi = hi.max(a.max(b));
+        }
+    }
+    if !lo.is_finite() {
+        return TauWindow {
+            step,
+            ..TauWindow::default()
+        };
+    }
+    let lo = lo + 2.0 * s_lo.log2() - WINDOW_MARGIN;
+    let hi = hi + 2.0 * s_hi.log2() + WINDOW_MARGIN;
+    TauWindow {
+        min: (lo / step).floor() * step,
+        max: (hi / step).ceil() * step,
+        step,
+    }
+}
+
+fn ordered((a, b): (f64, f64)) -> (f64, f64) {
+    let (a, b) = (
+        a.abs().max(f64::MIN_POSITIVE),
+        b.abs().max(f64::MIN_POSITIVE),
+    );
+    (a.min(b), a.max(b))
+}
+
+/// Whether a band fits a window; what to do if not.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindowFit {
+    /// The band, scaled by every factor in the range, lies inside the window with
+    /// [`WINDOW_MARGIN`] on both sides.
+    pub fits: bool,
+    /// When it does not fit but would at some scale: the factor to scale the shape by so
+    /// its band (over the scale range) sits in the middle of the window. `None` when it fits, or when the band
+    /// is wider than the window allows.
+    pub suggested_scale: Option<f64>,
+    /// Room below the (scaled) band, in τ units (negative: sticks out).
+    pub room_below: f64,
+    /// Room above the (scaled) band, in τ units.
+    pub room_above: f64,
+}
+
+/// Does `band` (from [`band`]), scaled by any factor in `scale_range` (`(1.0, 1.0)` for a
+/// query as given), fit `window` with [`WINDOW_MARGIN`]? Queries use it to warn.
+pub fn window_fit(band: (f64, f64), window: &TauWindow, scale_range: (f64, f64)) -> WindowFit {
+    if !(band.0.is_finite() && band.1.is_finite()) {
+        return WindowFit {
+            fits: false,
+            suggested_scale: None,
+            room_below: f64::NAN,
+            room_above: f64::NAN,
+        };
+    }
+    let (s_lo, s_hi) = ordered(scale_range);
+    let lo = band.0.min(band.1) + 2.0 * s_lo.log2();
+    let hi = band.0.max(band.1) + 2.0 * s_hi.log2();
+    let room_below = lo - window.min;
+    let room_above = window.max - hi;
+    // Snapping and rounding move the ends by far less than this.
+    let eps = 1e-9;
+    let fits = room_below >= WINDOW_MARGIN - eps && room_above >= WINDOW_MARGIN - eps;
+    let suggested_scale = if fits {
+        None
+    } else {
+        let usable = window.max - window.min - 2.0 * WINDOW_MARGIN;
+        (hi - lo <= usable).then(|| {
+            let shift = (window.min + window.max) / 2.0 - (lo + hi) / 2.0;
+            2f64.powf(shift / 2.0)
+        })
+    };
+    WindowFit {
+        fits,
+        suggested_scale,
+        room_below,
+        room_above,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_matches_refpy() {
+        let w = TauWindow {
+            min: -19.0,
+            max: 5.0,
+            step: 1.0 / 16.0,
+        };
+        assert_eq!(w.len(), 385);
+        let t = w.taus();
+        assert_eq!(t[0], -19.0);
+        assert!((t[384] - 5.0).abs() < 1e-12);
+        assert!(TauWindow {
+            min: 1.0,
+            max: 0.0,
+            step: 0.1
+        }
+        .is_empty());
+    }
+
+    #[test]
+    fn chosen_window_fits_its_bands_across_the_range_and_no_further() {
+        let bands = [(-18.4, -1.4), (-17.0, -2.0)];
+        let w = choose_window(&bands, (0.01, 100.0), 0.125);
+        for b in bands {
+            assert!(window_fit(b, &w, (0.01, 100.0)).fits, "{w:?}");
+            assert!(window_fit(b, &w, (1.0, 1.0)).fits);
+        }
+        // 1000x is outside the promise: the cat's band no longer fits, and the suggested
+        // scale brings it back to the middle.
+        let f = window_fit((-18.4, -1.4), &w, (1000.0, 1000.0));
+        assert!(!f.fits);
+        let s = f.suggested_scale.unwrap();
+        let shift = 2.0 * (1000.0 * s).log2();
+        let moved = (-18.4 + shift, -1.4 + shift);
+        assert!(window_fit(moved, &w, (1.0, 1.0)).fits, "{f:?} {s}");
+        // A band wider than the window can never fit.
+        let narrow = TauWindow {
+            min: -5.0,
+            max: 5.0,
+            step: 0.125,
+        };
+        assert_eq!(
+            window_fit((-18.4, -1.4), &narrow, (1.0, 1.0)).suggested_scale,
+            None
+        );
+        // Ends are multiples of the step.
+        assert_eq!((w.min / 0.125).fract(), 0.0);
+        assert_eq!((w.max / 0.125).fract(), 0.0);
+    }
+
+    #[test]
+    fn weyl_band_moves_with_area_like_scaling() {
+        let (a, b) = weyl_band(1.0, 100);
+        let (c, d) = weyl_band(4.0, 100); // scale by 2: area x4, band +2
+        assert!((c - a - 2.0).abs() < 1e-12 && (d - b - 2.0).abs() < 1e-12);
+        assert!(weyl_band(0.0, 100).0.is_nan());
+    }
+}

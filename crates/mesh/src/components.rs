@@ -70,10 +70,7 @@ mod tests {
 
     #[test]
     fn two_triangles_and_a_loose_vertex() {
-        let m = TriMesh::new(
-            vec![[0.0; 3]; 7],
-            vec![[0, 1, 2], [4, 5, 6]],
-        );
+        let m = TriMesh::new(vec![[0.0; 3]; 7], vec![[0, 1, 2], [4, 5, 6]]);
         let c = connected_components(&m);
         assert_eq!(c.count, 3);
         assert_eq!(c.labels, vec![0, 0, 0, 1, 2, 2, 2]);

@@ -15,10 +15,42 @@
 //! ```
 
 pub mod components;
+pub mod error;
+pub mod io;
 pub mod subdivide;
 pub mod transform;
+pub mod validate;
+
+use std::path::Path;
 
 pub use components::{connected_components, Components};
+pub use error::{ErrorKind, Location, MeshError, Problem};
+pub use io::{Format, PlyExtras};
+pub use validate::{clean, Facts, MeshReport, Repairs};
+
+/// Reads a mesh file (format by extension, else by content), validates and repairs it.
+///
+/// The mesh's vertices keep the file's order, less removed ones
+/// ([`MeshReport::old_to_new`] translates ids). The error's `Display` names the file and
+/// the line or element at fault.
+pub fn load(path: &Path) -> Result<(TriMesh, MeshReport), MeshError> {
+    let data = std::fs::read(path).map_err(|source| MeshError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let format = io::detect(path, &data)?;
+    let (mesh, mut report) = load_bytes(&data, format).map_err(|e| e.with_path(path))?;
+    report.path = Some(path.display().to_string());
+    Ok((mesh, report))
+}
+
+/// [`load`] for bytes in memory of a known format.
+pub fn load_bytes(data: &[u8], format: Format) -> Result<(TriMesh, MeshReport), MeshError> {
+    let raw = io::read_raw(data, format)?;
+    let (mesh, mut report) = validate::clean_raw(raw)?;
+    report.format = Some(format);
+    Ok((mesh, report))
+}
 
 /// A triangle mesh: vertex positions and faces as indices into them (counter-clockwise
 /// seen from outside, when the source says so; nothing here depends on orientation).

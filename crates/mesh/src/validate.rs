@@ -1,0 +1,483 @@
+//! Validation and repair: what the Laplacian needs (no NaN, no degenerate triangles, no
+//! loose vertices) and the facts a user wants to see about a mesh.
+//!
+//! [`clean`] refuses what cannot be repaired (out-of-range indices, non-finite
+//! coordinates, no faces left), repairs what can (drops degenerate and duplicate faces,
+//! removes unreferenced vertices, keeping the old→new vertex map) and measures the result
+//! ([`Facts`]).
+
+use serde::Serialize;
+
+use crate::components::connected_components;
+use crate::error::{Location, MeshError, Problem};
+use crate::io::text::BitsMap;
+use crate::io::RawRead;
+use crate::TriMesh;
+
+/// A face is "zero area" when twice its area is at most this times its longest edge
+/// squared, i.e. its height is below 1e-12 of its longest edge: numerically collinear
+/// corners, whose cotangents would be inf/NaN or wildly large.
+pub const ZERO_AREA_REL: f64 = 1e-12;
+
+/// What repair did, counted.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Repairs {
+    /// Faces with a repeated vertex index, dropped.
+    pub repeated_index_faces_dropped: usize,
+    /// Faces with (numerically) zero area, dropped (see [`ZERO_AREA_REL`]).
+    pub zero_area_faces_dropped: usize,
+    /// Faces with fewer than three corners in the file, dropped by the reader.
+    pub short_faces_dropped: usize,
+    /// Faces on the same three vertices as an earlier face (either orientation), dropped.
+    pub duplicate_faces_dropped: usize,
+    /// Vertices used by no remaining face, removed (see [`MeshReport::old_to_new`]).
+    pub unreferenced_vertices_removed: usize,
+    /// Vertices joined to an earlier one at exactly the same position by the reader
+    /// (STL corners; OBJ file vertices repeating a position).
+    pub welded_vertices: usize,
+    /// Polygons with more than three corners, fan-triangulated by the reader.
+    pub polygons_triangulated: usize,
+}
+
+impl Repairs {
+    /// Degenerate faces dropped, all causes (repeated index, zero area, too few corners).
+    pub fn degenerate_faces_dropped(&self) -> usize {
+        self.repeated_index_faces_dropped + self.zero_area_faces_dropped + self.short_faces_dropped
+    }
+
+    /// True when the mesh was changed (welding and triangulation do not count).
+    pub fn changed(&self) -> bool {
+        self.degenerate_faces_dropped()
+            + self.duplicate_faces_dropped
+            + self.unreferenced_vertices_removed
+            > 0
+    }
+}
+
+/// Measured facts about a (clean) mesh.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Facts {
+    /// Vertex count.
+    pub vertices: usize,
+    /// Triangle count.
+    pub faces: usize,
+    /// Undirected edge count.
+    pub edges: usize,
+    /// Edges with exactly one incident face.
+    pub boundary_edges: usize,
+    /// Connected loops of boundary edges (holes), counted as components of the boundary graph.
+    pub boundary_loops: usize,
+    /// Edges with more than two incident faces.
+    pub nonmanifold_edges: usize,
+    /// Vertices whose incident faces do not form one fan (their link is disconnected).
+    pub nonmanifold_vertices: usize,
+    /// Interior edges whose two faces traverse them in the same direction.
+    pub inconsistently_oriented_edges: usize,
+    /// Connected components (through faces).
+    pub components: usize,
+    /// Vertices per component, in component-label order.
+    pub component_vertices: Vec<usize>,
+    /// V − E + F.
+    pub euler_characteristic: i64,
+    /// True when there are no boundary and no non-manifold edges.
+    pub closed: bool,
+    /// Sum of triangle areas.
+    pub total_area: f64,
+    /// Smallest triangle area.
+    pub min_face_area: f64,
+    /// Largest triangle area.
+    pub max_face_area: f64,
+    /// Bounding box minimum corner.
+    pub bbox_min: [f64; 3],
+    /// Bounding box maximum corner.
+    pub bbox_max: [f64; 3],
+    /// Bounding box diagonal length.
+    pub bbox_diagonal: f64,
+}
+
+/// The report of a load: what was read, what was repaired, and the facts of the result.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct MeshReport {
+    /// The file, when loaded from one.
+    pub path: Option<String>,
+    /// The format read, when known.
+    pub format: Option<crate::io::Format>,
+    /// Vertices as read (after reader welding), before repair.
+    pub input_vertices: usize,
+    /// Triangles as read (after triangulation), before repair.
+    pub input_faces: usize,
+    /// What repair did.
+    pub repairs: Repairs,
+    /// The facts of the cleaned mesh.
+    pub facts: Facts,
+    /// Component label of each vertex of the cleaned mesh (not serialised: large).
+    #[serde(skip)]
+    pub component_labels: Vec<u32>,
+    /// For each input vertex, its id in the cleaned mesh (`None`: removed). Serialised only
+    /// when some vertex was removed.
+    #[serde(skip_serializing_if = "is_identity")]
+    pub old_to_new: Vec<Option<u32>>,
+    /// Remarks that did not stop the load.
+    pub warnings: Vec<String>,
+}
+
+fn is_identity(map: &[Option<u32>]) -> bool {
+    map.iter().enumerate().all(|(i, &m)| m == Some(i as u32))
+}
+
+/// Validates and repairs an in-memory mesh (see the module docs).
+pub fn clean(mesh: TriMesh) -> Result<(TriMesh, MeshReport), MeshError> {
+    clean_raw(RawRead {
+        mesh,
+        ..Default::default()
+    })
+}
+
+/// [`clean`] for a reader's output, carrying its notes into the report.
+pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
+    let RawRead {
+        mesh,
+        welded_vertices,
+        polygons_triangulated,
+        short_faces_dropped,
+        warnings,
+    } = raw;
+    let nv = mesh.positions.len();
+    for (i, p) in mesh.positions.iter().enumerate() {
+        if p.iter().any(|x| !x.is_finite()) {
+            return Err(MeshError::element("vertex", i, Problem::NonFinite));
+        }
+    }
+    if nv > u32::MAX as usize {
+        return Err(MeshError::at(
+            Location::File,
+            Problem::Unsupported("more than 2^32 vertices".into()),
+        ));
+    }
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        if let Some(&bad) = f.iter().find(|&&i| i as usize >= nv) {
+            return Err(MeshError::element(
+                "face",
+                fi,
+                Problem::IndexOutOfRange {
+                    index: bad as i64,
+                    vertices: nv,
+                },
+            ));
+        }
+    }
+    let mut repairs = Repairs {
+        welded_vertices,
+        polygons_triangulated,
+        short_faces_dropped,
+        ..Default::default()
+    };
+    let input_faces = mesh.faces.len();
+    let TriMesh { positions, faces } = mesh;
+
+    // Drop degenerate faces, then duplicates (first one kept).
+    let mut seen = BitsMap::default();
+    seen.reserve(faces.len());
+    let mut kept = Vec::with_capacity(faces.len());
+    for f in faces {
+        let [a, b, c] = f;
+        if a == b || b == c || a == c {
+            repairs.repeated_index_faces_dropped += 1;
+            continue;
+        }
+        let [pa, pb, pc] = [a, b, c].map(|i| positions[i as usize]);
+        let (e0, e1, e2) = (crate::sub(pb, pa), crate::sub(pc, pa), crate::sub(pc, pb));
+        let twice_area = crate::norm(crate::cross(e0, e1));
+        let longest = crate::dot(e0, e0)
+            .max(crate::dot(e1, e1))
+            .max(crate::dot(e2, e2));
+        if !(twice_area > ZERO_AREA_REL * longest) {
+            repairs.zero_area_faces_dropped += 1;
+            continue;
+        }
+        let mut key = [a, b, c];
+        key.sort_unstable();
+        let key = key.map(u64::from);
+        if seen.insert(key, 0).is_some() {
+            repairs.duplicate_faces_dropped += 1;
+            continue;
+        }
+        kept.push(f);
+    }
+    if kept.is_empty() {
+        return Err(MeshError::at(Location::File, Problem::NoFaces));
+    }
+
+    // Remove unreferenced vertices, keeping the file order of the rest.
+    let mut used = vec![false; nv];
+    for f in &kept {
+        for &i in f {
+            used[i as usize] = true;
+        }
+    }
+    let mut old_to_new = Vec::with_capacity(nv);
+    let mut new_positions = Vec::with_capacity(nv);
+    for (i, &u) in used.iter().enumerate() {
+        if u {
+            old_to_new.push(Some(new_positions.len() as u32));
+            new_positions.push(positions[i]);
+        } else {
+            old_to_new.push(None);
+        }
+    }
+    repairs.unreferenced_vertices_removed = nv - new_positions.len();
+    if repairs.unreferenced_vertices_removed > 0 {
+        for f in &mut kept {
+            for i in f.iter_mut() {
+                *i = old_to_new[*i as usize].unwrap_or(0);
+            }
+        }
+    }
+    let mesh = TriMesh::new(new_positions, kept);
+    let (facts, component_labels) = facts(&mesh);
+    let report = MeshReport {
+        path: None,
+        format: None,
+        input_vertices: nv,
+        input_faces: input_faces + short_faces_dropped,
+        repairs,
+        facts,
+        component_labels,
+        old_to_new,
+        warnings,
+    };
+    Ok((mesh, report))
+}
+
+/// Measures a mesh whose indices are in range. Returns the facts and the per-vertex
+/// component labels.
+pub fn facts(mesh: &TriMesh) -> (Facts, Vec<u32>) {
+    let nv = mesh.positions.len();
+    let nf = mesh.faces.len();
+    // Directed half-edges (lo, hi, forward?) sorted to group the faces of each edge.
+    let mut half: Vec<(u64, bool)> = Vec::with_capacity(3 * nf);
+    for f in &mesh.faces {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            let (lo, hi, fwd) = if a < b { (a, b, true) } else { (b, a, false) };
+            half.push(((lo as u64) << 32 | hi as u64, fwd));
+        }
+    }
+    half.sort_unstable();
+    let mut edges = 0;
+    let mut boundary = Vec::new();
+    let mut nonmanifold_edges = 0;
+    let mut inconsistent = 0;
+    let mut i = 0;
+    while i < half.len() {
+        let mut j = i;
+        while j < half.len() && half[j].0 == half[i].0 {
+            j += 1;
+        }
+        edges += 1;
+        match j - i {
+            1 => boundary.push(half[i].0),
+            2 if half[i].1 == half[i + 1].1 => inconsistent += 1,
+            2 => {}
+            _ => nonmanifold_edges += 1,
+        }
+        i = j;
+    }
+
+    // Boundary loops: components of the boundary-edge graph.
+    let boundary_loops = {
+        let mut verts: Vec<u32> = boundary
+            .iter()
+            .flat_map(|&e| [(e >> 32) as u32, e as u32])
+            .collect();
+        verts.sort_unstable();
+        verts.dedup();
+        let id = |v: u32| verts.binary_search(&v).unwrap_or(0);
+        let mut uf = UnionFind::new(verts.len());
+        for &e in &boundary {
+            uf.union(id((e >> 32) as u32), id(e as u32));
+        }
+        uf.count()
+    };
+
+    // Non-manifold vertices: the link (opposite edges of incident faces) is disconnected.
+    let nonmanifold_vertices = {
+        let mut start = vec![0usize; nv + 1];
+        for f in &mesh.faces {
+            for &v in f {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..nv {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut link = vec![[0u32; 2]; 3 * nf];
+        for f in &mesh.faces {
+            for k in 0..3 {
+                let v = f[k] as usize;
+                link[fill[v]] = [f[(k + 1) % 3], f[(k + 2) % 3]];
+                fill[v] += 1;
+            }
+        }
+        let mut count = 0;
+        let mut local: Vec<u32> = Vec::new();
+        for v in 0..nv {
+            let l = &link[start[v]..start[v + 1]];
+            if l.len() <= 1 {
+                continue;
+            }
+            local.clear();
+            local.extend(l.iter().flatten());
+            local.sort_unstable();
+            local.dedup();
+            let id = |w: u32| local.binary_search(&w).unwrap_or(0);
+            let mut uf = UnionFind::new(local.len());
+            for &[a, b] in l {
+                uf.union(id(a), id(b));
+            }
+            if uf.count() > 1 {
+                count += 1;
+            }
+        }
+        count
+    };
+
+    let comps = connected_components(mesh);
+    let mut component_vertices = vec![0usize; comps.count];
+    for &c in &comps.labels {
+        component_vertices[c as usize] += 1;
+    }
+    let (mut total, mut min_a, mut max_a) = (0.0, f64::INFINITY, 0.0f64);
+    for f in 0..nf {
+        let a = mesh.face_area(f);
+        total += a;
+        min_a = min_a.min(a);
+        max_a = max_a.max(a);
+    }
+    if nf == 0 {
+        min_a = 0.0;
+    }
+    let (bbox_min, bbox_max) = mesh.bounding_box().unwrap_or(([0.0; 3], [0.0; 3]));
+    let facts = Facts {
+        vertices: nv,
+        faces: nf,
+        edges,
+        boundary_edges: boundary.len(),
+        boundary_loops,
+        nonmanifold_edges,
+        nonmanifold_vertices,
+        inconsistently_oriented_edges: inconsistent,
+        components: comps.count,
+        component_vertices,
+        euler_characteristic: nv as i64 - edges as i64 + nf as i64,
+        closed: boundary.is_empty() && nonmanifold_edges == 0,
+        total_area: total,
+        min_face_area: min_a,
+        max_face_area: max_a,
+        bbox_min,
+        bbox_max,
+        bbox_diagonal: crate::norm(crate::sub(bbox_max, bbox_min)),
+    };
+    (facts, comps.labels)
+}
+
+struct UnionFind {
+    parent: Vec<usize>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind {
+            parent: (0..n).collect(),
+        }
+    }
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.parent[ra.max(rb)] = ra.min(rb);
+        }
+    }
+    fn count(&mut self) -> usize {
+        (0..self.parent.len())
+            .filter(|&i| self.find(i) == i)
+            .count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tetra() -> TriMesh {
+        TriMesh::new(
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
+            vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]],
+        )
+    }
+
+    #[test]
+    fn tetra_is_closed_sphere() {
+        let (m, r) = clean(tetra()).unwrap();
+        assert_eq!(m.face_count(), 4);
+        let f = &r.facts;
+        assert_eq!((f.vertices, f.edges, f.faces), (4, 6, 4));
+        assert_eq!(f.euler_characteristic, 2);
+        assert!(f.closed);
+        assert_eq!(f.inconsistently_oriented_edges, 0);
+        assert_eq!(f.nonmanifold_vertices, 0);
+    }
+
+    #[test]
+    fn repairs_are_counted_and_map_kept() {
+        let mut m = tetra();
+        m.positions.insert(0, [9.0, 9.0, 9.0]); // loose vertex 0
+        for f in &mut m.faces {
+            *f = f.map(|i| i + 1);
+        }
+        m.faces.push([1, 1, 2]); // repeated index
+        m.faces.push([2, 1, 3]); // duplicate of [1,3,2] reversed
+        m.positions.push([2.0, 0.0, 0.0]); // 5: collinear with 1 and 2
+        m.faces.push([1, 2, 5]);
+        let (c, r) = clean(m).unwrap();
+        assert_eq!(r.repairs.repeated_index_faces_dropped, 1);
+        assert_eq!(r.repairs.duplicate_faces_dropped, 1);
+        assert_eq!(r.repairs.zero_area_faces_dropped, 1);
+        assert_eq!(r.repairs.unreferenced_vertices_removed, 2);
+        assert_eq!(
+            r.old_to_new,
+            vec![None, Some(0), Some(1), Some(2), Some(3), None]
+        );
+        assert_eq!(c.faces, tetra().faces);
+    }
+
+    #[test]
+    fn two_triangles_at_a_vertex_are_nonmanifold() {
+        let m = TriMesh::new(
+            vec![
+                [0.0; 3],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [-1.0, 0.0, 0.0],
+                [0.0, -1.0, 0.0],
+            ],
+            vec![[0, 1, 2], [0, 3, 4]],
+        );
+        let (_, r) = clean(m).unwrap();
+        assert_eq!(r.facts.nonmanifold_vertices, 1);
+        assert_eq!(r.facts.boundary_edges, 6);
+        assert_eq!(r.facts.boundary_loops, 1);
+    }
+}

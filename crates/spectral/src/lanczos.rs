@@ -1,17 +1,512 @@
-//! Shift-invert block Lanczos (being built; dense fallback for now).
+//! Shift-invert thick-restart block Lanczos on `B = (C − σI)^-1`, C = A^-½ W A^-½.
+//!
+//! * One sparse Cholesky `C − σI = L Lᵀ` (faer, AMD fill-reducing ordering, supernodal).
+//! * Block Lanczos with block size b: each step applies B to b vectors at once (one
+//!   multi-right-hand-side triangular solve per column chunk) and orthogonalizes the new block
+//!   against the whole basis with block classical Gram–Schmidt, twice (CGS2), as
+//!   matrix-matrix products `H = Vᵀ Z; Z −= V H`. Within the block, a small Gram–Schmidt QR
+//!   (also twice) gives `Z = Q R`; a column that vanishes (an invariant subspace, e.g. a small
+//!   connected component exhausted) is replaced by a fresh random direction with `R = 0`.
+//! * The known null space of C (one A^½·indicator per connected component) sits in front of
+//!   the basis as locked columns, so every Krylov vector stays orthogonal to it: the zero
+//!   eigenvalues are exact and never have to converge.
+//! * Thick restart (Wu & Simon): when the basis holds m vectors, Rayleigh–Ritz on the
+//!   projected matrix T = VᵀBV gives Ritz pairs (θ, y); the `l` largest are kept,
+//!   `V ← V Y_l`, `T ← diag(θ_l)` bordered by the coupling `R_last · Y_l[last block]` to the
+//!   pending residual block, and the expansion continues.
+//!
+//! **Convergence test.** With `B V = V T + Q_next R_last E_mᵀ`, the residual of Ritz pair
+//! (θ_i, ψ_i = V y_i) is `‖Bψ_i − θ_iψ_i‖ = ‖R_last · y_i[m−b..m]‖`. A pair is converged when
+//! this is `≤ tol · θ_i`; the solve stops when all wanted pairs (the largest θ) are. Since
+//! `(C − λI)ψ = −(C − σI) r / θ`, the backward error of the eigenpair of C is then
+//! `≲ tol · ‖C − σI‖`. Final eigenvalues are Rayleigh quotients `ψᵀ C ψ`, not `σ + 1/θ`.
+//!
+//! **Determinism.** The factorization and every triangular solve run with `Par::Seq` on
+//! fixed column chunks of the block; the dense kernels split rows into fixed chunks of
+//! [`ROW_CHUNK`] rows (each a sequential faer matmul) and reduce the per-chunk partial Gram
+//! matrices in chunk order. Rayon only decides *who* computes a chunk, never how, so results
+//! are bit-identical for any number of threads.
 
-use faer::Mat;
+use std::time::Instant;
 
-use crate::{EigOptions, EigStats, Laplacian, SpectralError};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::matmul::matmul;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
+use rayon::prelude::*;
+
+use crate::{dense, EigOptions, EigStats, Laplacian, SpectralError};
+
+/// Rows per chunk of the dense orthogonalization kernels (fixed: part of the arithmetic).
+pub(crate) const ROW_CHUNK: usize = 4096;
+/// Right-hand sides per triangular-solve task (fixed: part of the arithmetic).
+const SOLVE_CHUNK: usize = 4;
+
+/// The factored shifted operator.
+struct ShiftInvert {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+}
+
+impl ShiftInvert {
+    fn new(lap: &Laplacian, sqrt_a: &[f64], sigma: f64) -> Result<Self, SpectralError> {
+        let n = lap.len();
+        // Lower triangle of C − σI, CSC.
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(lap.stiffness.nnz() / 2 + n);
+        let mut vals = Vec::with_capacity(lap.stiffness.nnz() / 2 + n);
+        col_ptr.push(0usize);
+        for (j, col) in lap.stiffness.outer_iterator().enumerate() {
+            let mut has_diag = false;
+            for (i, &v) in col.iter() {
+                if i < j {
+                    continue;
+                }
+                let mut c = v / (sqrt_a[i] * sqrt_a[j]);
+                if i == j {
+                    c -= sigma;
+                    has_diag = true;
+                }
+                row_idx.push(i);
+                vals.push(c);
+            }
+            if !has_diag {
+                // An isolated vertex with no stored diagonal: insert it (sorted position 0).
+                let start = col_ptr[j];
+                row_idx.insert(start, j);
+                vals.insert(start, -sigma);
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
+        let mut values = vec![0.0f64; symbolic.len_val()];
+        let req = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
+        let mut buf =
+            MemBuffer::try_new(req).map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
+        let mat = SparseColMatRef::new(sym, &vals);
+        symbolic
+            .factorize_numeric_llt(
+                &mut values,
+                mat,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
+        Ok(Self { symbolic, values })
+    }
+
+    /// `X ← (C − σI)^-1 X`, in fixed chunks of [`SOLVE_CHUNK`] columns, chunks in parallel.
+    fn solve_in_place(&self, x: MatMut<'_, f64>) {
+        let llt = LltRef::new(&self.symbolic, &self.values);
+        x.par_col_chunks_mut(SOLVE_CHUNK).for_each(|mut chunk| {
+            let req = self
+                .symbolic
+                .solve_in_place_scratch::<f64>(chunk.ncols(), Par::Seq);
+            let mut buf = MemBuffer::new(req);
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                chunk.as_mut(),
+                Par::Seq,
+                MemStack::new(&mut buf),
+            );
+        });
+    }
+}
+
+/// `Vᵀ Z` with rows in fixed chunks, partial products summed in chunk order.
+fn gram(v: MatRef<'_, f64>, z: MatRef<'_, f64>) -> Mat<f64> {
+    let n = v.nrows();
+    let chunks = n.div_ceil(ROW_CHUNK);
+    let parts: Vec<Mat<f64>> = (0..chunks)
+        .into_par_iter()
+        .map(|ci| {
+            let r0 = ci * ROW_CHUNK;
+            let rn = ROW_CHUNK.min(n - r0);
+            let mut h = Mat::<f64>::zeros(v.ncols(), z.ncols());
+            matmul(
+                h.as_mut(),
+                Accum::Replace,
+                v.subrows(r0, rn).transpose(),
+                z.subrows(r0, rn),
+                1.0,
+                Par::Seq,
+            );
+            h
+        })
+        .collect();
+    let mut h = Mat::<f64>::zeros(v.ncols(), z.ncols());
+    for p in &parts {
+        h += p;
+    }
+    h
+}
+
+/// `Z ← Z − V H`, rows in fixed chunks.
+fn sub_mul(z: MatMut<'_, f64>, v: MatRef<'_, f64>, h: MatRef<'_, f64>) {
+    z.par_row_chunks_mut(ROW_CHUNK)
+        .enumerate()
+        .for_each(|(ci, zc)| {
+            let r0 = ci * ROW_CHUNK;
+            let rn = zc.nrows();
+            matmul(zc, Accum::Add, v.subrows(r0, rn), h, -1.0, Par::Seq);
+        });
+}
+
+/// `V[:, 0..l] ← V[:, 0..m] Y` in place (Y is m × l, l ≤ m), one row chunk at a time.
+fn rotate_in_place(v: MatMut<'_, f64>, y: MatRef<'_, f64>) {
+    let (m, l) = (y.nrows(), y.ncols());
+    v.par_row_chunks_mut(ROW_CHUNK).for_each(|vc| {
+        let mut tmp = Mat::<f64>::zeros(vc.nrows(), l);
+        matmul(
+            tmp.as_mut(),
+            Accum::Replace,
+            vc.rb().subcols(0, m),
+            y,
+            1.0,
+            Par::Seq,
+        );
+        vc.subcols_mut(0, l).copy_from(&tmp);
+    });
+}
+
+/// Deterministic pseudo-random numbers in [-1, 1) (splitmix64).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+fn col_dot(a: &[f64], b: &[f64]) -> f64 {
+    // Fixed order (sequential): deterministic.
+    let mut s = [0.0f64; 4];
+    let chunks = a.len() / 4;
+    for c in 0..chunks {
+        for t in 0..4 {
+            s[t] += a[4 * c + t] * b[4 * c + t];
+        }
+    }
+    let mut tail = 0.0;
+    for i in 4 * chunks..a.len() {
+        tail += a[i] * b[i];
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
+fn col(m: MatRef<'_, f64>, j: usize) -> &[f64] {
+    m.col(j)
+        .try_as_col_major()
+        .expect("contiguous column")
+        .as_slice()
+}
+
+fn col_mut(m: MatMut<'_, f64>, j: usize) -> &mut [f64] {
+    m.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("contiguous column")
+        .as_slice_mut()
+}
+
+/// Orthonormalizes block `z` (n × b) against `basis` (already done once by the caller for
+/// the bulk; here the block is QR-factored with Gram–Schmidt twice inside the block).
+/// Returns R (b × b, upper triangular; a zero column marks a replaced, breakdown column).
+fn block_qr(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>, rng: &mut Rng) -> Mat<f64> {
+    let b = z.ncols();
+    let n = z.nrows();
+    let mut r = Mat::<f64>::zeros(b, b);
+    for j in 0..b {
+        let norm0 = col_dot(col(z.rb(), j), col(z.rb(), j)).sqrt();
+        for _pass in 0..2 {
+            for i in 0..j {
+                let d = col_dot(col(z.rb(), i), col(z.rb(), j));
+                r[(i, j)] += d;
+                let (qi, zj) = {
+                    let (left, right) = z.rb_mut().split_at_col_mut(j);
+                    (col(left.rb(), i).to_vec(), right)
+                };
+                let zj = col_mut(zj, 0);
+                for (x, q) in zj.iter_mut().zip(&qi) {
+                    *x -= d * q;
+                }
+            }
+        }
+        let nrm = col_dot(col(z.rb(), j), col(z.rb(), j)).sqrt();
+        if nrm > 1e-10 * norm0 && nrm > 0.0 {
+            r[(j, j)] = nrm;
+            col_mut(z.rb_mut(), j).iter_mut().for_each(|x| *x /= nrm);
+        } else {
+            // Breakdown: the block direction is (numerically) in span(basis ∪ previous).
+            // Continue with a fresh random direction orthogonal to everything; R column = 0.
+            for i in 0..j {
+                r[(i, j)] = 0.0;
+            }
+            let mut fresh = Mat::<f64>::zeros(n, 1);
+            for i in 0..n {
+                fresh[(i, 0)] = rng.next();
+            }
+            for _pass in 0..2 {
+                let h = gram(basis, fresh.as_ref());
+                sub_mul(fresh.as_mut(), basis, h.as_ref());
+                for i in 0..j {
+                    let d = col_dot(col(z.rb(), i), col(fresh.as_ref(), 0));
+                    let qi = col(z.rb(), i).to_vec();
+                    let f = col_mut(fresh.as_mut(), 0);
+                    for (x, q) in f.iter_mut().zip(&qi) {
+                        *x -= d * q;
+                    }
+                }
+            }
+            let nf = col_dot(col(fresh.as_ref(), 0), col(fresh.as_ref(), 0)).sqrt();
+            let zj = col_mut(z.rb_mut(), j);
+            for (i, x) in zj.iter_mut().enumerate() {
+                *x = fresh[(i, 0)] / nf;
+            }
+        }
+    }
+    r
+}
+
+/// Full CGS2 of block `z` against `basis`; returns the accumulated coefficients `basisᵀ z`.
+fn project_out(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>) -> Mat<f64> {
+    let mut h = gram(basis, z.rb());
+    sub_mul(z.rb_mut(), basis, h.as_ref());
+    let h2 = gram(basis, z.rb());
+    sub_mul(z.rb_mut(), basis, h2.as_ref());
+    h += &h2;
+    h
+}
 
 pub(crate) fn solve(
     lap: &Laplacian,
     sqrt_a: &[f64],
     null: &Mat<f64>,
     wanted: usize,
-    _opts: &EigOptions,
+    opts: &EigOptions,
     stats: &mut EigStats,
 ) -> Result<(Vec<f64>, Mat<f64>), SpectralError> {
-    stats.dense = true;
-    crate::eigs::dense_path(lap, sqrt_a, null, wanted)
+    let n = lap.len();
+    let c = null.ncols();
+    let b = opts.block_size.clamp(1, 64);
+    let mut m = if opts.basis_size == 0 {
+        (2 * wanted).max(wanted + 4 * b)
+    } else {
+        opts.basis_size.max(wanted.div_ceil(b) * b + 2 * b)
+    };
+    m = m.div_ceil(b) * b;
+    if c + m + b > n {
+        stats.dense = true;
+        return crate::eigs::dense_path(lap, sqrt_a, null, wanted);
+    }
+    stats.basis_size = m;
+    stats.block_size = b;
+
+    // Operator scale and shift.
+    let mut trace = 0.0;
+    for (j, colv) in lap.stiffness.outer_iterator().enumerate() {
+        for (i, &v) in colv.iter() {
+            if i == j {
+                trace += v / lap.mass[i];
+            }
+        }
+    }
+    let scale = (trace / n as f64).max(f64::MIN_POSITIVE);
+    let sigma = if opts.shift < 0.0 {
+        opts.shift * scale
+    } else {
+        -1e-6 * scale
+    };
+    stats.shift = sigma;
+
+    let t0 = Instant::now();
+    let op = ShiftInvert::new(lap, sqrt_a, sigma)?;
+    stats.factorization_s = t0.elapsed().as_secs_f64();
+    stats.factor_nnz = op.symbolic.len_val();
+
+    let mut rng = Rng(opts.seed);
+    // V = [null | Krylov basis (m) | pending block (b)].
+    let mut v = Mat::<f64>::zeros(n, c + m + b);
+    v.subcols_mut(0, c).copy_from(null);
+    let mut t = Mat::<f64>::zeros(m, m);
+    // Start block: random, orthogonal to the null space.
+    {
+        let mut z = Mat::<f64>::zeros(n, b);
+        for j in 0..b {
+            for i in 0..n {
+                z[(i, j)] = rng.next();
+            }
+        }
+        let basis = v.as_ref().subcols(0, c);
+        project_out(basis, z.as_mut());
+        block_qr(basis, z.as_mut(), &mut rng);
+        v.subcols_mut(c, b).copy_from(&z);
+    }
+    let mut p = b; // Krylov columns in the basis
+    let mut z = Mat::<f64>::zeros(n, b);
+    let mut restarts = 0usize;
+    loop {
+        // Expand to m columns (plus the pending block).
+        while p <= m - b + b {
+            // Apply B to the last block.
+            z.copy_from(v.as_ref().subcols(c + p - b, b));
+            op.solve_in_place(z.as_mut());
+            stats.operator_applications += b;
+            let basis = v.as_ref().subcols(0, c + p);
+            let h = project_out(basis, z.as_mut());
+            for jj in 0..b {
+                let colj = p - b + jj;
+                for i in 0..p {
+                    let x = h[(c + i, jj)];
+                    t[(i, colj)] = x;
+                    t[(colj, i)] = x;
+                }
+            }
+            // Symmetrize the new diagonal block.
+            for a in 0..b {
+                for bb in 0..a {
+                    let (i, j) = (p - b + a, p - b + bb);
+                    let avg = 0.5 * (t[(i, j)] + t[(j, i)]);
+                    t[(i, j)] = avg;
+                    t[(j, i)] = avg;
+                }
+            }
+            let basis = v.as_ref().subcols(0, c + p);
+            let r = block_qr(basis, z.as_mut(), &mut rng);
+            v.subcols_mut(c + p, b).copy_from(&z);
+            if p == m {
+                // Rayleigh–Ritz with the pending block's coupling r.
+                let (theta, y) = dense::sym_eig(t.as_ref())?;
+                let mut converged = 0usize;
+                for idx in (m - wanted..m).rev() {
+                    let mut rn = 0.0;
+                    for a in 0..b {
+                        let mut s = 0.0;
+                        for bb in 0..b {
+                            s += r[(a, bb)] * y[(m - b + bb, idx)];
+                        }
+                        rn += s * s;
+                    }
+                    if rn.sqrt() <= opts.tol * theta[idx].abs() {
+                        converged += 1;
+                    }
+                }
+                if converged == wanted {
+                    stats.restarts = restarts;
+                    return finish(lap, sqrt_a, v.as_ref().subcols(c, m), y.as_ref(), wanted);
+                }
+                if restarts >= opts.max_restarts {
+                    return Err(SpectralError::NoConvergence {
+                        converged,
+                        wanted,
+                        restarts,
+                    });
+                }
+                restarts += 1;
+                // Thick restart: keep the l largest Ritz pairs.
+                // l is a multiple of b so that the expansion lands exactly on m again.
+                let l = ((wanted + (m - wanted - 2 * b) / 2).div_ceil(b) * b)
+                    .clamp(wanted.div_ceil(b) * b, m - 2 * b);
+                let yl = y.as_ref().subcols(m - l, l);
+                rotate_in_place(v.as_mut().subcols_mut(c, m), yl);
+                let pending = v.as_ref().subcols(c + m, b).to_owned();
+                v.subcols_mut(c + l, b).copy_from(&pending);
+                t.fill(0.0);
+                for i in 0..l {
+                    t[(i, i)] = theta[m - l + i];
+                }
+                for a in 0..b {
+                    for i in 0..l {
+                        let mut s = 0.0;
+                        for bb in 0..b {
+                            s += r[(a, bb)] * yl[(m - b + bb, i)];
+                        }
+                        t[(l + a, i)] = s;
+                        t[(i, l + a)] = s;
+                    }
+                }
+                p = l + b;
+                break;
+            }
+            for a in 0..b {
+                for bb in 0..b {
+                    t[(p + a, p - b + bb)] = r[(a, bb)];
+                    t[(p - b + bb, p + a)] = r[(a, bb)];
+                }
+            }
+            p += b;
+        }
+    }
+}
+
+/// Ritz vectors of the `wanted` largest θ, eigenvalues as Rayleigh quotients of C, ascending.
+fn finish(
+    lap: &Laplacian,
+    sqrt_a: &[f64],
+    v: MatRef<'_, f64>,
+    y: MatRef<'_, f64>,
+    wanted: usize,
+) -> Result<(Vec<f64>, Mat<f64>), SpectralError> {
+    let n = v.nrows();
+    let m = y.nrows();
+    let mut psi = Mat::<f64>::zeros(n, wanted);
+    psi.as_mut()
+        .par_row_chunks_mut(ROW_CHUNK)
+        .enumerate()
+        .for_each(|(ci, pc)| {
+            let r0 = ci * ROW_CHUNK;
+            let rn = pc.nrows();
+            matmul(
+                pc,
+                Accum::Replace,
+                v.subrows(r0, rn),
+                y.subcols(m - wanted, wanted),
+                1.0,
+                Par::Seq,
+            );
+        });
+    // Rayleigh quotients ψᵀCψ / ψᵀψ, one column per task (sequential inside).
+    let lam: Vec<f64> = (0..wanted)
+        .into_par_iter()
+        .map(|j| {
+            let pj = col(psi.as_ref(), j);
+            let mut num = 0.0;
+            for (cidx, colw) in lap.stiffness.outer_iterator().enumerate() {
+                let x = pj[cidx] / sqrt_a[cidx];
+                let mut s = 0.0;
+                for (i, &w) in colw.iter() {
+                    s += w * pj[i] / sqrt_a[i];
+                }
+                num += s * x;
+            }
+            let den = col_dot(pj, pj);
+            (num / den).max(0.0)
+        })
+        .collect();
+    let mut order: Vec<usize> = (0..wanted).collect();
+    order.sort_by(|&a, &b| lam[a].total_cmp(&lam[b]).then(a.cmp(&b)));
+    let mut out = Mat::<f64>::zeros(n, wanted);
+    let mut vals = Vec::with_capacity(wanted);
+    for (dst, &src) in order.iter().enumerate() {
+        out.col_mut(dst).copy_from(psi.col(src));
+        vals.push(lam[src]);
+    }
+    Ok((vals, out))
 }

@@ -21,7 +21,7 @@ mod eigs;
 mod lanczos;
 pub mod laplacian;
 
-pub use eigs::{eigs, quality, EigOptions, EigStats, Eigenpairs, Quality};
+pub use eigs::{eigs, eigs_with_stats, quality, EigOptions, EigStats, Eigenpairs, Quality};
 pub use laplacian::{laplacian, Laplacian, MassKind};
 
 /// What can go wrong computing a spectrum.

@@ -8,3 +8,9 @@ pub mod engine;
 pub mod synthetic;
 
 pub use engine::{BagMatrix, Engine, EngineError, Metric, Neighbour, SearchStats, Strategy};
+pub mod searcher;
+
+pub use searcher::{
+    bag_matrix, same_source, Exclusion, Hit, QueryError, QueryResult, QueryTimings, SearchOptions,
+    Searcher,
+};

@@ -1,0 +1,426 @@
+//! [`Searcher`]: "here is an index and an example mesh, rank the library's shapes".
+//!
+//! A searcher is an immutable snapshot of one index: it owns the [`Index`], and builds the
+//! search [`Engine`] for each distance the first time that distance is used (the default
+//! distance's engine at construction). Every query goes through
+//! [`Index::bag_for_mesh`] — the function ingest used — so the index's stored parameters
+//! (never the defaults) turn the query into its bag, and a library shape given as a
+//! query gets exactly its stored bag.
+
+use std::path::{Component, Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::Instant;
+
+use heatseek_index::{Distance, Index, IndexError, ShapeRecord};
+use heatseek_mesh::TriMesh;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::engine::{BagMatrix, Engine, EngineError, Metric, Strategy};
+
+/// One ranked shape.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Hit {
+    /// The shape's id in the index.
+    pub shape_id: u32,
+    /// Its source path (relative to the collection root, '/' separated).
+    pub path: String,
+    /// Its class label.
+    pub class: String,
+    /// Distance to the query under the distance used (smaller = more similar).
+    pub distance: f32,
+    /// 1-based rank.
+    pub rank: usize,
+}
+
+/// Seconds spent per stage of one query.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct QueryTimings {
+    /// Reading and repairing the mesh file (0 for an in-memory mesh).
+    pub load_s: f64,
+    /// Laplacian + eigensolve.
+    pub spectrum_s: f64,
+    /// SI-HKS descriptors.
+    pub sihks_s: f64,
+    /// Soft quantisation into the bag.
+    pub bag_s: f64,
+    /// Search in the engine (bag given).
+    pub search_s: f64,
+    /// Everything, end to end.
+    pub total_s: f64,
+}
+
+/// The answer to one query.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct QueryResult {
+    /// The query file, when the query came from one.
+    pub query: Option<String>,
+    /// The distance the hits were ranked with.
+    pub distance: Distance,
+    /// Ranked hits, best first; ties by shape id.
+    pub hits: Vec<Hit>,
+    /// Things the user should know (query outside the τ window, ...).
+    pub warnings: Vec<String>,
+    /// The query's informative τ band.
+    pub band: Option<(f64, f64)>,
+    /// The query's bag (V numbers summing to 1).
+    pub bag: Vec<f32>,
+    /// Where the time went.
+    pub timings: QueryTimings,
+}
+
+/// Why a query failed.
+#[derive(Debug, thiserror::Error)]
+pub enum QueryError {
+    /// Opening the index or making the bag failed.
+    #[error(transparent)]
+    Index(#[from] IndexError),
+    /// The query mesh could not be loaded (the message names the file).
+    #[error("{0}")]
+    Mesh(#[from] heatseek_mesh::MeshError),
+    /// A bag had the wrong length or was not finite.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// The search structure for a distance could not be built (e.g. bad idf weights).
+    #[error("cannot build the search structure: {0}")]
+    Build(String),
+    /// A tf-idf search on an index whose idf has the wrong length.
+    #[error("the index has {idf} idf weights for bags of {dim}")]
+    Idf {
+        /// Weights stored.
+        idf: usize,
+        /// Bag length.
+        dim: usize,
+    },
+}
+
+/// How a searcher ranks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchOptions {
+    /// Distance override; `None` = the index's own (`params.distance`).
+    pub distance: Option<Distance>,
+    /// Drop hits whose source file is the query file (leave-one-out). See [`same_source`].
+    pub exclude_self: bool,
+    /// Which exact engine path answers (all give the same hits; Quantised is fastest as
+    /// measured by benches/search.rs).
+    pub strategy: Strategy,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self {
+            distance: None,
+            exclude_self: false,
+            strategy: Strategy::Quantised,
+        }
+    }
+}
+
+/// Shapes a single query must not return, besides [`SearchOptions::exclude_self`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Exclusion {
+    /// Record paths (as stored in the index) to drop.
+    pub paths: Vec<String>,
+    /// Drop hits whose source file is this file (see [`same_source`]).
+    pub source: Option<PathBuf>,
+}
+
+/// The rows a bag matrix for `distance` holds: the stored bags (L1, L2) or the idf-weighted
+/// bags renormalised to sum 1 (tf-idf, which is then L1 between them — exactly how
+/// [`Distance::TfIdf`] is defined). Keys are the shape ids.
+pub fn bag_matrix(
+    shapes: &[ShapeRecord],
+    distance: Distance,
+    idf: &[f32],
+) -> Result<(BagMatrix, Metric), QueryError> {
+    let dim = shapes.first().map_or(idf.len().max(1), |s| s.bag.len());
+    let mut data = Vec::with_capacity(shapes.len() * dim);
+    for s in shapes {
+        if s.bag.len() != dim {
+            return Err(EngineError::Shape {
+                len: s.bag.len(),
+                dim,
+            }
+            .into());
+        }
+        match distance {
+            Distance::TfIdf => data.extend(tfidf_transform(&s.bag, idf)?),
+            _ => data.extend_from_slice(&s.bag),
+        }
+    }
+    let keys = shapes.iter().map(|s| s.id).collect();
+    let metric = match distance {
+        Distance::L2 => Metric::L2,
+        Distance::L1 | Distance::TfIdf => Metric::L1,
+    };
+    Ok((BagMatrix::new(dim, data, keys)?, metric))
+}
+
+/// `x ⊙ idf / Σ(x ⊙ idf)`, computed as [`Distance::eval`] does (f32, same operations).
+fn tfidf_transform(bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {
+    if idf.len() != bag.len() {
+        return Err(QueryError::Idf {
+            idf: idf.len(),
+            dim: bag.len(),
+        });
+    }
+    let n: f32 = bag.iter().zip(idf).map(|(x, w)| x * w).sum();
+    let n = if n > 0.0 { 1.0 / n } else { 0.0 };
+    Ok(bag.iter().zip(idf).map(|(x, w)| x * w * n).collect())
+}
+
+/// Is `record_path` (relative, '/' separated, as stored in the index) the file `query`?
+///
+/// True when the record's path components are the trailing components of the query path,
+/// compared both as given and canonicalised (so `./poses/cat/cat-01.obj`,
+/// `/abs/poses/cat/cat-01.obj` and a symlink to it all match `cat/cat-01.obj`). The index
+/// stores paths relative to its collection root, not the root itself, so a copy of the
+/// collection elsewhere (same relative path) also counts as "self": that is what a
+/// leave-one-out over a transformed copy of the collection wants.
+pub fn same_source(query: &Path, record_path: &str) -> bool {
+    let rec: Vec<&str> = record_path
+        .split('/')
+        .filter(|c| !c.is_empty() && *c != ".")
+        .collect();
+    if rec.is_empty() {
+        return false;
+    }
+    let ends_with = |p: &Path| {
+        let comps: Vec<String> = p
+            .components()
+            .filter_map(|c| match c {
+                Component::Normal(s) => Some(s.to_string_lossy().into_owned()),
+                _ => None,
+            })
+            .collect();
+        comps.len() >= rec.len()
+            && comps[comps.len() - rec.len()..]
+                .iter()
+                .zip(&rec)
+                .all(|(a, b)| a == b)
+    };
+    if ends_with(query) {
+        return true;
+    }
+    // An absolute record path, or a query given through a symlink / `..`.
+    match std::fs::canonicalize(query) {
+        Ok(c) => ends_with(&c) || std::fs::canonicalize(record_path).is_ok_and(|r| r == c),
+        Err(_) => false,
+    }
+}
+
+/// An index opened for searching. Immutable; `Sync`, so one searcher serves many threads.
+pub struct Searcher {
+    index: Index,
+    options: SearchOptions,
+    engines: [OnceLock<Result<Engine, String>>; 3],
+    build_s: f64,
+}
+
+impl std::fmt::Debug for Searcher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Searcher")
+            .field("shapes", &self.index.shapes.len())
+            .field("options", &self.options)
+            .finish()
+    }
+}
+
+fn slot(d: Distance) -> usize {
+    match d {
+        Distance::L1 => 0,
+        Distance::L2 => 1,
+        Distance::TfIdf => 2,
+    }
+}
+
+impl Searcher {
+    /// Opens an index file and builds the engine for its distance.
+    pub fn open(path: &Path) -> Result<Searcher, QueryError> {
+        Self::open_with(path, SearchOptions::default())
+    }
+
+    /// [`Searcher::open`] with options.
+    pub fn open_with(path: &Path, options: SearchOptions) -> Result<Searcher, QueryError> {
+        Self::with_options(Index::open(path)?, options)
+    }
+
+    /// A searcher over an index already in memory, default options.
+    pub fn new(index: Index) -> Result<Searcher, QueryError> {
+        Self::with_options(index, SearchOptions::default())
+    }
+
+    /// A searcher over an index with options (distance override, exclude-self, strategy).
+    pub fn with_options(index: Index, options: SearchOptions) -> Result<Searcher, QueryError> {
+        let s = Searcher {
+            index,
+            options,
+            engines: Default::default(),
+            build_s: 0.0,
+        };
+        let t = Instant::now();
+        s.engine(s.distance())?;
+        Ok(Searcher {
+            build_s: t.elapsed().as_secs_f64(),
+            ..s
+        })
+    }
+
+    /// The index searched.
+    pub fn index(&self) -> &Index {
+        &self.index
+    }
+    /// The options in force.
+    pub fn options(&self) -> &SearchOptions {
+        &self.options
+    }
+    /// The distance queries are ranked with (override or the index's).
+    pub fn distance(&self) -> Distance {
+        self.options.distance.unwrap_or(self.index.params.distance)
+    }
+    /// Seconds it took to build the default engine (reported on open).
+    pub fn build_seconds(&self) -> f64 {
+        self.build_s
+    }
+
+    fn engine(&self, d: Distance) -> Result<&Engine, QueryError> {
+        let cell = &self.engines[slot(d)];
+        let built = cell.get_or_init(|| {
+            bag_matrix(&self.index.shapes, d, &self.index.idf)
+                .map(|(m, metric)| Engine::build(m, metric, self.options.strategy))
+                .map_err(|e| e.to_string())
+        });
+        built.as_ref().map_err(|e| QueryError::Build(e.clone()))
+    }
+
+    /// Hits for a bag (already made with this index's parameters), best first.
+    /// A bag of the wrong length or with non-finite values gives no hits.
+    pub fn search_bag(&self, bag: &[f32], k: usize) -> Vec<Hit> {
+        self.search_bag_excluding(bag, k, &Exclusion::default())
+            .unwrap_or_default()
+    }
+
+    /// [`Searcher::search_bag`] with exclusions, and errors instead of an empty list.
+    pub fn search_bag_excluding(
+        &self,
+        bag: &[f32],
+        k: usize,
+        exclusion: &Exclusion,
+    ) -> Result<Vec<Hit>, QueryError> {
+        let d = self.distance();
+        let engine = self.engine(d)?;
+        let q = match d {
+            Distance::TfIdf => tfidf_transform(bag, &self.index.idf)?,
+            _ => bag.to_vec(),
+        };
+        let shapes = &self.index.shapes;
+        let exclude = |row: u32| {
+            let rec = &shapes[row as usize];
+            exclusion.paths.iter().any(|p| *p == rec.path)
+                || exclusion
+                    .source
+                    .as_deref()
+                    .is_some_and(|src| same_source(src, &rec.path))
+        };
+        let (neigh, _) = engine.search(&q, k, &exclude)?;
+        Ok(neigh
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let rec = &shapes[n.row as usize];
+                Hit {
+                    shape_id: rec.id,
+                    path: rec.path.clone(),
+                    class: rec.class.clone(),
+                    distance: n.distance,
+                    rank: i + 1,
+                }
+            })
+            .collect())
+    }
+
+    /// Ranks the library for an in-memory mesh (no source file, so nothing is excluded).
+    pub fn search(&self, mesh: &TriMesh, k: usize) -> Result<QueryResult, QueryError> {
+        self.search_mesh(mesh, k, &Exclusion::default())
+    }
+
+    /// Ranks the library for a mesh, with exclusions.
+    pub fn search_mesh(
+        &self,
+        mesh: &TriMesh,
+        k: usize,
+        exclusion: &Exclusion,
+    ) -> Result<QueryResult, QueryError> {
+        let t0 = Instant::now();
+        let mb = self.index.bag_for_mesh(mesh)?;
+        let t1 = Instant::now();
+        let hits = self.search_bag_excluding(&mb.bag, k, exclusion)?;
+        let t2 = Instant::now();
+        let mut warnings = Vec::new();
+        if !mb.fits_window {
+            let w = &self.index.params.descriptor.sihks.window;
+            let mut msg = format!(
+                "the query's spectral band τ ∈ [{:.2}, {:.2}] falls outside the index's τ window \
+                 [{:.2}, {:.2}] (with margin): its descriptors, and so this ranking, are unreliable",
+                mb.band.0, mb.band.1, w.min, w.max
+            );
+            match mb.suggested_scale {
+                Some(s) => msg.push_str(&format!(
+                    "; scaling the query by {s:.4} would bring it inside"
+                )),
+                None => msg.push_str("; no single scale factor brings it inside (band too wide)"),
+            }
+            warnings.push(msg);
+        }
+        Ok(QueryResult {
+            query: None,
+            distance: self.distance(),
+            hits,
+            warnings,
+            band: Some(mb.band),
+            bag: mb.bag,
+            timings: QueryTimings {
+                load_s: 0.0,
+                spectrum_s: mb.timings.spectrum_s,
+                sihks_s: mb.timings.sihks_s,
+                bag_s: mb.timings.bag_s
+                    + ((t1 - t0).as_secs_f64()
+                        - mb.timings.spectrum_s
+                        - mb.timings.sihks_s
+                        - mb.timings.bag_s)
+                        .max(0.0),
+                search_s: (t2 - t1).as_secs_f64(),
+                total_s: (t2 - t0).as_secs_f64(),
+            },
+        })
+    }
+
+    /// Loads a mesh file and ranks the library for it; with `exclude_self` set, hits whose
+    /// source is this file are dropped.
+    pub fn search_file(&self, path: &Path, k: usize) -> Result<QueryResult, QueryError> {
+        let t0 = Instant::now();
+        let (mesh, _report) = heatseek_mesh::load(path)?;
+        let load_s = t0.elapsed().as_secs_f64();
+        let exclusion = Exclusion {
+            paths: Vec::new(),
+            source: self.options.exclude_self.then(|| path.to_path_buf()),
+        };
+        let mut r = self.search_mesh(&mesh, k, &exclusion)?;
+        r.query = Some(path.display().to_string());
+        r.timings.load_s = load_s;
+        r.timings.total_s += load_s;
+        Ok(r)
+    }
+
+    /// [`Searcher::search_file`] for many files in parallel (rayon); results in input order.
+    pub fn search_many<P: AsRef<Path> + Sync>(
+        &self,
+        paths: &[P],
+        k: usize,
+    ) -> Vec<Result<QueryResult, QueryError>> {
+        paths
+            .par_iter()
+            .map(|p| self.search_file(p.as_ref(), k))
+            .collect()
+    }
+}

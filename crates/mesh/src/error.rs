@@ -23,6 +23,16 @@ pub enum Location {
     },
 }
 
+impl Location {
+    /// `"line 4: "` and the like; empty for [`Location::File`] (the path says it all).
+    fn prefix(&self) -> String {
+        match self {
+            Location::File => String::new(),
+            other => format!("{other}: "),
+        }
+    }
+}
+
 impl fmt::Display for Location {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -117,7 +127,7 @@ pub enum MeshError {
         source: std::io::Error,
     },
     /// The content is not a usable mesh.
-    #[error("{}: {at}: {problem}", path.display())]
+    #[error("{}: {}{problem}", path.display(), at.prefix())]
     Invalid {
         /// The file (`<bytes>` when read from memory).
         path: PathBuf,

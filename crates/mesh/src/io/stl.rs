@@ -17,7 +17,12 @@ pub(crate) fn is_binary(data: &[u8]) -> bool {
             return true;
         }
     }
-    !data.trim_ascii_start().starts_with(b"solid")
+    // ASCII STL starts with `solid` and is text; binary headers sometimes start with
+    // `solid` too, but their triangle data is not printable.
+    let looks_text = data[..data.len().min(1024)]
+        .iter()
+        .all(|&b| b.is_ascii_graphic() || b.is_ascii_whitespace());
+    !(data.trim_ascii_start().starts_with(b"solid") && looks_text)
 }
 
 /// Reads STL, choosing ASCII or binary by [`is_binary`].

@@ -1,0 +1,108 @@
+//! heatseek-spectral against the Python reference (libigl + scipy eigsh) on the three
+//! reference poses: ../shared/data/reference/{cat,horse,lion}-reference.json.
+
+use heatseek_mesh::TriMesh;
+use heatseek_spectral::{eigs_with_stats, laplacian, quality, EigOptions, MassKind};
+
+/// Minimal OBJ reader in file vertex order (what refpy's `load_obj` does: fan triangulation,
+/// no welding), so vertex ids and the Laplacian are the reference's.
+fn read_obj(path: &std::path::Path) -> TriMesh {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut m = TriMesh::default();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let p: Vec<f64> = it.take(3).map(|x| x.parse().unwrap()).collect();
+                m.positions.push([p[0], p[1], p[2]]);
+            }
+            Some("f") => {
+                let n = m.positions.len() as i64;
+                let idx: Vec<u32> = it
+                    .map(|t| {
+                        let i: i64 = t.split('/').next().unwrap().parse().unwrap();
+                        (if i > 0 { i - 1 } else { n + i }) as u32
+                    })
+                    .collect();
+                for j in 1..idx.len() - 1 {
+                    m.faces.push([idx[0], idx[j], idx[j + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    m
+}
+
+fn reference(class: &str) -> serde_json::Value {
+    let p = heatseek_suite::shared_data().join(format!("reference/{class}-reference.json"));
+    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn check(class: &str) {
+    let mesh = read_obj(&heatseek_suite::pose(class, "reference"));
+    let refj = reference(class);
+    assert_eq!(
+        refj["checks"]["n_vertices"].as_u64().unwrap() as usize,
+        mesh.vertex_count()
+    );
+    for (backend, kind) in [
+        ("igl-bary", MassKind::Barycentric),
+        ("igl", MassKind::Voronoi),
+    ] {
+        let want: Vec<f64> = refj["backends"][backend]["eigenvalues"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(want.len(), 100);
+        let lap = laplacian(&mesh, kind);
+        let (ep, stats) = eigs_with_stats(&lap, 100, &EigOptions::default()).unwrap();
+        assert!(!stats.dense);
+        assert_eq!(ep.values.len(), 100);
+        let floor = 1e-6 * want[99];
+        let mut worst = 0.0f64;
+        for i in 0..100 {
+            if want[i] >= floor {
+                let rel = (ep.values[i] - want[i]).abs() / want[i];
+                worst = worst.max(rel);
+                assert!(
+                    rel <= 1e-8,
+                    "{class}/{backend}: λ_{i} = {} vs reference {} (rel {rel:e})",
+                    ep.values[i],
+                    want[i]
+                );
+            } else {
+                assert!(
+                    ep.values[i] < floor,
+                    "{class}/{backend}: λ_{i} = {}",
+                    ep.values[i]
+                );
+            }
+        }
+        let q = quality(&lap, &ep);
+        eprintln!(
+            "{class}/{backend}: max rel diff {worst:.2e}, {q:?}, restarts {}, applications {}",
+            stats.restarts, stats.operator_applications
+        );
+        assert!(q.residual <= 1e-10, "{class}/{backend}: {q:?}");
+        assert!(q.orthogonality <= 1e-10, "{class}/{backend}: {q:?}");
+    }
+}
+
+#[test]
+fn cat_matches_reference() {
+    check("cat");
+}
+
+#[test]
+fn horse_matches_reference() {
+    check("horse");
+}
+
+#[test]
+fn lion_matches_reference() {
+    check("lion");
+}

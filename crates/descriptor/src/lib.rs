@@ -33,8 +33,8 @@ pub use signature::{
     hks, hks_curves, sihks, Derivative, Descriptors, HksParams, SiHksParams, VertexCurves,
 };
 pub use spectrum::{
-    spectrum, spectrum_from_eigenpairs, ComponentSpectrum, ShapeSpectrum, SpectrumParams,
-    DEFAULT_MIN_COMPONENT_VERTICES,
+    spectrum, spectrum_from_eigenpairs, whole_eigenspaces, ComponentSpectrum, ShapeSpectrum,
+    SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEGENERATE_GAP_REL,
 };
 pub use window::{
     band, band_alpha, choose_window, weyl_band, window_fit, TauWindow, WindowFit, BAND_HI_DECAY,

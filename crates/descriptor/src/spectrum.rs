@@ -20,18 +20,19 @@ use crate::DescriptorError;
 ///
 /// Why 50: a part that small has at most 50 eigenpairs, its SI-HKS is built from a
 /// handful of modes and is dominated by how it happens to be triangulated, and such parts
-/// in real data are mostly debris (loose triangles, screws, floating scan fragments). On an
-/// icosphere, the SI-HKS of the 42-vertex sphere differs from the 2562-vertex sphere's by
-/// more than the typical difference between two vertices of the cat (see the
-/// `small_sphere_resolution` test, which prints the numbers), while at 162 vertices it is
-/// already much closer. 50 keeps the 162-vertex level and drops the 42-vertex one.
+/// in real data are mostly debris (loose triangles, screws, floating scan fragments).
+/// Measured (`small_sphere_resolution` in `tests/disjoint.rs`): the mean SI-HKS of an
+/// icosphere against the 642-vertex one differs by 0.39 at 12 vertices, 0.19 at 42 and
+/// 0.06 at 162 (relative); 0.19 is already as far as two random vertices of the cat are
+/// from each other (0.2–0.3, the pose test). 50 drops the 42-vertex level and keeps 162.
 pub const DEFAULT_MIN_COMPONENT_VERTICES: usize = 50;
 
 /// How a mesh's eigenpairs are computed. Serialised into the index.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SpectrumParams {
-    /// Eigenpairs per component (capped at the component's vertex count). 100 by default:
+    /// Eigenpairs per component, capped at the component's vertex count and trimmed so no
+    /// degenerate eigenspace is cut ([`whole_eigenspaces`]). 100 by default:
     /// the paper's and refpy's choice; more pairs extend the informative τ band to smaller t.
     pub k: usize,
     /// Lumped mass matrix (barycentric by default, as `igl-bary`).
@@ -210,13 +211,16 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
             continue;
         }
         let lap = lap.expect("checked above");
+        // One pair beyond k tells whether the k-th sits inside a degenerate eigenspace.
         let k = params.k.min(nc);
-        let pairs = eigs(&lap, k, &opts).map_err(|source| DescriptorError::Spectral {
-            component: ci,
-            vertices: nc,
-            source,
-        })?;
-        components.push(component_from_pairs(vertices, &pairs, area));
+        let pairs =
+            eigs(&lap, (k + 1).min(nc), &opts).map_err(|source| DescriptorError::Spectral {
+                component: ci,
+                vertices: nc,
+                source,
+            })?;
+        let keep = whole_eigenspaces(&pairs.values, k);
+        components.push(component_from_pairs(vertices, &pairs, keep, area));
     }
     Ok(ShapeSpectrum {
         n_vertices: n,
@@ -225,16 +229,47 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
     })
 }
 
-fn component_from_pairs(vertices: Vec<u32>, pairs: &Eigenpairs, area: f64) -> ComponentSpectrum {
+/// Relative gap below which two eigenvalues count as one eigenspace (see
+/// [`whole_eigenspaces`]). Rounding splits exact degeneracies by ~1e-14 relative.
+pub const DEGENERATE_GAP_REL: f64 = 1e-6;
+
+/// How many of the ascending `values` to keep so that no eigenspace is cut: the largest
+/// `m ≤ k` with a real gap between `values[m-1]` and `values[m]` (all of them when
+/// `values.len() ≤ k`, i.e. the whole spectrum).
+///
+/// Why: a symmetric part (sphere, box, cylinder — common in CAD data) has degenerate
+/// eigenvalues, and when the k-th pair falls inside such a cluster the truncated HKS
+/// Σ_{i<k} e^{−λ_i t} φ_i² depends on which basis of the eigenspace the solver happened
+/// to return — a rounding accident. Measured: the 162-vertex icosphere has a 5-fold
+/// eigenvalue at indices 96..=100; cut at k = 100, the sphere scaled by 2 about another
+/// centre changed its SI-HKS by 2.4e-3 (rounding picked another basis); trimmed to 96
+/// pairs, by 2e-8 (`tests/disjoint.rs`).
+pub fn whole_eigenspaces(values: &[f64], k: usize) -> usize {
+    if values.len() <= k {
+        return values.len();
+    }
+    let gap = |m: usize| {
+        let (a, b) = (values[m - 1], values[m]);
+        b - a > DEGENERATE_GAP_REL * b.abs().max(a.abs())
+    };
+    (1..=k).rev().find(|&m| gap(m)).unwrap_or(k)
+}
+
+fn component_from_pairs(
+    vertices: Vec<u32>,
+    pairs: &Eigenpairs,
+    keep: usize,
+    area: f64,
+) -> ComponentSpectrum {
     let nc = pairs.vectors.nrows();
-    let k = pairs.vectors.ncols();
+    let k = keep.min(pairs.vectors.ncols());
     let mut vectors = Vec::with_capacity(nc * k);
     for j in 0..k {
         vectors.extend_from_slice(pairs.vectors.col_as_slice(j));
     }
     ComponentSpectrum {
         vertices,
-        values: pairs.values.clone(),
+        values: pairs.values[..k].to_vec(),
         vectors,
         area,
         too_small: false,
@@ -261,5 +296,20 @@ pub fn spectrum_from_eigenpairs(
             too_small: false,
         }],
         vertex_area,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eigenspaces_are_kept_whole() {
+        let v = [0.0, 1.0, 2.0, 2.0 + 1e-14, 2.0, 3.0];
+        assert_eq!(whole_eigenspaces(&v, 3), 2); // index 2..=4 is one eigenspace
+        assert_eq!(whole_eigenspaces(&v, 5), 5);
+        assert_eq!(whole_eigenspaces(&v, 2), 2);
+        assert_eq!(whole_eigenspaces(&v, 6), 6);
+        assert_eq!(whole_eigenspaces(&v[..3], 5), 3);
     }
 }

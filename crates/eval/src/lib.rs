@@ -19,3 +19,4 @@
 pub mod metrics;
 pub mod plots;
 pub mod report;
+pub mod runner;

@@ -1,0 +1,1054 @@
+//! The evaluation runner: here is a labelled collection, give me a retrieval report.
+//!
+//! Two protocols, each with heatseek's SI-HKS bags and a plain-HKS baseline built from
+//! **the same eigenpairs** (every mesh is eigensolved exactly once per run):
+//!
+//! 1. **Leave-one-out** (`loo`): the collection is indexed once; every shape is a query
+//!    against all the others (itself excluded). K = class size − 1.
+//! 2. **Variants** (`variants`, SHREC 2010 style): every collection shape is transformed by
+//!    every requested variant kind at every strength ([`VariantMaker`]); each variant is a
+//!    query; the database is the collection plus all variants, excluding for each query
+//!    the shapes with its own source and kind (itself and its siblings at other strengths).
+//!    K = the query's class members left after that exclusion.
+//!
+//! What is built like the product does it: the τ window is chosen from the collection's
+//! spectra with the index's promised scale margin (`heatseek index`), the vocabulary is
+//! trained on the collection's descriptors, and every mesh's bag comes from
+//! [`Index::bag_for_descriptors`] — the function ingest and query share. Variants are
+//! described with that index unchanged, as `heatseek add` / `heatseek query` would.
+//!
+//! The baseline ("HKS"): h(x, t) at [`EvalOptions::hks_times`] times log-spaced over the
+//! collection's informative τ band (where the library's heat diffusion is informative),
+//! log-transformed per coordinate (h spans orders of magnitude across t; k-means on raw
+//! values would see only the smallest t), vocabulary and bags with the same index code
+//! and sizes. It is not scale-invariant: that is the point of the comparison.
+//!
+//! Ranking is an exact scan with the index's distance (L1 by default); the databases here
+//! are small enough that a scan is faster than building any search structure.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use heatseek_descriptor::{
+    band, choose_window, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
+};
+use heatseek_index::{distance, BagTimings, Described, Index, IndexParams, Vocabulary};
+use heatseek_mesh::TriMesh;
+use rand::seq::index::sample;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::{query_metrics, rank_by_distance};
+use crate::report::{MethodResult, ProtocolReport, QueryRecord, Report, StageTime};
+
+/// Mesh file extensions a collection scan picks up.
+pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
+
+/// The methods compared, heatseek's own first.
+pub const METHODS: [&str; 2] = ["SI-HKS", "HKS"];
+
+/// One labelled shape of a collection.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LabelledShape {
+    /// Path relative to the collection root, '/' separated (the report's name for it).
+    pub path: String,
+    /// Class label.
+    pub class: String,
+    /// The file on disk.
+    pub file: PathBuf,
+}
+
+/// Makes variants of a mesh. Implemented by the variants module; tests use simple ones.
+pub trait VariantMaker: Sync {
+    /// Every kind this maker knows, in report order.
+    fn kinds(&self) -> Vec<String>;
+    /// The variant of `mesh` (collection shape `source`) of `kind` at `strength` (1..=5),
+    /// deterministic in `seed`. `Err` when the kind does not apply to this shape (for
+    /// example articulation without a known skeleton) or generation failed.
+    fn make(
+        &self,
+        mesh: &TriMesh,
+        source: &LabelledShape,
+        kind: &str,
+        strength: u8,
+        seed: u64,
+    ) -> Result<TriMesh, String>;
+}
+
+/// Progress callback: (stage, done, total). Called from worker threads.
+pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
+
+/// What to run and how.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalOptions {
+    /// Descriptor, vocabulary and distance settings; the τ window is (re)chosen from the
+    /// collection unless `keep_window`.
+    pub params: IndexParams,
+    /// Keep `params.descriptor.sihks.window` as given (e.g. from an existing index).
+    pub keep_window: bool,
+    /// Run protocol 1 (leave-one-out).
+    pub leave_one_out: bool,
+    /// Variant kinds for protocol 2 (empty: protocol 2 is not run).
+    pub kinds: Vec<String>,
+    /// Strengths for protocol 2.
+    pub strengths: Vec<u8>,
+    /// Seed of the variants.
+    pub seed: u64,
+    /// Number of HKS times of the baseline (0: no baseline).
+    pub hks_times: usize,
+    /// Hits per query kept in the report.
+    pub top: usize,
+    /// Worker threads (0: rayon's default).
+    pub jobs: usize,
+    /// The command line, for the report.
+    pub command: String,
+    /// The collection as given, for the report.
+    pub collection: String,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        Self {
+            params: IndexParams::default(),
+            keep_window: false,
+            leave_one_out: true,
+            kinds: Vec::new(),
+            strengths: (1..=5).collect(),
+            seed: 1,
+            hks_times: 6,
+            top: 5,
+            jobs: 0,
+            command: String::new(),
+            collection: String::new(),
+        }
+    }
+}
+
+/// Why an evaluation could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// Reading the collection folder failed.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The folder or file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Too few usable shapes to evaluate anything.
+    #[error("{0}")]
+    NotEnough(String),
+    /// The vocabulary could not be trained.
+    #[error("vocabulary ({method}): {source}")]
+    Vocabulary {
+        /// SI-HKS or HKS.
+        method: String,
+        /// The index crate's error.
+        source: heatseek_index::VocabError,
+    },
+    /// The options make no sense.
+    #[error("{0}")]
+    Options(String),
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    Pool(String),
+}
+
+/// Finds the mesh files under `root` (sorted by path) and labels each by its first folder
+/// under the root (`cat/cat-01.obj` → `cat`); a file directly in the root is labelled by its
+/// name without a trailing number (`horse-03.obj` → `horse`).
+pub fn scan_collection(root: &Path) -> Result<Vec<LabelledShape>, EvalError> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let rd = std::fs::read_dir(&dir).map_err(|source| EvalError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        for e in rd {
+            let e = e.map_err(|source| EvalError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let ext = p
+                .extension()
+                .map(|x| x.to_string_lossy().to_ascii_lowercase())
+                .unwrap_or_default();
+            if !MESH_EXTENSIONS.contains(&ext.as_str()) {
+                continue;
+            }
+            let rel = p.strip_prefix(root).unwrap_or(&p);
+            let parts: Vec<String> = rel
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                .collect();
+            let class = if parts.len() > 1 {
+                parts[0].clone()
+            } else {
+                class_from_stem(&p)
+            };
+            out.push(LabelledShape {
+                path: parts.join("/"),
+                class,
+                file: p,
+            });
+        }
+    }
+    out.sort_by(|a, b| a.path.cmp(&b.path));
+    Ok(out)
+}
+
+/// `horse-03` → `horse`, `ball_on_stand_2` → `ball_on_stand`, `cat` → `cat`.
+pub fn class_from_stem(p: &Path) -> String {
+    let stem = p
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let t = stem.trim_end_matches(|c: char| c.is_ascii_digit());
+    let t = t.trim_end_matches(['-', '_', '.', ' ']);
+    if t.is_empty() {
+        stem
+    } else {
+        t.to_string()
+    }
+}
+
+/// One mesh's bags (one per method), and what the report says about it.
+#[derive(Clone, Debug)]
+struct Bagged {
+    bags: Vec<Vec<f32>>,
+    fits_window: bool,
+}
+
+/// Per-mesh stage times, summed over meshes (thread-seconds).
+#[derive(Default)]
+struct Sums {
+    generate: f64,
+    spectrum: f64,
+    descriptors: f64,
+    bags: f64,
+}
+
+/// The two "libraries" built from the collection: SI-HKS index and HKS baseline.
+struct Libraries {
+    index: Index,
+    hks: Option<(HksParams, Vocabulary)>,
+}
+
+impl Libraries {
+    fn methods(&self) -> usize {
+        1 + self.hks.is_some() as usize
+    }
+
+    /// Bags of one spectrum for every method (the spectrum is used once for all).
+    fn bag(&self, s: &ShapeSpectrum, sums: &Mutex<Sums>) -> Result<Bagged, String> {
+        let t0 = Instant::now();
+        let si = sihks(s, &self.index.params.descriptor.sihks);
+        let hk = self.hks.as_ref().map(|(p, _)| log_hks(hks(s, p)));
+        let t1 = Instant::now();
+        let described = Described {
+            descriptors: si,
+            band: band(s),
+            components: s.components.len() as u32,
+            timings: BagTimings::default(),
+        };
+        let mb = self
+            .index
+            .bag_for_descriptors(&described)
+            .map_err(|e| e.to_string())?;
+        let mut bags = vec![mb.bag];
+        if let (Some((_, voc)), Some(h)) = (&self.hks, hk) {
+            bags.push(
+                voc.bag_rows(&h.values, &h.vertex_area)
+                    .map_err(|e| e.to_string())?,
+            );
+        }
+        let t2 = Instant::now();
+        let mut g = sums.lock().expect("sums");
+        g.descriptors += (t1 - t0).as_secs_f64();
+        g.bags += (t2 - t1).as_secs_f64();
+        Ok(Bagged {
+            bags,
+            fits_window: mb.fits_window,
+        })
+    }
+}
+
+/// ln h per coordinate (h > 0 on valid rows); invalid rows (components too small to have
+/// a spectrum) get zero area so they weigh nothing.
+fn log_hks(mut d: Descriptors) -> Descriptors {
+    let dim = d.dim;
+    for v in 0..d.vertex_area.len() {
+        let row = &mut d.values[v * dim..(v + 1) * dim];
+        let ok = d.valid.get(v).copied().unwrap_or(true) && row.iter().all(|&x| x > 0.0);
+        if ok {
+            for x in row.iter_mut() {
+                *x = x.ln();
+            }
+        } else {
+            row.iter_mut().for_each(|x| *x = 0.0);
+            d.vertex_area[v] = 0.0;
+        }
+    }
+    d
+}
+
+/// The vocabulary's training sample: every shape weighs the same (its vertex areas
+/// normalised to sum 1), rows of invalid or zero-area vertices are left out, and when the
+/// collection has more than `cap` rows each shape keeps a seeded random share
+/// proportional to its size (weights scaled up to compensate).
+pub fn training_sample(descs: &[&Descriptors], cap: usize, seed: u64) -> (Vec<f32>, Vec<f64>) {
+    let dim = descs.first().map(|d| d.dim).unwrap_or(0);
+    let usable: Vec<Vec<usize>> = descs
+        .iter()
+        .map(|d| {
+            (0..d.vertex_area.len())
+                .filter(|&v| d.vertex_area[v] > 0.0 && d.valid.get(v).copied().unwrap_or(true))
+                .collect()
+        })
+        .collect();
+    let total: usize = usable.iter().map(Vec::len).sum();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut values = Vec::new();
+    let mut weights = Vec::new();
+    for (d, rows) in descs.iter().zip(&usable) {
+        if rows.is_empty() {
+            continue;
+        }
+        let area: f64 = rows.iter().map(|&v| d.vertex_area[v]).sum();
+        let keep = if total > cap {
+            ((cap as f64 * rows.len() as f64 / total as f64).ceil() as usize).clamp(1, rows.len())
+        } else {
+            rows.len()
+        };
+        let picked: Vec<usize> = if keep == rows.len() {
+            rows.clone()
+        } else {
+            let mut idx = sample(&mut rng, rows.len(), keep).into_vec();
+            idx.sort_unstable();
+            idx.into_iter().map(|i| rows[i]).collect()
+        };
+        let boost = rows.len() as f64 / picked.len() as f64;
+        for v in picked {
+            values.extend_from_slice(d.row(v));
+            weights.push(d.vertex_area[v] / area * boost);
+        }
+    }
+    debug_assert_eq!(values.len(), weights.len() * dim);
+    (values, weights)
+}
+
+/// A shape in a protocol database: its bags and what the exclusion rule needs.
+struct Entry {
+    path: String,
+    class: String,
+    source: usize,
+    kind: Option<String>,
+    strength: Option<u8>,
+    bagged: Bagged,
+}
+
+fn seed_for(seed: u64, source: usize, kind: usize, strength: u8) -> u64 {
+    // splitmix64 over the tuple: independent, reproducible streams per variant.
+    let mut z = seed
+        ^ (source as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (kind as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (strength as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Runs the protocols on `shapes` and returns the report (not yet written; see
+/// [`crate::report::write`]).
+pub fn run(
+    shapes: &[LabelledShape],
+    opts: &EvalOptions,
+    variants: Option<&dyn VariantMaker>,
+    progress: Option<Progress<'_>>,
+) -> Result<Report, EvalError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs)
+        .build()
+        .map_err(|e| EvalError::Pool(e.to_string()))?;
+    pool.install(|| run_in_pool(shapes, opts, variants, progress))
+}
+
+fn tick(progress: Option<Progress<'_>>, stage: &str, done: &AtomicUsize, total: usize) {
+    let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+    if let Some(p) = progress {
+        p(stage, d, total);
+    }
+}
+
+fn run_in_pool(
+    shapes: &[LabelledShape],
+    opts: &EvalOptions,
+    variants: Option<&dyn VariantMaker>,
+    progress: Option<Progress<'_>>,
+) -> Result<Report, EvalError> {
+    let run_start = Instant::now();
+    let mut timings: Vec<StageTime> = Vec::new();
+    let mut notes: Vec<String> = Vec::new();
+    let mut skipped: Vec<(String, String)> = Vec::new();
+    let stage = |timings: &mut Vec<StageTime>, name: &str, t: Instant, items: usize| {
+        timings.push(StageTime {
+            stage: name.to_string(),
+            seconds: t.elapsed().as_secs_f64(),
+            items,
+        });
+    };
+    if !opts.kinds.is_empty() && variants.is_none() {
+        return Err(EvalError::Options(
+            "variant kinds were requested but no variant generator was given".into(),
+        ));
+    }
+    if let Some(vm) = variants {
+        let known = vm.kinds();
+        for k in &opts.kinds {
+            if !known.contains(k) {
+                return Err(EvalError::Options(format!(
+                    "unknown variant kind {k:?}; known: {}",
+                    known.join(", ")
+                )));
+            }
+        }
+    }
+
+    // 1. Load the collection.
+    let t = Instant::now();
+    let done = AtomicUsize::new(0);
+    let loaded: Vec<Result<TriMesh, String>> = shapes
+        .par_iter()
+        .map(|s| {
+            let r = heatseek_mesh::load(&s.file)
+                .map(|(m, _)| m)
+                .map_err(|e| e.to_string());
+            tick(progress, "load", &done, shapes.len());
+            r
+        })
+        .collect();
+    stage(&mut timings, "load collection", t, shapes.len());
+
+    // 2. Eigenpairs of the collection (kept until the libraries are built).
+    let t = Instant::now();
+    let done = AtomicUsize::new(0);
+    let spectra: Vec<Result<ShapeSpectrum, String>> = loaded
+        .par_iter()
+        .map(|m| {
+            let r = match m {
+                Ok(m) => spectrum(m, &opts.params.descriptor.spectrum).map_err(|e| e.to_string()),
+                Err(e) => Err(e.clone()),
+            };
+            tick(progress, "eigenpairs (collection)", &done, shapes.len());
+            r
+        })
+        .collect();
+    stage(&mut timings, "eigenpairs (collection)", t, shapes.len());
+
+    let mut kept: Vec<(usize, ShapeSpectrum)> = Vec::new();
+    let mut meshes: Vec<TriMesh> = Vec::new();
+    for (i, (s, m)) in spectra.into_iter().zip(loaded).enumerate() {
+        match (s, m) {
+            (Ok(s), Ok(m)) => {
+                kept.push((i, s));
+                meshes.push(m);
+            }
+            (Err(e), _) => skipped.push((shapes[i].path.clone(), e)),
+            (Ok(_), Err(e)) => skipped.push((shapes[i].path.clone(), e)),
+        }
+    }
+    if kept.len() < 2 {
+        return Err(EvalError::NotEnough(format!(
+            "{} usable shapes of {}: need at least 2",
+            kept.len(),
+            shapes.len()
+        )));
+    }
+
+    // 3. The τ window, the vocabularies (SI-HKS through the index, HKS baseline).
+    let t = Instant::now();
+    let bands: Vec<(f64, f64)> = kept.iter().map(|(_, s)| band(s)).collect();
+    let mut params = opts.params.clone();
+    if !opts.keep_window {
+        params.descriptor.sihks.window = choose_window(
+            &bands,
+            params.scale_range,
+            params.descriptor.sihks.window.step,
+        );
+    }
+    let si_descs: Vec<Descriptors> = kept
+        .par_iter()
+        .map(|(_, s)| sihks(s, &params.descriptor.sihks))
+        .collect();
+    let (samples, weights) = training_sample(
+        &si_descs.iter().collect::<Vec<_>>(),
+        params.sample_cap,
+        params.seed,
+    );
+    let dim = si_descs[0].dim;
+    let si_voc = Vocabulary::train(&samples, dim, &weights, params.vocab_size, params.seed)
+        .map_err(|source| EvalError::Vocabulary {
+            method: METHODS[0].into(),
+            source,
+        })?;
+    drop(si_descs);
+    let hks_lib = if opts.hks_times > 0 {
+        let lo = bands
+            .iter()
+            .map(|b| b.0)
+            .filter(|x| x.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let hi = bands
+            .iter()
+            .map(|b| b.1)
+            .filter(|x| x.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
+        let span = TauWindow {
+            min: lo,
+            max: hi,
+            step: params.descriptor.sihks.window.step,
+        };
+        let hp = HksParams::log_spaced(&span, params.descriptor.sihks.alpha, opts.hks_times);
+        let hd: Vec<Descriptors> = kept.par_iter().map(|(_, s)| log_hks(hks(s, &hp))).collect();
+        let (samples, weights) = training_sample(
+            &hd.iter().collect::<Vec<_>>(),
+            params.sample_cap,
+            params.seed,
+        );
+        let voc = Vocabulary::train(
+            &samples,
+            hp.times.len(),
+            &weights,
+            params.vocab_size,
+            params.seed,
+        )
+        .map_err(|source| EvalError::Vocabulary {
+            method: METHODS[1].into(),
+            source,
+        })?;
+        Some((hp, voc))
+    } else {
+        None
+    };
+    let libs = Libraries {
+        index: Index {
+            params: params.clone(),
+            vocabulary: si_voc,
+            shapes: Vec::new(),
+            skipped: Vec::new(),
+            idf: Vec::new(),
+        },
+        hks: hks_lib,
+    };
+    stage(&mut timings, "window + vocabularies", t, kept.len());
+
+    // 4. Bags of the collection.
+    let t = Instant::now();
+    let sums = Mutex::new(Sums::default());
+    let coll_bags: Vec<Result<Bagged, String>> =
+        kept.par_iter().map(|(_, s)| libs.bag(s, &sums)).collect();
+    // Release the eigenvectors (the bulk of the memory) as soon as the bags exist.
+    let kept_ids: Vec<usize> = kept.into_iter().map(|(i, _)| i).collect();
+    let mut collection: Vec<Entry> = Vec::new();
+    let mut coll_mesh: Vec<TriMesh> = Vec::new();
+    for (i, (b, m)) in kept_ids.into_iter().zip(coll_bags.into_iter().zip(meshes)) {
+        match b {
+            Ok(b) => {
+                collection.push(Entry {
+                    path: shapes[i].path.clone(),
+                    class: shapes[i].class.clone(),
+                    source: i,
+                    kind: None,
+                    strength: None,
+                    bagged: b,
+                });
+                coll_mesh.push(m);
+            }
+            Err(e) => skipped.push((shapes[i].path.clone(), e)),
+        }
+    }
+    stage(
+        &mut timings,
+        "descriptors + bags (collection)",
+        t,
+        collection.len(),
+    );
+
+    let mut classes: BTreeMap<String, usize> = BTreeMap::new();
+    for e in &collection {
+        *classes.entry(e.class.clone()).or_default() += 1;
+    }
+    let out_of_window = collection.iter().filter(|e| !e.bagged.fits_window).count();
+    if out_of_window > 0 {
+        notes.push(format!(
+            "{out_of_window} collection shapes have a τ band outside the window (bags unreliable)"
+        ));
+    }
+
+    let methods = libs.methods();
+    let idf: Vec<Vec<f32>> = (0..methods)
+        .map(|m| {
+            distance::idf(
+                collection.iter().map(|e| e.bagged.bags[m].as_slice()),
+                params.vocab_size,
+            )
+        })
+        .collect();
+    let mut protocols = Vec::new();
+
+    // Protocol 1: leave-one-out.
+    if opts.leave_one_out {
+        let t = Instant::now();
+        let queries: Vec<usize> = (0..collection.len()).collect();
+        let p = rank_protocol(
+            &collection,
+            &collection,
+            &queries,
+            |q, j| q == j,
+            &params,
+            &idf,
+            opts.top,
+            methods,
+        );
+        protocols.push(ProtocolReport {
+            id: "loo".into(),
+            title: "Protocol 1: leave-one-out".into(),
+            description: "Every collection shape queries the rest of the collection (itself excluded); K = class size − 1.".into(),
+            database: collection.len(),
+            methods: p,
+        });
+        stage(
+            &mut timings,
+            "rank + metrics (protocol 1)",
+            t,
+            collection.len(),
+        );
+    }
+
+    // Protocol 2: variants.
+    if let (Some(vm), false) = (variants, opts.kinds.is_empty()) {
+        let all_kinds = vm.kinds();
+        let kind_ids: Vec<usize> = opts
+            .kinds
+            .iter()
+            .map(|k| all_kinds.iter().position(|x| x == k).expect("checked"))
+            .collect();
+        let mut jobs: Vec<(usize, usize, u8)> = Vec::new(); // (collection entry, kind id, strength)
+        for ci in 0..collection.len() {
+            for &k in &kind_ids {
+                for &s in &opts.strengths {
+                    jobs.push((ci, k, s));
+                }
+            }
+        }
+        let t = Instant::now();
+        let done = AtomicUsize::new(0);
+        let failures = AtomicUsize::new(0);
+        let fail_msgs = Mutex::new(Vec::<String>::new());
+        let results: Vec<Option<Entry>> = jobs
+            .par_iter()
+            .map(|&(ci, k, s)| {
+                let src = &collection[ci];
+                let shape = &shapes[src.source];
+                let kind = &all_kinds[k];
+                let seed = seed_for(opts.seed, src.source, k, s);
+                let t0 = Instant::now();
+                let made = vm.make(&coll_mesh[ci], shape, kind, s, seed).and_then(|m| {
+                    heatseek_mesh::clean(m)
+                        .map(|(m, _)| m)
+                        .map_err(|e| e.to_string())
+                });
+                let t1 = Instant::now();
+                let out = made.and_then(|m| {
+                    let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
+                    let t2 = Instant::now();
+                    {
+                        let mut g = sums.lock().expect("sums");
+                        g.generate += (t1 - t0).as_secs_f64();
+                        g.spectrum += (t2 - t1).as_secs_f64();
+                    }
+                    libs.bag(&sp?, &sums)
+                });
+                tick(progress, "variants", &done, jobs.len());
+                match out {
+                    Ok(b) => Some(Entry {
+                        path: format!("{}#{kind}-{s}", src.path),
+                        class: src.class.clone(),
+                        source: src.source,
+                        kind: Some(kind.clone()),
+                        strength: Some(s),
+                        bagged: b,
+                    }),
+                    Err(e) => {
+                        failures.fetch_add(1, Ordering::Relaxed);
+                        let mut g = fail_msgs.lock().expect("msgs");
+                        if g.len() < 20 {
+                            g.push(format!("{} {kind} {s}: {e}", src.path));
+                        }
+                        None
+                    }
+                }
+            })
+            .collect();
+        let variants_made: Vec<Entry> = results.into_iter().flatten().collect();
+        stage(
+            &mut timings,
+            "variants: generate + eigenpairs + bags (wall)",
+            t,
+            jobs.len(),
+        );
+        let nfail = failures.load(Ordering::Relaxed);
+        if nfail > 0 {
+            notes.push(format!(
+                "{nfail} of {} variants could not be made or described; first: {}",
+                jobs.len(),
+                fail_msgs.into_inner().expect("msgs").join("; ")
+            ));
+        }
+        let oow = variants_made
+            .iter()
+            .filter(|e| !e.bagged.fits_window)
+            .count();
+        if oow > 0 {
+            notes.push(format!(
+                "{oow} of {} variants have a τ band outside the index window (their SI-HKS bags are unreliable; the query path would warn)",
+                variants_made.len()
+            ));
+        }
+
+        let t = Instant::now();
+        let n_coll = collection.len();
+        let mut db: Vec<Entry> = collection;
+        db.extend(variants_made);
+        let queries: Vec<usize> = (n_coll..db.len()).collect();
+        let p = rank_protocol(
+            &db,
+            &db,
+            &queries,
+            |q, j| q == j || (db[q].source == db[j].source && db[q].kind == db[j].kind),
+            &params,
+            &idf,
+            opts.top,
+            methods,
+        );
+        protocols.push(ProtocolReport {
+            id: "variants".into(),
+            title: "Protocol 2: variants".into(),
+            description: format!(
+                "Queries: every collection shape transformed by each kind ({}) at strengths {:?}. Database: the collection plus all variants, excluding for each query the shapes with its own source and kind; K = same-class shapes left.",
+                opts.kinds.join(", "),
+                opts.strengths
+            ),
+            database: db.len(),
+            methods: p,
+        });
+        stage(
+            &mut timings,
+            "rank + metrics (protocol 2)",
+            t,
+            queries.len(),
+        );
+    }
+
+    let g = sums.into_inner().expect("sums");
+    timings.push(StageTime {
+        stage: "  of which: variant generation (thread-s)".into(),
+        seconds: g.generate,
+        items: 0,
+    });
+    timings.push(StageTime {
+        stage: "  of which: variant eigenpairs (thread-s)".into(),
+        seconds: g.spectrum,
+        items: 0,
+    });
+    timings.push(StageTime {
+        stage: "  of which: SI-HKS + HKS descriptors, all meshes (thread-s)".into(),
+        seconds: g.descriptors,
+        items: 0,
+    });
+    timings.push(StageTime {
+        stage: "  of which: bags, all meshes (thread-s)".into(),
+        seconds: g.bags,
+        items: 0,
+    });
+    timings.push(StageTime {
+        stage: "total (wall)".into(),
+        seconds: run_start.elapsed().as_secs_f64(),
+        items: 0,
+    });
+
+    let settings = serde_json::json!({
+        "index": params,
+        "hks_times": libs.hks.as_ref().map(|(p, _)| p.times.clone()),
+        "hks_transform": "ln h per coordinate",
+        "kinds": opts.kinds,
+        "strengths": opts.strengths,
+        "seed": opts.seed,
+        "jobs": rayon::current_num_threads(),
+        "vocabulary_trained_on": "the collection (protocol 2 adds variants to that index, as `heatseek add` would)",
+    });
+    Ok(Report {
+        command: opts.command.clone(),
+        collection: opts.collection.clone(),
+        classes,
+        skipped,
+        settings,
+        protocols,
+        timings,
+        notes,
+    })
+}
+
+/// Ranks every query against the database for every method and computes its metrics.
+/// `excluded(q, j)`: whether database entry j is hidden from query q.
+#[allow(clippy::too_many_arguments)]
+fn rank_protocol(
+    queries_from: &[Entry],
+    db: &[Entry],
+    queries: &[usize],
+    excluded: impl Fn(usize, usize) -> bool + Sync,
+    params: &IndexParams,
+    idf: &[Vec<f32>],
+    top: usize,
+    methods: usize,
+) -> Vec<MethodResult> {
+    (0..methods)
+        .map(|m| {
+            let records: Vec<QueryRecord> = queries
+                .par_iter()
+                .map(|&q| {
+                    let qe = &queries_from[q];
+                    let cand: Vec<usize> = (0..db.len()).filter(|&j| !excluded(q, j)).collect();
+                    let dist: Vec<f32> = cand
+                        .iter()
+                        .map(|&j| {
+                            params
+                                .distance
+                                .eval(&qe.bagged.bags[m], &db[j].bagged.bags[m], &idf[m])
+                        })
+                        .collect();
+                    let order = rank_by_distance(&dist);
+                    let ranked: Vec<bool> = order
+                        .iter()
+                        .map(|&o| db[cand[o]].class == qe.class)
+                        .collect();
+                    let relevant = cand.iter().filter(|&&j| db[j].class == qe.class).count();
+                    QueryRecord {
+                        path: qe.path.clone(),
+                        class: qe.class.clone(),
+                        kind: qe.kind.clone(),
+                        strength: qe.strength.map(u32::from),
+                        metrics: query_metrics(&ranked, relevant).ok(),
+                        top: order
+                            .iter()
+                            .take(top)
+                            .map(|&o| {
+                                let e = &db[cand[o]];
+                                (e.path.clone(), e.class.clone(), dist[o])
+                            })
+                            .collect(),
+                    }
+                })
+                .collect();
+            MethodResult::from_queries(METHODS[m], records)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use heatseek_mesh::io::{write, Format};
+    use heatseek_mesh::subdivide::icosphere;
+
+    /// An ellipsoid with semi-axes `axes`, bumped a little per `seed` (a "pose").
+    fn ellipsoid(axes: [f64; 3], seed: u64) -> TriMesh {
+        let mut m = icosphere(3);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let phase: f64 = rand::Rng::random_range(&mut rng, 0.0..6.28);
+        for p in &mut m.positions {
+            let bump = 1.0 + 0.03 * (3.0 * p[0] + phase).sin();
+            for i in 0..3 {
+                p[i] *= axes[i] * bump;
+            }
+        }
+        m
+    }
+
+    /// Two classes (round, long) × 4 poses, written as OBJ under class folders.
+    fn collection(dir: &Path) -> Vec<LabelledShape> {
+        for (class, axes) in [("round", [1.0, 1.0, 0.9]), ("long", [3.0, 0.6, 0.5])] {
+            std::fs::create_dir_all(dir.join(class)).unwrap();
+            for i in 0..4 {
+                let m = ellipsoid(axes, i);
+                write(
+                    &dir.join(class).join(format!("{class}-{i}.obj")),
+                    &m,
+                    Format::Obj,
+                )
+                .unwrap();
+            }
+        }
+        scan_collection(dir).unwrap()
+    }
+
+    /// Scale by 4^(strength-1)... a kind HKS cannot survive and SI-HKS must.
+    struct Scale;
+    impl VariantMaker for Scale {
+        fn kinds(&self) -> Vec<String> {
+            vec!["scale".into(), "broken".into()]
+        }
+        fn make(
+            &self,
+            mesh: &TriMesh,
+            _source: &LabelledShape,
+            kind: &str,
+            strength: u8,
+            _seed: u64,
+        ) -> Result<TriMesh, String> {
+            if kind == "broken" {
+                return Err("does not apply".into());
+            }
+            let f = 4f64.powi(strength as i32 - 1) * 0.5;
+            let mut m = mesh.clone();
+            for p in &mut m.positions {
+                for x in p.iter_mut() {
+                    *x *= f;
+                }
+            }
+            Ok(m)
+        }
+    }
+
+    #[test]
+    fn scans_classes_from_folders_and_names() {
+        let dir = tempfile::tempdir().unwrap();
+        let shapes = collection(dir.path());
+        assert_eq!(shapes.len(), 8);
+        assert_eq!(shapes[0].path, "long/long-0.obj");
+        assert_eq!(shapes[0].class, "long");
+        assert_eq!(class_from_stem(Path::new("horse-03.obj")), "horse");
+        assert_eq!(
+            class_from_stem(Path::new("ball_on_stand_2.off")),
+            "ball_on_stand"
+        );
+        assert_eq!(class_from_stem(Path::new("17.obj")), "17");
+    }
+
+    #[test]
+    fn both_protocols_on_two_classes() {
+        let dir = tempfile::tempdir().unwrap();
+        let shapes = collection(dir.path());
+        let mut opts = EvalOptions {
+            kinds: vec!["scale".into(), "broken".into()],
+            strengths: vec![1, 3],
+            jobs: 2,
+            ..Default::default()
+        };
+        opts.params.vocab_size = 8;
+        opts.params.descriptor.spectrum.k = 30;
+        let r = run(&shapes, &opts, Some(&Scale), None).unwrap();
+        assert_eq!(r.protocols.len(), 2);
+        assert_eq!(r.classes["round"], 4);
+
+        let loo = &r.protocols[0];
+        assert_eq!(loo.database, 8);
+        let si = &loo.methods[0];
+        assert_eq!(si.method, "SI-HKS");
+        assert_eq!(si.queries.len(), 8);
+        // Every query has K = 3 and sees the 7 others.
+        for q in &si.queries {
+            let m = q.metrics.as_ref().unwrap();
+            assert_eq!((m.relevant, m.retrieved), (3, 7));
+            assert!(
+                !q.top.iter().any(|t| t.0 == q.path),
+                "query in its own list"
+            );
+        }
+        // Round and long are easy to tell apart.
+        assert!(si.overall.as_ref().unwrap().map > 0.9, "{:?}", si.overall);
+
+        let var = &loo.methods.len();
+        assert_eq!(*var, 2);
+        let p2 = &r.protocols[1];
+        // 8 originals + 8 × 2 strengths of "scale"; "broken" makes nothing.
+        assert_eq!(p2.database, 8 + 16);
+        assert!(r
+            .notes
+            .iter()
+            .any(|n| n.contains("16 of 32 variants could not")));
+        let si2 = &p2.methods[0];
+        let hk2 = &p2.methods[1];
+        assert_eq!(si2.queries.len(), 16);
+        // A query sees everything except its own source's scale variants (2, itself included):
+        // 24 - 2 = 22; relevant: 4 originals + 3 other sources × 2 = 10... minus none = 3*2+4.
+        for q in &si2.queries {
+            let m = q.metrics.as_ref().unwrap();
+            assert_eq!((m.retrieved, m.relevant), (22, 10));
+            assert_eq!(q.kind.as_deref(), Some("scale"));
+        }
+        assert_eq!(si2.per_kind_strength["scale"].len(), 2);
+        let (s_si, s_hk) = (
+            si2.per_kind_strength["scale"][&3].map,
+            hk2.per_kind_strength["scale"][&3].map,
+        );
+        // Scaled 8x: SI-HKS still separates the classes; HKS does not.
+        assert!(s_si > 0.9, "SI-HKS mAP at 8x: {s_si}");
+        assert!(s_si > s_hk + 0.1, "SI-HKS {s_si} vs HKS {s_hk}");
+        assert!(r
+            .timings
+            .iter()
+            .any(|t| t.stage == "eigenpairs (collection)"));
+    }
+
+    #[test]
+    fn refuses_unknown_kinds_and_tiny_collections() {
+        let dir = tempfile::tempdir().unwrap();
+        let shapes = collection(dir.path());
+        let opts = EvalOptions {
+            kinds: vec!["nope".into()],
+            ..Default::default()
+        };
+        assert!(matches!(
+            run(&shapes, &opts, Some(&Scale), None),
+            Err(EvalError::Options(_))
+        ));
+        let opts = EvalOptions::default();
+        assert!(matches!(
+            run(&shapes[..1], &opts, None, None),
+            Err(EvalError::NotEnough(_))
+        ));
+    }
+
+    #[test]
+    fn training_sample_caps_and_weighs_shapes_equally() {
+        let d = |n: usize, area: f64| Descriptors {
+            dim: 1,
+            values: (0..n).map(|i| i as f32).collect(),
+            vertex_area: vec![area; n],
+            component: vec![0; n],
+            valid: vec![true; n],
+        };
+        let (a, b) = (d(100, 1.0), d(300, 5.0));
+        let (v, w) = training_sample(&[&a, &b], 1000, 1);
+        assert_eq!(v.len(), 400);
+        let wa: f64 = w[..100].iter().sum();
+        let wb: f64 = w[100..].iter().sum();
+        assert!((wa - 1.0).abs() < 1e-9 && (wb - 1.0).abs() < 1e-9);
+        let (v, w) = training_sample(&[&a, &b], 40, 1);
+        assert_eq!(v.len(), 10 + 30);
+        let wb: f64 = w[10..].iter().sum();
+        assert!((wb - 1.0).abs() < 1e-9);
+    }
+}

@@ -1,1 +1,396 @@
-//! placeholder
+//! heatseek-index: here are a library's descriptors, give me words, bags and one file.
+//!
+//! * [`Vocabulary`]: k-means words in descriptor space (k-means++ seeding from a fixed
+//!   seed, Lloyd to convergence or a cap; deterministic whatever the thread count) and the
+//!   soft-quantised, area-weighted bag of features (Shape Google). Nearest words through a
+//!   kiddo k-d tree ([`vocab::WordSearch`]).
+//! * [`Distance`]: L1 (default), L2, tf-idf between bags; [`distance::idf`].
+//! * [`Index`]: parameters, vocabulary, one [`ShapeRecord`] per shape, skipped files, idf;
+//!   [`Index::save`] writes it atomically, [`Index::open`] refuses wrong magic, newer
+//!   versions, checksum mismatches and truncation, each with its own message ([`format`]).
+//! * [`Index::bag_for_mesh`]: THE function that turns a mesh into a bag. Ingest and query
+//!   both call it (through [`describe_mesh`] + [`Index::bag_for_descriptors`]), so a library
+//!   shape given as a query gets a bit-identical bag.
+//!
+//! The k-d tree over the bags is not stored: the query crate builds its search structure
+//! from the bags on open (cheap next to reading them) so the file stays a plain list.
+//!
+//! ```
+//! use heatseek_index::{Vocabulary, Distance};
+//! // 200 two-dimensional samples around two centres.
+//! let mut s = Vec::new();
+//! for i in 0..200 { let c = if i % 2 == 0 { 0.0 } else { 10.0 }; s.extend([c + (i % 7) as f32 * 0.01, c]); }
+//! let voc = Vocabulary::train(&s, 2, &vec![1.0; 200], 2, 7).unwrap();
+//! let bag = voc.bag_rows(&[0.0, 0.0], &[1.0]).unwrap();
+//! assert!((bag.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+//! assert_eq!(Distance::L1.eval(&bag, &bag, &[1.0, 1.0]), 0.0);
+//! ```
+
+pub mod distance;
+pub mod format;
+pub mod vocab;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use heatseek_descriptor::{DescriptorError, Descriptors, Params, TauWindow};
+use heatseek_mesh::TriMesh;
+use serde::{Deserialize, Serialize};
+
+pub use distance::Distance;
+pub use format::FormatError;
+pub use vocab::{VocabError, Vocabulary};
+
+/// The index file's container kind: magic `HSXINDEX`, format version 1.
+pub const INDEX_FORMAT: format::Kind = format::Kind {
+    magic: *b"HSXINDEX",
+    version: 1,
+    oldest: 1,
+    what: "heatseek index",
+};
+
+/// The scale range heatseek promises queries may have relative to the library (DESIGN.md:
+/// 0.01× to 100×); the τ window keeps margin for it.
+pub const DEFAULT_SCALE_RANGE: (f64, f64) = (0.01, 100.0);
+
+/// Every parameter that changes a bag. Stored in the index so a query is always computed
+/// exactly as the library was.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IndexParams {
+    /// Spectrum and SI-HKS settings, including the τ window chosen for the library.
+    pub descriptor: Params,
+    /// Number of words V.
+    pub vocab_size: usize,
+    /// How many descriptors (area-weighted sample across the library) train the words.
+    pub sample_cap: usize,
+    /// Seed of the sample and of k-means++.
+    pub seed: u64,
+    /// Default distance between bags.
+    pub distance: Distance,
+    /// The scale range (relative to the library) the τ window keeps margin for.
+    pub scale_range: (f64, f64),
+}
+
+impl Default for IndexParams {
+    fn default() -> Self {
+        Self {
+            descriptor: Params::default(),
+            vocab_size: 48,
+            sample_cap: 100_000,
+            seed: 0x4845_4154_5345_454b, // "HEATSEEK"
+            distance: Distance::L1,
+            scale_range: DEFAULT_SCALE_RANGE,
+        }
+    }
+}
+
+/// One indexed shape.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShapeRecord {
+    /// Stable id (never reused after a removal).
+    pub id: u32,
+    /// Source path relative to the collection root, '/' separated.
+    pub path: String,
+    /// Class label.
+    pub class: String,
+    /// Vertex count after loading/repair.
+    pub vertices: u32,
+    /// Face count after loading/repair.
+    pub faces: u32,
+    /// Connected components.
+    pub components: u32,
+    /// The bag of features (V numbers summing to 1).
+    pub bag: Vec<f32>,
+    /// The shape's informative τ band (from its spectrum).
+    pub band: (f64, f64),
+    /// Whether that band fits the index's τ window with the promised scale margin.
+    pub fits_window: bool,
+    /// blake3 of the source file's bytes (hex), for incremental re-indexing.
+    pub content_hash: String,
+}
+
+/// A file that could not be indexed, and why.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Skipped {
+    /// Path relative to the collection root (or as given).
+    pub path: String,
+    /// What went wrong (the loader's or solver's message).
+    pub reason: String,
+}
+
+/// A searchable library of shapes: everything a query needs, in one file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Index {
+    /// The parameters that produced every bag.
+    pub params: IndexParams,
+    /// The words.
+    pub vocabulary: Vocabulary,
+    /// One record per indexed shape, sorted by path.
+    pub shapes: Vec<ShapeRecord>,
+    /// Files that were skipped, with reasons.
+    pub skipped: Vec<Skipped>,
+    /// Inverse document frequencies (one per word) for [`Distance::TfIdf`].
+    pub idf: Vec<f32>,
+}
+
+/// Time spent turning one mesh into a bag (seconds).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BagTimings {
+    /// Laplacian + eigensolve.
+    pub spectrum_s: f64,
+    /// SI-HKS from the eigenpairs.
+    pub sihks_s: f64,
+    /// Soft quantisation into the bag.
+    pub bag_s: f64,
+}
+
+/// Descriptors of one mesh plus what the index needs to know about its spectrum.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Described {
+    /// Per-vertex SI-HKS (with vertex areas).
+    pub descriptors: Descriptors,
+    /// Informative τ band of the spectrum.
+    pub band: (f64, f64),
+    /// Connected components the spectrum saw.
+    pub components: u32,
+    /// Spectrum and SI-HKS time.
+    pub timings: BagTimings,
+}
+
+/// The bag of one mesh, as [`Index::bag_for_mesh`] returns it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MeshBag {
+    /// V numbers summing to 1.
+    pub bag: Vec<f32>,
+    /// The mesh's informative τ band.
+    pub band: (f64, f64),
+    /// Whether the band lies inside the index's τ window (if not, the bag is unreliable).
+    pub fits_window: bool,
+    /// When it does not fit: a scale factor that would bring it inside, if any.
+    pub suggested_scale: Option<f64>,
+    /// Connected components.
+    pub components: u32,
+    /// Where the time went.
+    pub timings: BagTimings,
+}
+
+/// Why an index could not be opened, saved, or a bag made.
+#[derive(Debug, thiserror::Error)]
+pub enum IndexError {
+    /// Reading or writing the file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a valid index (wrong magic, newer version, truncated, corrupted).
+    #[error("{path}: {source}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        #[source]
+        source: FormatError,
+    },
+    /// The file decodes but its contents disagree with each other.
+    #[error("{path}: inconsistent index: {reason}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What disagrees.
+        reason: String,
+    },
+    /// Serialising failed (should not happen).
+    #[error("cannot encode the index: {0}")]
+    Encode(String),
+    /// The mesh could not be described (empty, non-finite, eigensolver failure).
+    #[error("{0}")]
+    Descriptor(#[from] DescriptorError),
+    /// The descriptors could not be turned into a bag.
+    #[error("{0}")]
+    Vocab(#[from] VocabError),
+}
+
+/// The one path from a mesh to descriptors: spectrum (per component), its band, SI-HKS.
+/// Equal to `heatseek_descriptor::describe` (which is `sihks(spectrum(..))`), split so the
+/// band comes from the same spectrum. Ingest caches its output; query calls it through
+/// [`Index::bag_for_mesh`].
+pub fn describe_mesh(mesh: &TriMesh, params: &Params) -> Result<Described, DescriptorError> {
+    let t0 = Instant::now();
+    let s = heatseek_descriptor::spectrum(mesh, &params.spectrum)?;
+    let t1 = Instant::now();
+    let band = heatseek_descriptor::band(&s);
+    let components = s.components.len() as u32;
+    let descriptors = heatseek_descriptor::sihks(&s, &params.sihks);
+    let t2 = Instant::now();
+    Ok(Described {
+        descriptors,
+        band,
+        components,
+        timings: BagTimings {
+            spectrum_s: (t1 - t0).as_secs_f64(),
+            sihks_s: (t2 - t1).as_secs_f64(),
+            bag_s: 0.0,
+        },
+    })
+}
+
+/// Whether `band` fits `window` (the descriptor crate's rule), and a suggested rescale.
+pub fn fit(band: (f64, f64), window: &TauWindow, scale_range: (f64, f64)) -> (bool, Option<f64>) {
+    let f = heatseek_descriptor::window_fit(band, window, scale_range);
+    (f.fits, f.suggested_scale)
+}
+
+impl Vocabulary {
+    /// The bag of a mesh's descriptors: soft, area-weighted, sums to 1; vertices flagged
+    /// invalid (too-small components) are left out. See [`Vocabulary::bag_rows`].
+    pub fn bag(&self, d: &Descriptors) -> Result<Vec<f32>, VocabError> {
+        if d.dim != self.dim {
+            return Err(VocabError::Shape(format!(
+                "descriptors of dimension {} for a vocabulary of dimension {}",
+                d.dim, self.dim
+            )));
+        }
+        let valid = (!d.valid.is_empty()).then_some(d.valid.as_slice());
+        self.bag_rows_masked(&d.values, &d.vertex_area, valid)
+    }
+}
+
+impl Index {
+    /// Turns a mesh into a bag with this index's parameters and vocabulary: the one function
+    /// ingest and query share (bit-identical results for the same mesh).
+    pub fn bag_for_mesh(&self, mesh: &TriMesh) -> Result<MeshBag, IndexError> {
+        let d = describe_mesh(mesh, &self.params.descriptor)?;
+        self.bag_for_descriptors(&d)
+    }
+
+    /// The second half of [`Index::bag_for_mesh`]: descriptors (fresh or from the ingest
+    /// cache) to a bag.
+    pub fn bag_for_descriptors(&self, d: &Described) -> Result<MeshBag, IndexError> {
+        let t = Instant::now();
+        let bag = self.vocabulary.bag(&d.descriptors)?;
+        let (fits_window, suggested_scale) =
+            fit(d.band, &self.params.descriptor.sihks.window, (1.0, 1.0));
+        let mut timings = d.timings;
+        timings.bag_s = t.elapsed().as_secs_f64();
+        Ok(MeshBag {
+            bag,
+            band: d.band,
+            fits_window,
+            suggested_scale,
+            components: d.components,
+            timings,
+        })
+    }
+
+    /// Serialises to header + body bytes (what [`Index::save`] writes).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, IndexError> {
+        format::encode(&INDEX_FORMAT, self).map_err(IndexError::Encode)
+    }
+
+    /// Decodes and validates an index from bytes; `path` only names the file in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Index, IndexError> {
+        let (index, _version): (Index, u32) =
+            format::decode(&INDEX_FORMAT, bytes).map_err(|source| IndexError::Format {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        index.validate().map_err(|reason| IndexError::Invalid {
+            path: path.to_path_buf(),
+            reason,
+        })?;
+        Ok(index)
+    }
+
+    /// Opens an index file, refusing wrong magic, newer versions, truncation and checksum
+    /// mismatches with a message that says which.
+    pub fn open(path: &Path) -> Result<Index, IndexError> {
+        let bytes = std::fs::read(path).map_err(|source| IndexError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Saves atomically: temporary file beside `path`, flush, fsync, rename. A failure at
+    /// any point leaves a previous file at `path` unchanged.
+    pub fn save(&self, path: &Path) -> Result<(), IndexError> {
+        self.save_with_fault(path, format::Fault::default())
+    }
+
+    /// [`Index::save`] with an injected write failure (crash-safety tests).
+    #[doc(hidden)]
+    pub fn save_with_fault(&self, path: &Path, fault: format::Fault) -> Result<(), IndexError> {
+        let bytes = self.to_bytes()?;
+        format::write_atomic(path, &bytes, fault).map_err(|source| IndexError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// Recomputes the idf weights from the current bags (after adding or removing shapes).
+    pub fn refresh_idf(&mut self) {
+        self.idf = distance::idf(
+            self.shapes.iter().map(|s| s.bag.as_slice()),
+            self.vocabulary.len(),
+        );
+    }
+
+    /// Shapes per class label, sorted by label.
+    pub fn class_counts(&self) -> Vec<(String, usize)> {
+        let mut m: std::collections::BTreeMap<&str, usize> = Default::default();
+        for s in &self.shapes {
+            *m.entry(s.class.as_str()).or_default() += 1;
+        }
+        m.into_iter().map(|(k, v)| (k.to_string(), v)).collect()
+    }
+
+    /// The shape with this source path, if indexed.
+    pub fn shape_by_path(&self, path: &str) -> Option<&ShapeRecord> {
+        self.shapes.iter().find(|s| s.path == path)
+    }
+
+    /// Checks that the parts agree (bag lengths, finite values, unique ids and paths).
+    pub fn validate(&self) -> Result<(), String> {
+        self.vocabulary.validate().map_err(|e| e.to_string())?;
+        let v = self.vocabulary.len();
+        if v != self.params.vocab_size {
+            return Err(format!(
+                "vocabulary has {v} words, parameters say {}",
+                self.params.vocab_size
+            ));
+        }
+        if self.idf.len() != v || self.idf.iter().any(|x| !x.is_finite()) {
+            return Err(format!("{} idf weights for {v} words", self.idf.len()));
+        }
+        let mut ids = std::collections::BTreeSet::new();
+        let mut paths = std::collections::BTreeSet::new();
+        for s in &self.shapes {
+            if s.bag.len() != v {
+                return Err(format!(
+                    "shape {} has a bag of {} for {v} words",
+                    s.path,
+                    s.bag.len()
+                ));
+            }
+            if s.bag.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                return Err(format!("shape {} has a non-finite or negative bag", s.path));
+            }
+            if !ids.insert(s.id) {
+                return Err(format!("duplicate shape id {}", s.id));
+            }
+            if !paths.insert(s.path.as_str()) {
+                return Err(format!("duplicate shape path {}", s.path));
+            }
+        }
+        Ok(())
+    }
+
+    /// The id the next added shape gets (one past the largest present).
+    pub fn next_id(&self) -> u32 {
+        self.shapes.iter().map(|s| s.id + 1).max().unwrap_or(0)
+    }
+}

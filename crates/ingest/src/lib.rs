@@ -1,1 +1,1018 @@
-//! placeholder
+//! heatseek-ingest: here is a folder of meshes, give me an index.
+//!
+//! The pipeline ([`ingest_dir`] / [`ingest_files`]):
+//!
+//! 1. **Scan** ([`scan_dir`]): every OBJ/OFF/PLY/STL under the root, sorted by relative
+//!    path; the class is the parent folder's path relative to the root, or a `path,class`
+//!    CSV ([`read_labels`]).
+//! 2. **Pass 0** (parallel): read each file once, hash it (blake3), load and repair it,
+//!    and estimate its informative τ band from its components' areas by Weyl's law — so
+//!    the library's τ window is known before any eigensolve
+//!    ([`heatseek_descriptor::choose_window`] with margin for the promised scale range,
+//!    snapped outward to [`WINDOW_SNAP`] so that adding a few similar shapes later keeps
+//!    the same window and therefore the same cache keys).
+//! 3. **Pass 1** (parallel): descriptors per shape through
+//!    [`heatseek_index::describe_mesh`] (the one path query uses too), written to the
+//!    on-disk cache keyed by blake3(file bytes) + the descriptor parameters; a cache hit
+//!    skips the load and the eigensolve. Only an area-weighted sample of at most
+//!    `sample_cap` descriptor rows is kept in memory (weighted reservoir, deterministic).
+//! 4. **Vocabulary**: k-means on the sample.
+//! 5. **Pass 2** (parallel): bags from the cached descriptors, one shape at a time.
+//!
+//! Memory is bounded by the sample, the per-thread working set of one mesh, and one
+//! record (V floats) per shape — not by the library's total vertex count. Without a cache
+//! directory, descriptors are kept in memory between passes (fine for small libraries and
+//! tests; the CLI always has a cache).
+//!
+//! Failures (unreadable, invalid, eigensolver) are recorded with path and reason and
+//! skipped. The result is deterministic: the same files and parameters give a
+//! byte-identical index for any `jobs`, with or without cache hits.
+
+use std::collections::{BTreeMap, BinaryHeap};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use heatseek_descriptor::{choose_window, weyl_band, window_fit, TauWindow};
+use heatseek_index::{
+    describe_mesh, distance, format, Described, Index, IndexError, IndexParams, ShapeRecord,
+    Skipped, Vocabulary,
+};
+use heatseek_mesh::TriMesh;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The chosen window's ends are snapped outward to multiples of this (τ units), so that a
+/// library that grows by a few shapes of similar size keeps its window (and its cache).
+pub const WINDOW_SNAP: f64 = 2.0;
+
+/// Extra τ added on both sides of each Weyl band estimate before choosing the window:
+/// the estimate's lower edge is good to about ±1 τ on the shared meshes (see the
+/// descriptor crate's `weyl_band`); the measured bands are checked after pass 1.
+pub const WEYL_SLACK: f64 = 1.0;
+
+/// File extensions ingest picks up (case-insensitive).
+pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
+
+/// The descriptor cache's container kind.
+const CACHE_FORMAT: format::Kind = format::Kind {
+    magic: *b"HSXDESC\0",
+    version: 1,
+    oldest: 1,
+    what: "heatseek descriptor cache entry",
+};
+
+/// How to ingest.
+#[derive(Clone, Debug)]
+pub struct IngestOptions {
+    /// Bag-changing parameters. `params.descriptor.sihks.window` is replaced by the
+    /// window chosen for the library unless `tau` is given.
+    pub params: IndexParams,
+    /// A fixed τ window (`--tau`); `None` chooses one from the library.
+    pub tau: Option<TauWindow>,
+    /// Worker threads (0 = all cores).
+    pub jobs: usize,
+    /// Descriptor cache directory (created if missing); `None` = keep in memory.
+    pub cache_dir: Option<PathBuf>,
+    /// `path,class` CSV overriding folder-based labels.
+    pub labels: Option<PathBuf>,
+    /// No progress output at all.
+    pub quiet: bool,
+    /// Show a progress bar (only when stderr is a terminal and not `quiet`).
+    pub progress: bool,
+}
+
+impl Default for IngestOptions {
+    fn default() -> Self {
+        Self {
+            params: IndexParams::default(),
+            tau: None,
+            jobs: 0,
+            cache_dir: None,
+            labels: None,
+            quiet: true,
+            progress: false,
+        }
+    }
+}
+
+/// A shape whose measured τ band does not fit the library's window over the promised
+/// scale range: its bag (and queries scaled like it) may be unreliable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutOfWindow {
+    /// Relative path.
+    pub path: String,
+    /// Its measured band.
+    pub band: (f64, f64),
+    /// Room below / above the band scaled over the range (negative: sticks out).
+    pub room: (f64, f64),
+}
+
+/// Where the time went (seconds, wall clock for stages; summed over shapes for the
+/// per-shape parts).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct IngestTimings {
+    /// Pass 0: read, hash, load, Weyl band.
+    pub scan_s: f64,
+    /// Pass 1: descriptors (eigensolves), wall clock.
+    pub describe_s: f64,
+    /// Vocabulary training.
+    pub vocabulary_s: f64,
+    /// Pass 2: bags.
+    pub bags_s: f64,
+    /// Everything.
+    pub total_s: f64,
+    /// Sum over computed shapes of Laplacian + eigensolve time.
+    pub spectrum_sum_s: f64,
+    /// Sum over computed shapes of SI-HKS time.
+    pub sihks_sum_s: f64,
+}
+
+/// What an ingest did: the numbers a user and a benchmark want.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct IngestSummary {
+    /// Shapes indexed by this run.
+    pub indexed: usize,
+    /// Files skipped, with reasons.
+    pub skipped: Vec<Skipped>,
+    /// The τ window used.
+    pub window: Option<TauWindow>,
+    /// "given" (`--tau`), "weyl" (chosen from areas), or "index" (add: the index's).
+    pub window_source: String,
+    /// Shapes whose measured band does not fit the window over the scale range.
+    pub out_of_window: Vec<OutOfWindow>,
+    /// Shapes whose descriptors came from the cache.
+    pub cache_hits: usize,
+    /// Shapes whose descriptors were computed.
+    pub computed: usize,
+    /// Vertices of the indexed shapes.
+    pub vertices: u64,
+    /// Descriptor rows the vocabulary was trained on (0 for add).
+    pub sample_size: usize,
+    /// Lloyd iterations and whether they converged (None for add).
+    pub vocabulary: Option<(u32, bool, f32)>,
+    /// Label CSV entries that matched no file.
+    pub unmatched_labels: Vec<String>,
+    /// Timings.
+    pub timings: IngestTimings,
+}
+
+/// Why ingest could not produce an index at all (single files never cause this: they are
+/// skipped and listed).
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
+    /// The root folder or a needed file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The labels CSV is malformed.
+    #[error("{path}:{line}: {reason}")]
+    Labels {
+        /// The CSV.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// No mesh could be indexed.
+    #[error("nothing indexed: {} file(s) found, all skipped{}", skipped.len(), list(skipped))]
+    NothingIndexed {
+        /// Every file and why it failed.
+        skipped: Vec<Skipped>,
+    },
+    /// Too few descriptors to train the vocabulary, or similar.
+    #[error("cannot train the vocabulary: {0}")]
+    Vocabulary(#[from] heatseek_index::VocabError),
+    /// The thread pool could not be built.
+    #[error("cannot start {jobs} worker threads: {reason}")]
+    Threads {
+        /// Threads asked for.
+        jobs: usize,
+        /// The error.
+        reason: String,
+    },
+    /// An index-level error (bag of an added shape, etc.).
+    #[error("{0}")]
+    Index(#[from] IndexError),
+}
+
+fn list(s: &[Skipped]) -> String {
+    s.iter()
+        .map(|k| format!("\n  {}: {}", k.path, k.reason))
+        .collect()
+}
+
+/// One file to ingest: where it is, its path relative to the collection root, its class.
+pub type FileEntry = (PathBuf, String, String);
+
+/// Lists the meshes under `root` (recursively, not following directory symlinks), sorted by
+/// relative path ('/'-separated); class = the parent folder relative to `root`
+/// ("unlabelled" for files directly in `root`).
+pub fn scan_dir(root: &Path) -> Result<Vec<FileEntry>, IngestError> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let rd = std::fs::read_dir(&dir).map_err(|source| IngestError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        for e in rd {
+            let e = e.map_err(|source| IngestError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+            let p = e.path();
+            let ft = match e.file_type() {
+                Ok(t) => t,
+                Err(_) => continue,
+            };
+            let name = e.file_name().to_string_lossy().into_owned();
+            if ft.is_dir() {
+                if !name.starts_with('.') {
+                    stack.push(p);
+                }
+                continue;
+            }
+            let is_mesh = p
+                .extension()
+                .and_then(|x| x.to_str())
+                .is_some_and(|x| MESH_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()));
+            if !is_mesh || !(ft.is_file() || (ft.is_symlink() && p.is_file())) {
+                continue;
+            }
+            let rel = relative(root, &p);
+            let class = match rel.rfind('/') {
+                Some(i) => rel[..i].to_string(),
+                None => "unlabelled".to_string(),
+            };
+            out.push((p, rel, class));
+        }
+    }
+    out.sort_by(|a, b| a.1.cmp(&b.1));
+    Ok(out)
+}
+
+/// `p` relative to `root`, '/'-separated (the whole path if it is not under `root`).
+pub fn relative(root: &Path, p: &Path) -> String {
+    let r = p.strip_prefix(root).unwrap_or(p);
+    r.components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+fn normalise_rel(s: &str) -> String {
+    let s = s.trim().replace('\\', "/");
+    let s = s.trim_start_matches("./");
+    s.to_string()
+}
+
+/// Reads a `path,class` CSV (an optional `path,class` header; paths relative to the
+/// collection root; quotes around a field are removed; blank lines and `#` comments are
+/// ignored).
+pub fn read_labels(path: &Path) -> Result<BTreeMap<String, String>, IngestError> {
+    let text = std::fs::read_to_string(path).map_err(|source| IngestError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut out = BTreeMap::new();
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let Some((p, c)) = l.rsplit_once(',') else {
+            return Err(IngestError::Labels {
+                path: path.to_path_buf(),
+                line: i + 1,
+                reason: format!("expected `path,class`, got {l:?}"),
+            });
+        };
+        let unq = |s: &str| s.trim().trim_matches('"').to_string();
+        let (p, c) = (normalise_rel(&unq(p)), unq(c));
+        if i == 0 && p.eq_ignore_ascii_case("path") && c.eq_ignore_ascii_case("class") {
+            continue;
+        }
+        if p.is_empty() || c.is_empty() {
+            return Err(IngestError::Labels {
+                path: path.to_path_buf(),
+                line: i + 1,
+                reason: "empty path or class".into(),
+            });
+        }
+        out.insert(p, c);
+    }
+    Ok(out)
+}
+
+/// Scans `root` ([`scan_dir`]), applies `opts.labels`, and ingests the files.
+pub fn ingest_dir(
+    root: &Path,
+    opts: &IngestOptions,
+) -> Result<(Index, IngestSummary), IngestError> {
+    let mut files = scan_dir(root)?;
+    let mut unmatched = Vec::new();
+    if let Some(lp) = &opts.labels {
+        let mut labels = read_labels(lp)?;
+        for f in files.iter_mut() {
+            if let Some(c) = labels.remove(&f.1) {
+                f.2 = c;
+            }
+        }
+        unmatched = labels.into_keys().collect();
+    }
+    let (index, mut summary) = ingest_files(&files, opts)?;
+    summary.unmatched_labels = unmatched;
+    Ok((index, summary))
+}
+
+/// What pass 0 learns about a file.
+struct Scanned {
+    file: PathBuf,
+    rel: String,
+    class: String,
+    hash: [u8; 32],
+    vertices: u32,
+    weyl: (f64, f64),
+}
+
+/// Cache entry: descriptors of one file for one parameter set.
+#[derive(Serialize, Deserialize)]
+struct CacheEntry {
+    described: Described,
+    vertices: u32,
+    faces: u32,
+}
+
+fn pool(jobs: usize) -> Result<rayon::ThreadPool, IngestError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| IngestError::Threads {
+            jobs,
+            reason: e.to_string(),
+        })
+}
+
+/// Reads, hashes and loads one file.
+fn load_file(file: &Path) -> Result<([u8; 32], TriMesh, Vec<u32>), String> {
+    let data = std::fs::read(file).map_err(|e| format!("cannot read: {e}"))?;
+    let hash = *blake3::hash(&data).as_bytes();
+    let format = heatseek_mesh::io::detect(file, &data).map_err(|e| e.to_string())?;
+    let (mesh, report) =
+        heatseek_mesh::load_bytes(&data, format).map_err(|e| e.with_path(file).to_string())?;
+    let labels = if report.component_labels.len() == mesh.vertex_count() {
+        report.component_labels
+    } else {
+        heatseek_mesh::connected_components(&mesh).labels
+    };
+    Ok((hash, mesh, labels))
+}
+
+/// Weyl band estimate of a mesh: union over the components the spectrum would describe.
+fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, f64) {
+    let sp = &params.descriptor.spectrum;
+    let ncomp = labels.iter().map(|l| *l as usize + 1).max().unwrap_or(0);
+    let (mut count, mut area) = (vec![0usize; ncomp], vec![0.0f64; ncomp]);
+    for l in labels {
+        count[*l as usize] += 1;
+    }
+    for f in 0..mesh.face_count() {
+        let c = labels[mesh.faces[f][0] as usize] as usize;
+        area[c] += mesh.face_area(f);
+    }
+    let parts: Vec<(usize, f64)> = if sp.per_component {
+        count.into_iter().zip(area).collect()
+    } else {
+        vec![(mesh.vertex_count(), mesh.total_area())]
+    };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (n, a) in parts {
+        if n < sp.min_component_vertices.max(3) || (a.is_nan() || a <= 0.0) {
+            continue;
+        }
+        let (l, h) = weyl_band(a, sp.k.min(n));
+        if l.is_finite() && h.is_finite() {
+            lo = lo.min(l);
+            hi = hi.max(h);
+        }
+    }
+    if lo.is_finite() {
+        (lo, hi)
+    } else {
+        (f64::NAN, f64::NAN)
+    }
+}
+
+/// The window for a library from its Weyl band estimates (see the crate docs).
+pub fn window_from_weyl(bands: &[(f64, f64)], params: &IndexParams) -> TauWindow {
+    let step = params.descriptor.sihks.window.step;
+    let widened: Vec<(f64, f64)> = bands
+        .iter()
+        .map(|(a, b)| (a - WEYL_SLACK, b + WEYL_SLACK))
+        .collect();
+    let w = choose_window(&widened, params.scale_range, step);
+    TauWindow {
+        min: (w.min / WINDOW_SNAP).floor() * WINDOW_SNAP,
+        max: (w.max / WINDOW_SNAP).ceil() * WINDOW_SNAP,
+        step: w.step,
+    }
+}
+
+fn cache_path(dir: &Path, hash: &[u8; 32], params: &IndexParams) -> PathBuf {
+    let mut h = blake3::Hasher::new();
+    h.update(b"heatseek descriptor cache v1\0");
+    h.update(hash);
+    let p = bincode::serde::encode_to_vec(&params.descriptor, bincode::config::standard())
+        .unwrap_or_default();
+    h.update(&p);
+    dir.join(format!("{}.hsd", h.finalize().to_hex()))
+}
+
+fn read_cache(path: &Path) -> Option<CacheEntry> {
+    let bytes = std::fs::read(path).ok()?;
+    format::decode::<CacheEntry>(&CACHE_FORMAT, &bytes)
+        .ok()
+        .map(|(e, _)| e)
+}
+
+fn write_cache(path: &Path, e: &CacheEntry) {
+    // A failed cache write only costs a recomputation next time.
+    if let Ok(bytes) = format::encode(&CACHE_FORMAT, e) {
+        let _ = format::write_atomic(path, &bytes, format::Fault::default());
+    }
+}
+
+/// Deterministic area-weighted reservoir (Efraimidis–Spirakis, key = ln(u)/w, largest
+/// keys kept) over all shapes; ties broken by (shape, vertex). Its content does not
+/// depend on the order shapes arrive in.
+struct Reservoir {
+    cap: usize,
+    // Min-heap on key: the smallest kept key is at the top.
+    heap: BinaryHeap<std::cmp::Reverse<SampleItem>>,
+}
+
+#[derive(Clone, Debug)]
+struct SampleItem {
+    key: f64,
+    shape: u32,
+    vertex: u32,
+    row: Vec<f32>,
+}
+
+impl PartialEq for SampleItem {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for SampleItem {}
+impl PartialOrd for SampleItem {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for SampleItem {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        // Larger key is better; on ties, the earlier (shape, vertex) is better.
+        self.key
+            .total_cmp(&o.key)
+            .then_with(|| o.shape.cmp(&self.shape))
+            .then_with(|| o.vertex.cmp(&self.vertex))
+    }
+}
+
+impl Reservoir {
+    fn offer(&mut self, items: Vec<SampleItem>) {
+        for it in items {
+            if self.heap.len() < self.cap {
+                self.heap.push(std::cmp::Reverse(it));
+            } else if let Some(top) = self.heap.peek() {
+                if it > top.0 {
+                    self.heap.pop();
+                    self.heap.push(std::cmp::Reverse(it));
+                }
+            }
+        }
+    }
+}
+
+/// A shape's candidate sample rows: keys from a ChaCha8 stream seeded by the index seed
+/// and the file's content hash, weights = vertex area / shape area.
+fn sample_rows(
+    d: &Described,
+    shape: u32,
+    hash: &[u8; 32],
+    seed: u64,
+    cap: usize,
+) -> Vec<SampleItem> {
+    let desc = &d.descriptors;
+    let valid = |v: usize| desc.valid.get(v).copied().unwrap_or(true);
+    let total: f64 = (0..desc.len())
+        .filter(|v| valid(*v))
+        .map(|v| desc.vertex_area[v])
+        .filter(|a| a.is_finite() && *a > 0.0)
+        .sum();
+    if (total.is_nan() || total <= 0.0) || cap == 0 {
+        return Vec::new();
+    }
+    let mut s = [0u8; 8];
+    s.copy_from_slice(&hash[..8]);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ u64::from_le_bytes(s));
+    let mut items: Vec<SampleItem> = Vec::new();
+    for v in 0..desc.len() {
+        let u: f64 = rng.random::<f64>();
+        let a = desc.vertex_area[v];
+        if !(valid(v) && a.is_finite() && a > 0.0) {
+            continue;
+        }
+        let row = desc.row(v);
+        if row.iter().any(|x| !x.is_finite()) {
+            continue;
+        }
+        let key = u.max(f64::MIN_POSITIVE).ln() / (a / total);
+        items.push(SampleItem {
+            key,
+            shape,
+            vertex: v as u32,
+            row: row.to_vec(),
+        });
+    }
+    // Only this shape's best `cap` can enter the global reservoir.
+    if items.len() > cap {
+        items.sort_by(|a, b| b.cmp(a));
+        items.truncate(cap);
+    }
+    items
+}
+
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    start: Instant,
+    vertices: AtomicU64,
+}
+
+impl Progress {
+    fn new(opts: &IngestOptions, len: usize, what: &str) -> Self {
+        let show = opts.progress && !opts.quiet && std::io::stderr().is_terminal();
+        let bar = show.then(|| {
+            let b = indicatif::ProgressBar::new(len as u64);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {pos}/{len} shapes  {msg}  ETA {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            b.set_prefix(what.to_string());
+            b
+        });
+        Self {
+            bar,
+            start: Instant::now(),
+            vertices: AtomicU64::new(0),
+        }
+    }
+    fn tick(&self, vertices: u64) {
+        let total = self.vertices.fetch_add(vertices, Ordering::Relaxed) + vertices;
+        if let Some(b) = &self.bar {
+            let rate = total as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+            b.set_message(format!("{rate:.0} vertices/s"));
+            b.inc(1);
+        }
+    }
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Pass 1 result of one shape.
+struct Done {
+    described: Option<Described>,
+    band: (f64, f64),
+    components: u32,
+    vertices: u32,
+    faces: u32,
+    hit: bool,
+    timings: heatseek_index::BagTimings,
+}
+
+/// Descriptors of one scanned file, from the cache or computed (and cached).
+fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Result<Done, String> {
+    let cp = cache.map(|d| cache_path(d, &s.hash, params));
+    if let Some(e) = cp.as_deref().and_then(read_cache) {
+        return Ok(Done {
+            band: e.described.band,
+            components: e.described.components,
+            vertices: e.vertices,
+            faces: e.faces,
+            timings: e.described.timings,
+            described: Some(e.described),
+            hit: true,
+        });
+    }
+    let (hash, mesh, _) = load_file(&s.file)?;
+    if hash != s.hash {
+        return Err("file changed while it was being indexed".into());
+    }
+    let d = describe_mesh(&mesh, &params.descriptor).map_err(|e| e.to_string())?;
+    let (vertices, faces) = (mesh.vertex_count() as u32, mesh.face_count() as u32);
+    drop(mesh);
+    let entry = CacheEntry {
+        described: d,
+        vertices,
+        faces,
+    };
+    if let Some(p) = &cp {
+        write_cache(p, &entry);
+    }
+    Ok(Done {
+        band: entry.described.band,
+        components: entry.described.components,
+        vertices,
+        faces,
+        timings: entry.described.timings,
+        described: Some(entry.described),
+        hit: false,
+    })
+}
+
+/// Pass 0 over `files`: scanned shapes and skipped files, in input order.
+fn pass0(
+    files: &[FileEntry],
+    params: &IndexParams,
+    opts: &IngestOptions,
+) -> (Vec<Scanned>, Vec<Skipped>) {
+    let prog = Progress::new(opts, files.len(), "reading");
+    let res: Vec<Result<Scanned, Skipped>> = files
+        .par_iter()
+        .map(|(file, rel, class)| {
+            let r = load_file(file).map(|(hash, mesh, labels)| Scanned {
+                file: file.clone(),
+                rel: rel.clone(),
+                class: class.clone(),
+                hash,
+                vertices: mesh.vertex_count() as u32,
+                weyl: weyl_estimate(&mesh, &labels, params),
+            });
+            prog.tick(r.as_ref().map(|s| s.vertices as u64).unwrap_or(0));
+            r.map_err(|reason| Skipped {
+                path: rel.clone(),
+                reason,
+            })
+        })
+        .collect();
+    prog.finish();
+    let mut ok = Vec::new();
+    let mut bad = Vec::new();
+    for r in res {
+        match r {
+            Ok(s) => ok.push(s),
+            Err(k) => bad.push(k),
+        }
+    }
+    (ok, bad)
+}
+
+/// Descriptors for every scanned shape, feeding the reservoir when `reservoir` is given.
+/// Returns per-shape results (in input order) and the count of cache hits.
+fn pass1(
+    scanned: &[Scanned],
+    params: &IndexParams,
+    opts: &IngestOptions,
+    reservoir: Option<&Mutex<Reservoir>>,
+) -> Vec<Result<Done, String>> {
+    let prog = Progress::new(opts, scanned.len(), "describing");
+    let cache = opts.cache_dir.as_deref();
+    let res = scanned
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let r = describe_one(s, params, cache).map(|mut d| {
+                if let (Some(res), Some(desc)) = (reservoir, &d.described) {
+                    let items =
+                        sample_rows(desc, i as u32, &s.hash, params.seed, params.sample_cap);
+                    if let Ok(mut g) = res.lock() {
+                        g.offer(items);
+                    }
+                }
+                if cache.is_some() {
+                    // Bounded memory: pass 2 reads it back from the cache.
+                    d.described = None;
+                }
+                d
+            });
+            prog.tick(s.vertices as u64);
+            r
+        })
+        .collect();
+    prog.finish();
+    res
+}
+
+/// Ingests `files` (file, relative path, class) into a new index (see the crate docs).
+pub fn ingest_files(
+    files: &[FileEntry],
+    opts: &IngestOptions,
+) -> Result<(Index, IngestSummary), IngestError> {
+    let t0 = Instant::now();
+    let jobs = opts.jobs;
+    if let Some(d) = &opts.cache_dir {
+        std::fs::create_dir_all(d).map_err(|source| IngestError::Io {
+            path: d.clone(),
+            source,
+        })?;
+    }
+    let pool = pool(jobs)?;
+    pool.install(|| ingest_in_pool(files, opts, t0))
+}
+
+fn ingest_in_pool(
+    files: &[FileEntry],
+    opts: &IngestOptions,
+    t0: Instant,
+) -> Result<(Index, IngestSummary), IngestError> {
+    let mut params = opts.params.clone();
+    let mut summary = IngestSummary::default();
+
+    // Pass 0.
+    let (scanned, mut skipped) = pass0(files, &params, opts);
+    summary.timings.scan_s = t0.elapsed().as_secs_f64();
+    let window = match opts.tau {
+        Some(w) => {
+            summary.window_source = "given".into();
+            w
+        }
+        None => {
+            summary.window_source = "weyl".into();
+            let bands: Vec<(f64, f64)> = scanned.iter().map(|s| s.weyl).collect();
+            window_from_weyl(&bands, &params)
+        }
+    };
+    params.descriptor.sihks.window = window;
+    summary.window = Some(window);
+
+    // Pass 1.
+    let t1 = Instant::now();
+    let reservoir = Mutex::new(Reservoir {
+        cap: params.sample_cap,
+        heap: BinaryHeap::new(),
+    });
+    let done = pass1(&scanned, &params, opts, Some(&reservoir));
+    summary.timings.describe_s = t1.elapsed().as_secs_f64();
+
+    let mut good: Vec<(usize, Done)> = Vec::new();
+    for (i, r) in done.into_iter().enumerate() {
+        match r {
+            Ok(d) => good.push((i, d)),
+            Err(reason) => skipped.push(Skipped {
+                path: scanned[i].rel.clone(),
+                reason,
+            }),
+        }
+    }
+    skipped.sort_by(|a, b| a.path.cmp(&b.path));
+    if good.is_empty() {
+        return Err(IngestError::NothingIndexed { skipped });
+    }
+
+    // Vocabulary.
+    let t2 = Instant::now();
+    let mut sample: Vec<SampleItem> = reservoir
+        .into_inner()
+        .map(|r| r.heap.into_iter().map(|x| x.0).collect())
+        .unwrap_or_default();
+    sample.sort_by_key(|s| (s.shape, s.vertex));
+    let dim = sample.first().map(|s| s.row.len()).unwrap_or(0);
+    let rows: Vec<f32> = sample.iter().flat_map(|s| s.row.iter().copied()).collect();
+    summary.sample_size = sample.len();
+    drop(sample);
+    let n = rows.len().checked_div(dim).unwrap_or(0);
+    let vocabulary = Vocabulary::train(
+        &rows,
+        dim.max(1),
+        &vec![1.0; n],
+        params.vocab_size,
+        params.seed,
+    )?;
+    drop(rows);
+    summary.vocabulary = Some((
+        vocabulary.iterations,
+        vocabulary.converged,
+        vocabulary.sigma,
+    ));
+    summary.timings.vocabulary_s = t2.elapsed().as_secs_f64();
+
+    let mut index = Index {
+        params,
+        vocabulary,
+        shapes: Vec::new(),
+        skipped: Vec::new(),
+        idf: Vec::new(),
+    };
+
+    // Pass 2.
+    let t3 = Instant::now();
+    let bags = bags_for(&index, &scanned, &mut good, opts);
+    let (records, more_skipped) = records_from(&index, &scanned, good, bags, 0, &mut summary);
+    skipped.extend(more_skipped);
+    skipped.sort_by(|a, b| a.path.cmp(&b.path));
+    summary.timings.bags_s = t3.elapsed().as_secs_f64();
+    if records.is_empty() {
+        return Err(IngestError::NothingIndexed { skipped });
+    }
+    index.shapes = records;
+    index.skipped = skipped.clone();
+    index.refresh_idf();
+    summary.skipped = skipped;
+    summary.timings.total_s = t0.elapsed().as_secs_f64();
+    Ok((index, summary))
+}
+
+/// Pass 2: bags of the good shapes (descriptors from memory or the cache).
+fn bags_for(
+    index: &Index,
+    scanned: &[Scanned],
+    good: &mut [(usize, Done)],
+    opts: &IngestOptions,
+) -> Vec<Result<Vec<f32>, String>> {
+    let prog = Progress::new(opts, good.len(), "bagging");
+    let cache = opts.cache_dir.as_deref();
+    let res = good
+        .par_iter_mut()
+        .map(|(i, d)| {
+            let s = &scanned[*i];
+            let described = match d.described.take() {
+                Some(x) => Some(x),
+                None => cache
+                    .map(|c| cache_path(c, &s.hash, &index.params))
+                    .and_then(|p| read_cache(&p))
+                    .map(|e| e.described),
+            };
+            let r = match described {
+                // The cache entry vanished between the passes: compute it again.
+                None => describe_one(s, &index.params, None)
+                    .and_then(|x| x.described.ok_or_else(|| "no descriptors".into()))
+                    .and_then(|x| index.bag_for_descriptors(&x).map_err(|e| e.to_string())),
+                Some(x) => index.bag_for_descriptors(&x).map_err(|e| e.to_string()),
+            };
+            prog.tick(s.vertices as u64);
+            r.map(|b| b.bag)
+        })
+        .collect();
+    prog.finish();
+    res
+}
+
+/// Shape records (ids from `first_id`, in input order) and the shapes whose bag failed.
+fn records_from(
+    index: &Index,
+    scanned: &[Scanned],
+    good: Vec<(usize, Done)>,
+    bags: Vec<Result<Vec<f32>, String>>,
+    first_id: u32,
+    summary: &mut IngestSummary,
+) -> (Vec<ShapeRecord>, Vec<Skipped>) {
+    let window = index.params.descriptor.sihks.window;
+    let range = index.params.scale_range;
+    let mut records = Vec::new();
+    let mut skipped = Vec::new();
+    let mut id = first_id;
+    for ((i, d), bag) in good.into_iter().zip(bags) {
+        let s = &scanned[i];
+        match bag {
+            Err(reason) => skipped.push(Skipped {
+                path: s.rel.clone(),
+                reason,
+            }),
+            Ok(bag) => {
+                let fit = window_fit(d.band, &window, range);
+                if !fit.fits {
+                    summary.out_of_window.push(OutOfWindow {
+                        path: s.rel.clone(),
+                        band: d.band,
+                        room: (fit.room_below, fit.room_above),
+                    });
+                }
+                if d.hit {
+                    summary.cache_hits += 1;
+                } else {
+                    summary.computed += 1;
+                    summary.timings.spectrum_sum_s += d.timings.spectrum_s;
+                    summary.timings.sihks_sum_s += d.timings.sihks_s;
+                }
+                summary.vertices += d.vertices as u64;
+                summary.indexed += 1;
+                records.push(ShapeRecord {
+                    id,
+                    path: s.rel.clone(),
+                    class: s.class.clone(),
+                    vertices: d.vertices,
+                    faces: d.faces,
+                    components: d.components,
+                    bag,
+                    band: d.band,
+                    fits_window: fit.fits,
+                    content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
+                });
+                id += 1;
+            }
+        }
+    }
+    (records, skipped)
+}
+
+/// Adds (or replaces, by relative path) shapes in `index` with its existing vocabulary
+/// and τ window. Failures are listed in the summary and in `index.skipped`.
+pub fn add_files(
+    index: &mut Index,
+    files: &[FileEntry],
+    opts: &IngestOptions,
+) -> Result<IngestSummary, IngestError> {
+    let t0 = Instant::now();
+    if let Some(d) = &opts.cache_dir {
+        std::fs::create_dir_all(d).map_err(|source| IngestError::Io {
+            path: d.clone(),
+            source,
+        })?;
+    }
+    let pool = pool(opts.jobs)?;
+    pool.install(|| {
+        let mut summary = IngestSummary {
+            window: Some(index.params.descriptor.sihks.window),
+            window_source: "index".into(),
+            ..Default::default()
+        };
+        let params = index.params.clone();
+        let (scanned, mut skipped) = pass0(files, &params, opts);
+        summary.timings.scan_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let done = pass1(&scanned, &params, opts, None);
+        summary.timings.describe_s = t1.elapsed().as_secs_f64();
+        let mut good = Vec::new();
+        for (i, r) in done.into_iter().enumerate() {
+            match r {
+                Ok(d) => good.push((i, d)),
+                Err(reason) => skipped.push(Skipped {
+                    path: scanned[i].rel.clone(),
+                    reason,
+                }),
+            }
+        }
+        let t3 = Instant::now();
+        let bags = bags_for(index, &scanned, &mut good, opts);
+        let first = index.next_id();
+        let (records, more) = records_from(index, &scanned, good, bags, first, &mut summary);
+        skipped.extend(more);
+        summary.timings.bags_s = t3.elapsed().as_secs_f64();
+        for r in records {
+            index.skipped.retain(|k| k.path != r.path);
+            index.shapes.retain(|s| s.path != r.path);
+            index.shapes.push(r);
+        }
+        for k in &skipped {
+            index.skipped.retain(|x| x.path != k.path);
+            index.skipped.push(k.clone());
+        }
+        index.shapes.sort_by(|a, b| a.path.cmp(&b.path));
+        index.skipped.sort_by(|a, b| a.path.cmp(&b.path));
+        index.refresh_idf();
+        skipped.sort_by(|a, b| a.path.cmp(&b.path));
+        summary.skipped = skipped;
+        summary.timings.total_s = t0.elapsed().as_secs_f64();
+        Ok(summary)
+    })
+}
+
+/// Removes shapes (and skipped entries) by relative path; returns the paths that matched
+/// nothing. idf is recomputed; the vocabulary and other bags are unchanged.
+pub fn remove_paths(index: &mut Index, paths: &[String]) -> Vec<String> {
+    let mut missing = Vec::new();
+    for p in paths {
+        let p = normalise_rel(p);
+        let before = index.shapes.len() + index.skipped.len();
+        index.shapes.retain(|s| s.path != p);
+        index.skipped.retain(|s| s.path != p);
+        if index.shapes.len() + index.skipped.len() == before {
+            missing.push(p);
+        }
+    }
+    index.refresh_idf();
+    missing
+}
+
+/// The idf of `bags` for `v` words (re-exported for callers building indexes by hand).
+pub fn idf_of(bags: &[Vec<f32>], v: usize) -> Vec<f32> {
+    distance::idf(bags.iter().map(|b| b.as_slice()), v)
+}

@@ -1,0 +1,77 @@
+//! Distances between bags, and the inverse document frequencies for tf-idf weighting.
+
+use serde::{Deserialize, Serialize};
+
+/// How two bags are compared. L1 between normalised bags is Shape Google's default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Distance {
+    /// Σ |a_i − b_i| (bags sum to 1, so this lies in [0, 2]).
+    #[default]
+    L1,
+    /// sqrt(Σ (a_i − b_i)²).
+    L2,
+    /// L1 between the idf-weighted bags, each renormalised to sum 1: words common to
+    /// every shape count less than distinctive ones.
+    TfIdf,
+}
+
+impl Distance {
+    /// The distance between bags `a` and `b` (same length); `idf` is used by
+    /// [`Distance::TfIdf`] only (one weight per word).
+    pub fn eval(&self, a: &[f32], b: &[f32], idf: &[f32]) -> f32 {
+        match self {
+            Distance::L1 => a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum(),
+            Distance::L2 => a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f32>()
+                .sqrt(),
+            Distance::TfIdf => {
+                let na: f32 = a.iter().zip(idf).map(|(x, w)| x * w).sum();
+                let nb: f32 = b.iter().zip(idf).map(|(x, w)| x * w).sum();
+                let na = if na > 0.0 { 1.0 / na } else { 0.0 };
+                let nb = if nb > 0.0 { 1.0 / nb } else { 0.0 };
+                a.iter()
+                    .zip(b)
+                    .zip(idf)
+                    .map(|((x, y), w)| (x * w * na - y * w * nb).abs())
+                    .sum()
+            }
+        }
+    }
+
+    /// Parses `l1`, `l2` or `tfidf` (case-insensitive; CLI flags).
+    pub fn parse(s: &str) -> Option<Distance> {
+        match s.to_ascii_lowercase().as_str() {
+            "l1" => Some(Distance::L1),
+            "l2" => Some(Distance::L2),
+            "tfidf" | "tf-idf" => Some(Distance::TfIdf),
+            _ => None,
+        }
+    }
+}
+
+/// A word "occurs" in a shape when the shape's bag gives it at least this fraction of a
+/// uniform share (1/V). Soft bags give every word some mass, so occurrence needs a cut.
+pub const OCCURRENCE_FRACTION: f32 = 0.5;
+
+/// Inverse document frequencies: idf_i = ln((N + 1) / (df_i + 1)) + 1, where df_i counts the
+/// shapes in which word i occurs (bag_i ≥ [`OCCURRENCE_FRACTION`] / V). Smoothed so that a
+/// word present everywhere keeps weight 1 and an empty library gives all ones.
+pub fn idf<'a>(bags: impl IntoIterator<Item = &'a [f32]>, v: usize) -> Vec<f32> {
+    let cut = OCCURRENCE_FRACTION / v.max(1) as f32;
+    let mut df = vec![0u64; v];
+    let mut n = 0u64;
+    for b in bags {
+        n += 1;
+        for (d, x) in df.iter_mut().zip(b) {
+            if *x >= cut {
+                *d += 1;
+            }
+        }
+    }
+    df.iter()
+        .map(|d| (((n + 1) as f64 / (*d + 1) as f64).ln() + 1.0) as f32)
+        .collect()
+}

@@ -1,0 +1,529 @@
+//! The visual vocabulary: k-means words in descriptor space and the soft-quantised,
+//! area-weighted bag of features built from them (Shape Google).
+//!
+//! Everything here is deterministic for a given seed, whatever the number of threads:
+//! parallel work is split into fixed-size chunks whose partial sums are combined in chunk
+//! order, never in the order threads finish.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Samples per parallel chunk. Fixed (not derived from the thread count) so that sums are
+/// combined in the same order on any machine.
+const CHUNK: usize = 4096;
+
+/// Lloyd iterations stop at this cap when assignments keep changing.
+pub const MAX_LLOYD_ITERATIONS: usize = 100;
+
+/// Why a vocabulary could not be trained or a bag not built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum VocabError {
+    /// No usable samples, or fewer samples than words.
+    #[error("need at least {needed} descriptor samples to train {needed} words, got {got}")]
+    NotEnoughSamples {
+        /// Words asked for.
+        needed: usize,
+        /// Samples given.
+        got: usize,
+    },
+    /// Sample, weight or vocabulary sizes that do not agree.
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+    /// A NaN or infinite descriptor value or weight.
+    #[error("non-finite value in {0}")]
+    NonFinite(String),
+    /// A bag needs some positive vertex area.
+    #[error("the mesh has no vertex area to weight its descriptors")]
+    NoArea,
+}
+
+/// V words in a `dim`-dimensional descriptor space, with the soft-assignment width σ.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Vocabulary {
+    /// Descriptor dimension.
+    pub dim: usize,
+    /// Words, row-major `V x dim`.
+    pub words: Vec<f32>,
+    /// Soft-assignment width: 2 x the (weighted) median distance from the training
+    /// samples to their nearest word.
+    pub sigma: f32,
+    /// Lloyd iterations run when training (informative).
+    pub iterations: u32,
+    /// Whether Lloyd converged (no assignment changed) before the cap.
+    pub converged: bool,
+}
+
+/// Exact nearest word by a linear scan (the reference the tree must agree with).
+pub fn nearest_exact(words: &[f32], dim: usize, x: &[f32]) -> (usize, f32) {
+    let mut best = (0usize, f32::INFINITY);
+    for (i, w) in words.chunks_exact(dim).enumerate() {
+        let d: f32 = w.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum();
+        if d < best.1 {
+            best = (i, d);
+        }
+    }
+    best
+}
+
+trait Nearest: Send + Sync {
+    fn nearest(&self, x: &[f32]) -> (usize, f32);
+}
+
+struct Tree<const K: usize>(kiddo::ImmutableKdTree<f32, K>);
+
+impl<const K: usize> Nearest for Tree<K> {
+    fn nearest(&self, x: &[f32]) -> (usize, f32) {
+        let mut p = [0f32; K];
+        p.copy_from_slice(&x[..K]);
+        let r = self
+            .0
+            .query(&p)
+            .nearest_one::<kiddo::SquaredEuclidean<f32>>()
+            .execute();
+        (r.item as usize, r.distance)
+    }
+}
+
+struct Scan {
+    words: Vec<f32>,
+    dim: usize,
+}
+
+impl Nearest for Scan {
+    fn nearest(&self, x: &[f32]) -> (usize, f32) {
+        nearest_exact(&self.words, self.dim, x)
+    }
+}
+
+fn tree<const K: usize>(words: &[f32]) -> Option<Box<dyn Nearest>> {
+    let pts: Vec<[f32; K]> = words
+        .chunks_exact(K)
+        .map(|c| {
+            let mut a = [0f32; K];
+            a.copy_from_slice(c);
+            a
+        })
+        .collect();
+    kiddo::ImmutableKdTree::<f32, K>::new_from_slice(&pts)
+        .ok()
+        .map(|t| Box::new(Tree::<K>(t)) as Box<dyn Nearest>)
+}
+
+/// Nearest-word search over a fixed set of words: a kiddo k-d tree for the low dimensions
+/// it supports here (1..=12: kiddo's dimension is a const generic, so the runtime
+/// dimension is matched over these sizes), an exact scan otherwise.
+pub struct WordSearch {
+    inner: Box<dyn Nearest>,
+    /// True when a k-d tree answers (false: exact scan).
+    pub is_tree: bool,
+}
+
+impl WordSearch {
+    /// Builds the search structure for `words` (row-major, `dim` columns).
+    pub fn new(words: &[f32], dim: usize) -> Self {
+        Self::with_tree(words, dim, true)
+    }
+
+    /// As [`WordSearch::new`], choosing the exact scan when `use_tree` is false
+    /// (benchmarks and tests compare the two).
+    pub fn with_tree(words: &[f32], dim: usize, use_tree: bool) -> Self {
+        let t = if use_tree && !words.is_empty() {
+            match dim {
+                1 => tree::<1>(words),
+                2 => tree::<2>(words),
+                3 => tree::<3>(words),
+                4 => tree::<4>(words),
+                5 => tree::<5>(words),
+                6 => tree::<6>(words),
+                7 => tree::<7>(words),
+                8 => tree::<8>(words),
+                9 => tree::<9>(words),
+                10 => tree::<10>(words),
+                11 => tree::<11>(words),
+                12 => tree::<12>(words),
+                _ => None,
+            }
+        } else {
+            None
+        };
+        match t {
+            Some(inner) => Self {
+                inner,
+                is_tree: true,
+            },
+            None => Self {
+                inner: Box::new(Scan {
+                    words: words.to_vec(),
+                    dim,
+                }),
+                is_tree: false,
+            },
+        }
+    }
+
+    /// Index of the nearest word and its squared distance.
+    pub fn nearest(&self, x: &[f32]) -> (usize, f32) {
+        self.inner.nearest(x)
+    }
+}
+
+fn check_samples(samples: &[f32], dim: usize, weights: &[f64]) -> Result<usize, VocabError> {
+    if dim == 0 {
+        return Err(VocabError::Shape("descriptor dimension is 0".into()));
+    }
+    if !samples.len().is_multiple_of(dim) {
+        return Err(VocabError::Shape(format!(
+            "{} sample values are not a multiple of dimension {dim}",
+            samples.len()
+        )));
+    }
+    let n = samples.len() / dim;
+    if weights.len() != n {
+        return Err(VocabError::Shape(format!(
+            "{} weights for {n} samples",
+            weights.len()
+        )));
+    }
+    if samples.iter().any(|x| !x.is_finite()) {
+        return Err(VocabError::NonFinite("training descriptors".into()));
+    }
+    if weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
+        return Err(VocabError::NonFinite(
+            "training weights (or a negative weight)".into(),
+        ));
+    }
+    Ok(n)
+}
+
+fn sq(a: &[f32], b: &[f32]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = (*x as f64) - (*y as f64);
+            d * d
+        })
+        .sum()
+}
+
+/// Picks an index with probability proportional to `mass` (cumulative scan; deterministic
+/// for a given RNG state). `None` when all mass is zero.
+fn pick(mass: &[f64], rng: &mut ChaCha8Rng) -> Option<usize> {
+    let total: f64 = mass.iter().sum();
+    if (total.is_nan() || total <= 0.0) || !total.is_finite() {
+        return None;
+    }
+    let target = rng.random::<f64>() * total;
+    let mut acc = 0.0;
+    let mut last = None;
+    for (i, m) in mass.iter().enumerate() {
+        if *m > 0.0 {
+            acc += m;
+            last = Some(i);
+            if acc > target {
+                return Some(i);
+            }
+        }
+    }
+    last
+}
+
+impl Vocabulary {
+    /// Trains `v` words on `samples` (row-major `n x dim`) with per-sample `weights`
+    /// (area weights; all ones when the sample was already drawn area-weighted):
+    /// weighted k-means++ seeding from `seed` (ChaCha8), then weighted Lloyd iterations until
+    /// no assignment changes or [`MAX_LLOYD_ITERATIONS`]. σ = 2 × the weighted median
+    /// distance from the samples to their nearest word.
+    pub fn train(
+        samples: &[f32],
+        dim: usize,
+        weights: &[f64],
+        v: usize,
+        seed: u64,
+    ) -> Result<Vocabulary, VocabError> {
+        let n = check_samples(samples, dim, weights)?;
+        let usable = weights.iter().filter(|w| **w > 0.0).count();
+        if v == 0 || usable < v {
+            return Err(VocabError::NotEnoughSamples {
+                needed: v.max(1),
+                got: usable,
+            });
+        }
+        let row = |i: usize| &samples[i * dim..(i + 1) * dim];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+
+        // k-means++ seeding (weighted D^2 sampling).
+        let mut centers: Vec<f32> = Vec::with_capacity(v * dim);
+        let first = pick(weights, &mut rng).expect("usable >= 1");
+        centers.extend_from_slice(row(first));
+        let mut d2: Vec<f64> = vec![0.0; n];
+        d2.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = sq(row(c * CHUNK + j), &centers[..dim]);
+            }
+        });
+        let mut chosen = vec![first];
+        while chosen.len() < v {
+            let mass: Vec<f64> = d2.iter().zip(weights).map(|(d, w)| d * w).collect();
+            let next = match pick(&mass, &mut rng) {
+                Some(i) => i,
+                // Fewer distinct points than words: take unused samples in order.
+                None => (0..n)
+                    .find(|i| weights[*i] > 0.0 && !chosen.contains(i))
+                    .unwrap_or(first),
+            };
+            chosen.push(next);
+            let k = centers.len() / dim;
+            centers.extend_from_slice(row(next));
+            let cnew = &centers[k * dim..(k + 1) * dim];
+            d2.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
+                for (j, o) in out.iter_mut().enumerate() {
+                    let d = sq(row(c * CHUNK + j), cnew);
+                    if d < *o {
+                        *o = d;
+                    }
+                }
+            });
+        }
+
+        // Lloyd.
+        let mut assign: Vec<u32> = vec![u32::MAX; n];
+        let mut iterations = 0u32;
+        let mut converged = false;
+        for _ in 0..MAX_LLOYD_ITERATIONS {
+            iterations += 1;
+            let search = WordSearch::new(&centers, dim);
+            // Per chunk: (changed, sums v*dim, weight v).
+            let partial: Vec<(usize, Vec<f64>, Vec<f64>)> = assign
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, out)| {
+                    let mut sums = vec![0.0f64; v * dim];
+                    let mut wsum = vec![0.0f64; v];
+                    let mut changed = 0;
+                    for (j, a) in out.iter_mut().enumerate() {
+                        let i = c * CHUNK + j;
+                        let x = row(i);
+                        let (k, _) = search.nearest(x);
+                        if *a != k as u32 {
+                            changed += 1;
+                            *a = k as u32;
+                        }
+                        let w = weights[i];
+                        if w > 0.0 {
+                            wsum[k] += w;
+                            for (s, xv) in sums[k * dim..(k + 1) * dim].iter_mut().zip(x) {
+                                *s += w * (*xv as f64);
+                            }
+                        }
+                    }
+                    (changed, sums, wsum)
+                })
+                .collect();
+            let mut changed = 0;
+            let mut sums = vec![0.0f64; v * dim];
+            let mut wsum = vec![0.0f64; v];
+            for (ch, s, w) in &partial {
+                changed += ch;
+                for (a, b) in sums.iter_mut().zip(s) {
+                    *a += b;
+                }
+                for (a, b) in wsum.iter_mut().zip(w) {
+                    *a += b;
+                }
+            }
+            if changed == 0 {
+                converged = true;
+                break;
+            }
+            // New centres; an empty cluster takes the sample farthest from its centre.
+            let mut taken: Vec<usize> = Vec::new();
+            for k in 0..v {
+                if wsum[k] > 0.0 {
+                    for d in 0..dim {
+                        centers[k * dim + d] = (sums[k * dim + d] / wsum[k]) as f32;
+                    }
+                } else {
+                    let mut far = (usize::MAX, -1.0f64);
+                    for i in 0..n {
+                        if weights[i] <= 0.0 || taken.contains(&i) {
+                            continue;
+                        }
+                        let a = assign[i] as usize;
+                        let d = weights[i] * sq(row(i), &centers[a * dim..(a + 1) * dim]);
+                        if d > far.1 {
+                            far = (i, d);
+                        }
+                    }
+                    if far.0 != usize::MAX {
+                        taken.push(far.0);
+                        let src = row(far.0).to_vec();
+                        centers[k * dim..(k + 1) * dim].copy_from_slice(&src);
+                    }
+                }
+            }
+        }
+
+        // σ from the final words.
+        let search = WordSearch::new(&centers, dim);
+        let mut dist: Vec<(f32, f64)> = Vec::with_capacity(n);
+        let parts: Vec<Vec<(f32, f64)>> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                (c * CHUNK..((c + 1) * CHUNK).min(n))
+                    .filter(|i| weights[*i] > 0.0)
+                    .map(|i| (search.nearest(row(i)).1.max(0.0).sqrt(), weights[i]))
+                    .collect()
+            })
+            .collect();
+        for p in parts {
+            dist.extend(p);
+        }
+        let sigma = 2.0 * weighted_median(&mut dist);
+        let sigma = if sigma > 0.0 && sigma.is_finite() {
+            sigma
+        } else {
+            // Every sample sits on a word: any small width gives hard assignment.
+            1e-6
+        };
+        Ok(Vocabulary {
+            dim,
+            words: centers,
+            sigma,
+            iterations,
+            converged,
+        })
+    }
+
+    /// Number of words V.
+    pub fn len(&self) -> usize {
+        self.words.len().checked_div(self.dim).unwrap_or(0)
+    }
+
+    /// True when there are no words.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Word `i` as a slice of `dim` values.
+    pub fn word(&self, i: usize) -> &[f32] {
+        &self.words[i * self.dim..(i + 1) * self.dim]
+    }
+
+    /// Nearest-word search structure (k-d tree where supported).
+    pub fn search(&self) -> WordSearch {
+        WordSearch::new(&self.words, self.dim)
+    }
+
+    /// Checks that the vocabulary is usable (sizes agree, values finite, σ positive);
+    /// used when opening an index.
+    pub fn validate(&self) -> Result<(), VocabError> {
+        if self.dim == 0 || self.words.is_empty() || !self.words.len().is_multiple_of(self.dim) {
+            return Err(VocabError::Shape(format!(
+                "{} word values for dimension {}",
+                self.words.len(),
+                self.dim
+            )));
+        }
+        if self.words.iter().any(|x| !x.is_finite()) {
+            return Err(VocabError::NonFinite("vocabulary words".into()));
+        }
+        if !(self.sigma > 0.0 && self.sigma.is_finite()) {
+            return Err(VocabError::NonFinite(format!("sigma = {}", self.sigma)));
+        }
+        Ok(())
+    }
+
+    /// The soft-quantised, area-weighted bag of `values` (row-major `n x dim` descriptors)
+    /// with per-vertex `areas`: w_i(x) = exp(−‖d(x) − p_i‖²/2σ²) normalised per vertex,
+    /// summed with area weights, normalised to sum 1. All V words take part (exact; far
+    /// words underflow to 0). Rows with zero area are ignored; a non-finite row is an error.
+    pub fn bag_rows(&self, values: &[f32], areas: &[f64]) -> Result<Vec<f32>, VocabError> {
+        self.bag_rows_masked(values, areas, None)
+    }
+
+    /// [`Vocabulary::bag_rows`] leaving out rows whose `valid` flag is false (vertices of
+    /// components too small to describe).
+    pub fn bag_rows_masked(
+        &self,
+        values: &[f32],
+        areas: &[f64],
+        valid: Option<&[bool]>,
+    ) -> Result<Vec<f32>, VocabError> {
+        let dim = self.dim;
+        if let Some(m) = valid {
+            if m.len() != areas.len() {
+                return Err(VocabError::Shape(format!(
+                    "{} validity flags for {} vertices",
+                    m.len(),
+                    areas.len()
+                )));
+            }
+        }
+        let v = self.len();
+        if dim == 0 || values.len() != areas.len() * dim {
+            return Err(VocabError::Shape(format!(
+                "{} descriptor values for {} vertices of dimension {dim}",
+                values.len(),
+                areas.len()
+            )));
+        }
+        let inv = 1.0 / (2.0 * (self.sigma as f64) * (self.sigma as f64));
+        let mut acc = vec![0.0f64; v];
+        let mut total = 0.0f64;
+        let mut d2 = vec![0.0f64; v];
+        for (r, (x, &a)) in values.chunks_exact(dim).zip(areas).enumerate() {
+            if valid.is_some_and(|m| !m[r]) {
+                continue;
+            }
+            if !a.is_finite() || a < 0.0 {
+                return Err(VocabError::NonFinite("vertex areas".into()));
+            }
+            if a == 0.0 {
+                continue;
+            }
+            if x.iter().any(|t| !t.is_finite()) {
+                return Err(VocabError::NonFinite("descriptors".into()));
+            }
+            let mut min = f64::INFINITY;
+            for (i, d) in d2.iter_mut().enumerate() {
+                *d = sq(x, self.word(i));
+                min = min.min(*d);
+            }
+            // Subtracting the minimum cancels in the per-vertex normalisation and keeps
+            // the nearest word's weight at exp(0) = 1 (no underflow to 0/0).
+            let mut s = 0.0;
+            for d in d2.iter_mut() {
+                *d = (-(*d - min) * inv).exp();
+                s += *d;
+            }
+            let scale = a / s;
+            for (o, d) in acc.iter_mut().zip(&d2) {
+                *o += d * scale;
+            }
+            total += a;
+        }
+        if total.is_nan() || total <= 0.0 {
+            return Err(VocabError::NoArea);
+        }
+        Ok(acc.iter().map(|x| (x / total) as f32).collect())
+    }
+}
+
+/// Weighted median of `(value, weight)` pairs (lower median on ties); 0 for no input.
+fn weighted_median(items: &mut [(f32, f64)]) -> f32 {
+    if items.is_empty() {
+        return 0.0;
+    }
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = items.iter().map(|x| x.1).sum();
+    let mut acc = 0.0;
+    for (x, w) in items.iter() {
+        acc += w;
+        if acc >= 0.5 * total {
+            return *x;
+        }
+    }
+    items[items.len() - 1].0
+}

@@ -1,0 +1,248 @@
+//! Vocabulary, bags and distances on synthetic descriptors (no meshes needed).
+
+use heatseek_index::distance::{idf, Distance};
+use heatseek_index::vocab::{nearest_exact, VocabError, Vocabulary, WordSearch};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const DIM: usize = 6;
+
+/// `per` points around each of `centres`, Gaussian-ish noise of width `spread`.
+fn clusters(centres: &[[f32; DIM]], per: usize, spread: f32, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::new();
+    for _ in 0..per {
+        for c in centres {
+            for x in c {
+                // Sum of uniforms: bell-shaped, bounded.
+                let n: f32 = (0..4).map(|_| rng.random::<f32>() - 0.5).sum();
+                out.push(x + spread * n);
+            }
+        }
+    }
+    out
+}
+
+fn centres() -> Vec<[f32; DIM]> {
+    vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [5.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 5.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 5.0, 0.0, 0.0, 1.0],
+    ]
+}
+
+#[test]
+fn kmeans_finds_separated_clusters() {
+    let c = centres();
+    let s = clusters(&c, 500, 0.2, 1);
+    let n = s.len() / DIM;
+    let voc = Vocabulary::train(&s, DIM, &vec![1.0; n], 4, 42).unwrap();
+    assert_eq!(voc.len(), 4);
+    assert!(voc.converged, "Lloyd should converge on separated clusters");
+    for centre in &c {
+        let (_, d2) = nearest_exact(&voc.words, DIM, centre);
+        assert!(
+            d2.sqrt() < 0.05,
+            "a word should sit on every centre, got {}",
+            d2.sqrt()
+        );
+    }
+}
+
+#[test]
+fn sigma_is_twice_the_median_nearest_word_distance() {
+    let s = clusters(&centres(), 300, 0.5, 2);
+    let n = s.len() / DIM;
+    let voc = Vocabulary::train(&s, DIM, &vec![1.0; n], 8, 3).unwrap();
+    let mut d: Vec<f32> = s
+        .chunks_exact(DIM)
+        .map(|x| nearest_exact(&voc.words, DIM, x).1.sqrt())
+        .collect();
+    d.sort_by(|a, b| a.total_cmp(b));
+    // Lower median.
+    let med = d[(n - 1) / 2];
+    assert!(
+        (voc.sigma - 2.0 * med).abs() <= 1e-4 * voc.sigma,
+        "sigma {} vs 2*median {}",
+        voc.sigma,
+        2.0 * med
+    );
+}
+
+#[test]
+fn deterministic_for_seed_and_thread_count() {
+    let s = clusters(&centres(), 3000, 1.5, 4); // 12k samples: several parallel chunks
+    let n = s.len() / DIM;
+    let w: Vec<f64> = (0..n).map(|i| 0.5 + (i % 5) as f64).collect();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| Vocabulary::train(&s, DIM, &w, 16, 99).unwrap())
+    };
+    let a = run(1);
+    let b = run(2);
+    let c = run(3);
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+    let other = Vocabulary::train(&s, DIM, &w, 16, 100).unwrap();
+    assert_ne!(a.words, other.words, "the seed should matter");
+}
+
+#[test]
+fn tree_agrees_with_exact_scan() {
+    for dim in [2usize, 3, 6, 12, 20] {
+        let mut rng = ChaCha8Rng::seed_from_u64(dim as u64);
+        let words: Vec<f32> = (0..48 * dim).map(|_| rng.random::<f32>()).collect();
+        let tree = WordSearch::new(&words, dim);
+        assert_eq!(tree.is_tree, dim <= 12, "dim {dim}");
+        for _ in 0..2000 {
+            let x: Vec<f32> = (0..dim).map(|_| rng.random::<f32>() * 1.2 - 0.1).collect();
+            let (i, d) = tree.nearest(&x);
+            let (j, e) = nearest_exact(&words, dim, &x);
+            assert!((d - e).abs() <= 1e-5 * e.max(1e-6), "dim {dim}: {d} vs {e}");
+            if i != j {
+                // Only an exact tie may pick another word.
+                assert!((d - e).abs() <= 1e-6, "dim {dim}: word {i} vs {j}");
+            }
+        }
+    }
+}
+
+#[test]
+fn bag_sums_to_one_and_is_area_weighted() {
+    let s = clusters(&centres(), 200, 0.3, 5);
+    let n = s.len() / DIM;
+    let voc = Vocabulary::train(&s, DIM, &vec![1.0; n], 4, 6).unwrap();
+    let rows: Vec<f32> = s[..40 * DIM].to_vec();
+    let areas: Vec<f64> = (0..40).map(|i| 0.1 + i as f64 * 0.01).collect();
+    let bag = voc.bag_rows(&rows, &areas).unwrap();
+    assert_eq!(bag.len(), 4);
+    assert!((bag.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+    assert!(bag.iter().all(|x| *x >= 0.0));
+
+    // "Remeshing": split every vertex into two with half the area each, and scale all
+    // areas (a finer mesh of the same surface) — the bag must not change.
+    let mut rows2 = Vec::new();
+    let mut areas2 = Vec::new();
+    for (r, a) in rows.chunks_exact(DIM).zip(&areas) {
+        rows2.extend_from_slice(r);
+        rows2.extend_from_slice(r);
+        areas2.push(a * 0.5 * 7.0);
+        areas2.push(a * 0.5 * 7.0);
+    }
+    let bag2 = voc.bag_rows(&rows2, &areas2).unwrap();
+    for (x, y) in bag.iter().zip(&bag2) {
+        assert!((x - y).abs() < 1e-6, "{x} vs {y}");
+    }
+
+    // A zero-area row does not count.
+    let mut rows3 = rows.clone();
+    rows3.extend_from_slice(&[100.0; DIM]);
+    let mut areas3 = areas.clone();
+    areas3.push(0.0);
+    assert_eq!(voc.bag_rows(&rows3, &areas3).unwrap(), bag);
+
+    // Area decides the weight: all area on cluster 0's points puts the mass on its word.
+    let w0 = nearest_exact(&voc.words, DIM, &centres()[0]).0;
+    let mut areas4 = vec![0.0; 40];
+    for i in (0..40).step_by(4) {
+        areas4[i] = 1.0;
+    }
+    let bag4 = voc.bag_rows(&rows, &areas4).unwrap();
+    assert!(bag4[w0] > 0.95, "{bag4:?}");
+}
+
+#[test]
+fn bag_rejects_bad_input() {
+    let s = clusters(&centres(), 50, 0.3, 7);
+    let n = s.len() / DIM;
+    let voc = Vocabulary::train(&s, DIM, &vec![1.0; n], 4, 6).unwrap();
+    let mut rows = s[..2 * DIM].to_vec();
+    assert_eq!(voc.bag_rows(&rows, &[0.0, 0.0]), Err(VocabError::NoArea));
+    assert!(matches!(
+        voc.bag_rows(&rows, &[1.0]),
+        Err(VocabError::Shape(_))
+    ));
+    rows[3] = f32::NAN;
+    assert!(matches!(
+        voc.bag_rows(&rows, &[1.0, 1.0]),
+        Err(VocabError::NonFinite(_))
+    ));
+    assert!(matches!(
+        voc.bag_rows(&s[..2 * DIM], &[1.0, f64::INFINITY]),
+        Err(VocabError::NonFinite(_))
+    ));
+}
+
+#[test]
+fn train_rejects_bad_input() {
+    let s = vec![0.0f32; 3 * DIM];
+    assert!(matches!(
+        Vocabulary::train(&s, DIM, &[1.0; 3], 4, 0),
+        Err(VocabError::NotEnoughSamples { needed: 4, got: 3 })
+    ));
+    assert!(matches!(
+        Vocabulary::train(&s, DIM, &[1.0; 2], 2, 0),
+        Err(VocabError::Shape(_))
+    ));
+    let mut bad = s.clone();
+    bad[0] = f32::INFINITY;
+    assert!(matches!(
+        Vocabulary::train(&bad, DIM, &[1.0; 3], 2, 0),
+        Err(VocabError::NonFinite(_))
+    ));
+    // Identical samples: still V words (duplicates), a positive sigma, a valid vocabulary.
+    let v = Vocabulary::train(&s, DIM, &[1.0; 3], 3, 0).unwrap();
+    assert_eq!(v.len(), 3);
+    assert!(v.validate().is_ok());
+    let bag = v.bag_rows(&s[..DIM], &[1.0]).unwrap();
+    assert!((bag.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn weights_move_the_words() {
+    // Two clusters; weight one 100x: with 1 word it lands near the heavy cluster.
+    let c = [[0.0f32; DIM], [10.0; DIM]];
+    let s = clusters(&c, 200, 0.1, 8);
+    let n = s.len() / DIM;
+    let w: Vec<f64> = (0..n)
+        .map(|i| if i % 2 == 0 { 100.0 } else { 1.0 })
+        .collect();
+    let v = Vocabulary::train(&s, DIM, &w, 1, 0).unwrap();
+    let expect = 10.0 * 1.0 / 101.0;
+    for x in v.word(0) {
+        assert!((x - expect).abs() < 0.05, "{x} vs {expect}");
+    }
+}
+
+#[test]
+fn distances() {
+    let a = [0.5f32, 0.5, 0.0];
+    let b = [0.0f32, 0.5, 0.5];
+    let one = [1.0f32; 3];
+    assert!((Distance::L1.eval(&a, &b, &one) - 1.0).abs() < 1e-7);
+    assert!((Distance::L2.eval(&a, &b, &one) - 0.5f32.sqrt()).abs() < 1e-7);
+    // Uniform idf: tf-idf is plain L1.
+    assert!((Distance::TfIdf.eval(&a, &b, &one) - 1.0).abs() < 1e-6);
+    // A word present everywhere (weight 0 would remove it): only the others count.
+    let w = [1.0f32, 0.0, 1.0];
+    assert!((Distance::TfIdf.eval(&a, &b, &w) - 2.0).abs() < 1e-6);
+    assert_eq!(Distance::default(), Distance::L1);
+    assert_eq!(Distance::parse("TF-IDF"), Some(Distance::TfIdf));
+    assert_eq!(Distance::parse("l3"), None);
+
+    // idf: word 0 in every bag, word 2 in one of three.
+    let bags = [
+        vec![0.6f32, 0.4, 0.0],
+        vec![0.5f32, 0.5, 0.0],
+        vec![0.4f32, 0.0, 0.6],
+    ];
+    let f = idf(bags.iter().map(|b| b.as_slice()), 3);
+    assert!((f[0] - 1.0).abs() < 1e-6);
+    assert!((f[1] - ((4.0f64 / 3.0).ln() + 1.0) as f32).abs() < 1e-6);
+    assert!((f[2] - (2.0f64.ln() + 1.0) as f32).abs() < 1e-6);
+    assert!(f[2] > f[1] && f[1] > f[0]);
+}

@@ -1,0 +1,198 @@
+//! End-to-end tests of `heatseek query`: table and JSON output, --exclude-self, -k,
+//! --distance, folders as queries, and a failing query among good ones.
+//!
+//! The library is built here with heatseek-ingest (6 shared poses in a temp folder) so the
+//! test does not depend on `heatseek index`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use heatseek_ingest::{ingest_dir, IngestOptions};
+
+fn shared() -> PathBuf {
+    let dir = std::env::var_os("HEATSEEK_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+        });
+    assert!(
+        dir.join("poses").is_dir(),
+        "shared data missing at {}",
+        dir.display()
+    );
+    dir
+}
+
+struct Lib {
+    _dir: tempfile::TempDir,
+    root: PathBuf,
+    file: PathBuf,
+}
+
+/// A library of cat-01, cat-02, horse-01, horse-02, lion-01, lion-02 (copied to a temp dir).
+fn lib() -> &'static Lib {
+    static L: OnceLock<Lib> = OnceLock::new();
+    L.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("poses");
+        for class in ["cat", "horse", "lion"] {
+            std::fs::create_dir_all(root.join(class)).unwrap();
+            for n in ["01", "02"] {
+                let name = format!("{class}-{n}.obj");
+                let src = shared().join("poses").join(class).join(&name);
+                std::fs::copy(&src, root.join(class).join(&name))
+                    .unwrap_or_else(|e| panic!("{}: {e}", src.display()));
+            }
+        }
+        let (index, _) = ingest_dir(&root, &IngestOptions::default()).expect("ingest");
+        assert_eq!(index.shapes.len(), 6);
+        let file = dir.path().join("library.hsx");
+        index.save(&file).unwrap();
+        Lib {
+            _dir: dir,
+            root,
+            file,
+        }
+    })
+}
+
+fn heatseek(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_heatseek"))
+        .arg("query")
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn os(p: &Path) -> &std::ffi::OsStr {
+    p.as_os_str()
+}
+
+#[test]
+fn table_json_exclude_self_k_and_distance() {
+    let l = lib();
+    let q = l.root.join("cat/cat-02.obj");
+    // Table.
+    let (code, out, err) = heatseek(&[os(&l.file), os(&q)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("rank") && out.contains("distance") && out.contains("class"),
+        "{out}"
+    );
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.trim_start().starts_with(char::is_numeric))
+        .collect();
+    assert_eq!(rows.len(), 6, "{out}");
+    // The query itself is in the library: rank 1 at distance 0 without --exclude-self.
+    assert!(
+        rows[0].contains("cat/cat-02.obj") && rows[0].contains("0.00000"),
+        "{out}"
+    );
+
+    // JSON + exclude-self + k.
+    let (code, out, err) = heatseek(&[
+        os(&l.file),
+        os(&q),
+        "--json".as_ref(),
+        "--exclude-self".as_ref(),
+        "-k".as_ref(),
+        "3".as_ref(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    assert_eq!(v["query"], q.display().to_string());
+    let hits = v["hits"].as_array().unwrap();
+    assert_eq!(hits.len(), 3);
+    assert!(hits.iter().all(|h| h["path"] != "cat/cat-02.obj"));
+    assert_eq!(hits[0]["rank"], 1);
+    assert_eq!(hits[0]["class"], "cat", "{out}");
+    for stage in [
+        "load_s",
+        "spectrum_s",
+        "sihks_s",
+        "bag_s",
+        "search_s",
+        "total_s",
+    ] {
+        assert!(
+            v["timings"][stage].as_f64().is_some_and(|t| t >= 0.0),
+            "{stage}: {out}"
+        );
+    }
+    assert!(v["warnings"].as_array().unwrap().is_empty());
+    let d: Vec<f64> = hits
+        .iter()
+        .map(|h| h["distance"].as_f64().unwrap())
+        .collect();
+    assert!(d.windows(2).all(|w| w[0] <= w[1]), "{d:?}");
+
+    // Distance override.
+    let (code, out, err) = heatseek(&[
+        os(&l.file),
+        os(&q),
+        "--json".as_ref(),
+        "--distance".as_ref(),
+        "l2".as_ref(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.lines().next().unwrap()).unwrap();
+    assert_eq!(v["distance"], "L2");
+}
+
+#[test]
+fn a_failing_query_reports_and_the_others_still_run() {
+    let l = lib();
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.obj");
+    std::fs::write(&bad, "v 0 0 0\nv 1 0 0\nf 1 2 9\n").unwrap();
+    let missing = dir.path().join("missing.off");
+    let good = l.root.join("lion"); // a folder: expands to lion-01, lion-02
+    let (code, out, err) = heatseek(&[
+        os(&l.file),
+        os(&bad),
+        os(&good),
+        os(&missing),
+        "--json".as_ref(),
+    ]);
+    assert_ne!(code, 0, "a failed query must fail the run");
+    println!("{out}\n{err}");
+    let objs: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(objs.len(), 4, "{out}");
+    assert_eq!(objs[0]["ok"], false);
+    assert!(
+        objs[0]["error"].as_str().unwrap().contains("broken.obj"),
+        "{out}"
+    );
+    assert_eq!(objs[1]["ok"], true);
+    assert_eq!(objs[2]["ok"], true);
+    assert!(objs[1]["query"].as_str().unwrap().ends_with("lion-01.obj"));
+    assert_eq!(objs[3]["ok"], false);
+    assert!(
+        err.contains("broken.obj") && err.contains("missing.off"),
+        "{err}"
+    );
+    assert!(err.contains("2 of 4 queries failed"), "{err}");
+}
+
+#[test]
+fn a_missing_library_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, err) = heatseek(&[
+        os(&dir.path().join("nope.hsx")),
+        os(&dir.path().join("q.obj")),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("nope.hsx"), "{err}");
+}

@@ -239,16 +239,45 @@ pub fn hks(s: &ShapeSpectrum, params: &HksParams) -> Descriptors {
     out
 }
 
+/// Small-t regime: columns with (λ_max − λ_min)·t ≤ `TAYLOR_X` use the Taylor series of
+/// e^{−λt} in the spectral moments M_p = Σ_i μ_i^p φ_i² (μ = λ/λ_max ≤ 1) instead of the
+/// k-term sum. `TAYLOR_TERMS` terms: truncation 2^25/25! ≈ 2e-18, cancellation ≤ e^{2x}·ε ≈
+/// 5e-15 relative — f64 round-off level, at 26/k of the cost.
+const TAYLOR_X: f64 = 2.0;
+const TAYLOR_TERMS: usize = 25;
+/// Large-t regime: a mode with (λ − λ_min)·t > `DECAYED` contributes e^{−60} ≈ 1e-26
+/// relative to the slowest mode (times φ²/φ_min², which would have to exceed 1e10 to
+/// matter), so each column only multiplies the prefix of modes still alive.
+const DECAYED: f64 = 60.0;
+/// Columns per block in the large-t regime (each block uses its first column's prefix).
+const COL_BLOCK: usize = 16;
+
 /// Precomputed per-component pieces of the SI-HKS products.
+///
+/// The one product `H = P · [E | ΛE]` of the module doc is computed in three regimes of
+/// τ, because most of E is either ≈ 1 − λt (small t: all modes alive, the Taylor series
+/// in a few spectral moments is exact to round-off) or ≈ 0 (large t: only the first few
+/// modes are alive). Only the informative band in between needs all k modes. On the cat
+/// (k = 100, 399 τ samples) this is about 3× fewer flops than the full product, with the
+/// same values to ~1e-14 (tests compare against the plain sums).
 struct Kernel {
     /// t_j = α^τ_j.
     t: Vec<f64>,
     lam_min: f64,
-    /// k × 2N (analytic) or k × N (finite difference).
-    r: Mat<f64>,
+    n_tau: usize,
+    /// Columns 0..n_taylor use the moments.
+    n_taylor: usize,
+    /// k × (TAYLOR_TERMS + 1): μ_i^p.
+    powers: Mat<f64>,
+    /// (TAYLOR_TERMS + 1) × n_taylor weights for h and for Σ Δλ e φ².
+    taylor_den: Mat<f64>,
+    taylor_num: Mat<f64>,
+    /// Large-t blocks: (first column, column count, live modes, E block, ΔλE block).
+    blocks: Vec<(usize, usize, usize, Mat<f64>, Mat<f64>)>,
     /// Signal length L × 2B DFT weights (cos | −sin).
     w: Mat<f64>,
-    n_tau: usize,
+    /// Also compute the numerator (analytic mode).
+    need_num: bool,
 }
 
 impl Kernel {
@@ -257,19 +286,58 @@ impl Kernel {
         let n_tau = taus.len();
         let t: Vec<f64> = taus.iter().map(|&tau| p.alpha.powf(tau)).collect();
         let lam = c.clamped_values();
+        let k = lam.len();
         let lam_min = lam.iter().cloned().fold(f64::INFINITY, f64::min);
         let lam_min = if lam_min.is_finite() { lam_min } else { 0.0 };
+        let d: Vec<f64> = lam.iter().map(|&l| l - lam_min).collect();
+        let top = d.iter().cloned().fold(0.0, f64::max);
         let analytic = p.derivative == Derivative::Analytic;
-        let cols = if analytic { 2 * n_tau } else { n_tau };
-        let r = Mat::from_fn(c.k(), cols, |i, j| {
-            let d = lam[i] - lam_min;
-            if j < n_tau {
-                (-d * t[j]).exp()
+
+        // t ascends with τ (α > 1), so the small-t columns are a prefix.
+        let n_taylor = t.iter().take_while(|&&tj| top * tj <= TAYLOR_X).count();
+        let scale = if top > 0.0 { top } else { 1.0 };
+        let nt = TAYLOR_TERMS + 1;
+        let powers = Mat::from_fn(k, nt, |i, q| (d[i] / scale).powi(q as i32));
+        let coef = |q: usize, j: usize| {
+            // (−x)^q / q!, x = top · t_j
+            let x = top * t[j];
+            let mut c = 1.0;
+            for r in 1..=q {
+                c *= -x / r as f64;
+            }
+            c
+        };
+        let taylor_den = Mat::from_fn(nt, n_taylor, |q, j| {
+            if q < TAYLOR_TERMS {
+                coef(q, j)
             } else {
-                d * (-d * t[j - n_tau]).exp()
+                0.0
             }
         });
-        let (len, scale) = if analytic {
+        let taylor_num = Mat::from_fn(nt, n_taylor, |q, j| {
+            if q >= 1 {
+                scale * coef(q - 1, j)
+            } else {
+                0.0
+            }
+        });
+
+        let mut blocks = Vec::new();
+        let mut c0 = n_taylor;
+        while c0 < n_tau {
+            let width = COL_BLOCK.min(n_tau - c0);
+            let live = d
+                .iter()
+                .take_while(|&&di| di * t[c0] <= DECAYED)
+                .count()
+                .max(1);
+            let e = Mat::from_fn(live, width, |i, j| (-d[i] * t[c0 + j]).exp());
+            let ne = Mat::from_fn(live, width, |i, j| d[i] * e[(i, j)]);
+            blocks.push((c0, width, live, e, ne));
+            c0 += width;
+        }
+
+        let (len, dft_scale) = if analytic {
             (n_tau, p.window.step)
         } else {
             (n_tau.saturating_sub(1), 1.0)
@@ -283,18 +351,78 @@ impl Kernel {
             let ang = 2.0 * std::f64::consts::PI * ((first_bin + bin) * n % len.max(1)) as f64
                 / len.max(1) as f64;
             if im {
-                -scale * ang.sin()
+                -dft_scale * ang.sin()
             } else {
-                scale * ang.cos()
+                dft_scale * ang.cos()
             }
         });
         Self {
             t,
             lam_min,
-            r,
-            w,
             n_tau,
+            n_taylor,
+            powers,
+            taylor_den,
+            taylor_num,
+            blocks,
+            w,
+            need_num: analytic,
         }
+    }
+
+    /// `(h, num)` for rows `r0..r1`: h = Σ e^{−Δλ t} φ² and num = Σ Δλ e^{−Δλ t} φ²
+    /// (Δλ = λ − λ_min), each b × N; `num` is empty unless the analytic mode needs it.
+    fn sums(&self, phi: MatRef<'_, f64>, r0: usize, r1: usize) -> (Mat<f64>, Mat<f64>) {
+        let b = r1 - r0;
+        let n = self.n_tau;
+        let pm = squared_rows(phi, r0, r1);
+        let mut den = Mat::<f64>::zeros(b, n);
+        let mut num = Mat::<f64>::zeros(b, if self.need_num { n } else { 0 });
+        if self.n_taylor > 0 {
+            let mut mom = Mat::<f64>::zeros(b, self.powers.ncols());
+            matmul(&mut mom, Accum::Replace, &pm, &self.powers, 1.0, Par::Seq);
+            let nt = self.n_taylor;
+            matmul(
+                den.as_mut().submatrix_mut(0, 0, b, nt),
+                Accum::Replace,
+                &mom,
+                &self.taylor_den,
+                1.0,
+                Par::Seq,
+            );
+            if self.need_num {
+                matmul(
+                    num.as_mut().submatrix_mut(0, 0, b, nt),
+                    Accum::Replace,
+                    &mom,
+                    &self.taylor_num,
+                    1.0,
+                    Par::Seq,
+                );
+            }
+        }
+        for (c0, width, live, e, ne) in &self.blocks {
+            let lhs = pm.as_ref().subcols(0, *live);
+            matmul(
+                den.as_mut().submatrix_mut(0, *c0, b, *width),
+                Accum::Replace,
+                lhs,
+                e,
+                1.0,
+                Par::Seq,
+            );
+            if self.need_num {
+                matmul(
+                    num.as_mut().submatrix_mut(0, *c0, b, *width),
+                    Accum::Replace,
+                    lhs,
+                    ne,
+                    1.0,
+                    Par::Seq,
+                );
+            }
+        }
+        (den, num)
     }
 
     /// The signal whose |DFT| is SI-HKS, for rows `r0..r1` of the component: the analytic
@@ -310,9 +438,7 @@ impl Kernel {
     ) -> (Mat<f64>, Option<Mat<f64>>) {
         let b = r1 - r0;
         let n = self.n_tau;
-        let pm = squared_rows(phi, r0, r1);
-        let mut h = Mat::<f64>::zeros(b, self.r.ncols());
-        matmul(&mut h, Accum::Replace, &pm, &self.r, 1.0, Par::Seq);
+        let (h, num) = self.sums(phi, r0, r1);
         let logh = |i: usize, j: usize| {
             let x = h[(i, j)];
             let x = if x > 0.0 { x } else { f64::MIN_POSITIVE };
@@ -321,7 +447,7 @@ impl Kernel {
         let ln_a = p.alpha.ln();
         let s = match p.derivative {
             Derivative::Analytic => Mat::from_fn(b, n, |i, j| {
-                let v = -ln_a * self.t[j] * (self.lam_min + h[(i, n + j)] / h[(i, j)]);
+                let v = -ln_a * self.t[j] * (self.lam_min + num[(i, j)] / h[(i, j)]);
                 if v.is_finite() {
                     v
                 } else {
@@ -579,6 +705,48 @@ mod tests {
                 assert!(
                     (got - want).abs() <= 1e-5 * want.max(1e-3),
                     "v {v} bin {b}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    /// All three regimes (Taylor at small t, full product, truncated at large t) against
+    /// the plain sums, to round-off.
+    #[test]
+    fn log_derivative_matches_the_plain_sums_in_every_regime() {
+        let s = synthetic(300, 60, 0.0, 1.0);
+        let p = SiHksParams {
+            window: TauWindow {
+                min: -20.0,
+                max: 12.0,
+                step: 0.125,
+            },
+            ..Default::default()
+        };
+        let c = &s.components[0];
+        let lam = c.clamped_values();
+        let n = c.vertices.len();
+        for vc in hks_curves(&s, &p, &[0, 150, 299], 4) {
+            let v = vc.vertex as usize;
+            for (j, &t) in vc.times.iter().enumerate() {
+                let (mut h, mut num) = (0.0, 0.0);
+                for i in 0..c.k() {
+                    let e = (-lam[i] * t).exp() * c.vectors[i * n + v].powi(2);
+                    h += e;
+                    num += lam[i] * e;
+                }
+                let want = -(2f64.ln()) * t * num / h;
+                let got = vc.log_derivative[j];
+                assert!(
+                    (got - want).abs() <= 1e-11 * (want.abs() + 1e-3),
+                    "τ {}: {got} vs {want}",
+                    vc.taus[j]
+                );
+                assert!(
+                    (vc.hks[j] - h).abs() <= 1e-13 * h,
+                    "τ {}: h {} vs {h}",
+                    vc.taus[j],
+                    vc.hks[j]
                 );
             }
         }

@@ -26,7 +26,9 @@ pub struct EigOptions {
     /// path (faer's dense self-adjoint eigensolver on C). Default 800.
     pub dense_below: usize,
     /// Block size of the block Lanczos: the number of right-hand sides solved at once, and the
-    /// largest eigenvalue multiplicity found without relying on rounding. Default 8.
+    /// largest eigenvalue multiplicity found without relying on rounding. Default 4
+    /// (measured: fewer operator applications and less time than 8 or 16 on the shared
+    /// meshes; icosphere multiplicities are at most 5 and are still found in full).
     pub block_size: usize,
     /// Maximum Krylov basis size; 0 picks `max(2k, k + 4·block)` rounded up to the block size.
     pub basis_size: usize,
@@ -41,7 +43,7 @@ impl Default for EigOptions {
             tol: 1e-12,
             max_restarts: 300,
             dense_below: 800,
-            block_size: 8,
+            block_size: 4,
             basis_size: 0,
             seed: 0x5eed_4ea7_5eec,
         }
@@ -82,6 +84,14 @@ pub struct EigStats {
     pub factorization_s: f64,
     /// Seconds in Lanczos (solves, orthogonalization, Ritz extraction) or the dense solve.
     pub lanczos_s: f64,
+    /// Seconds of `lanczos_s` in the triangular solves.
+    pub solve_s: f64,
+    /// Seconds of `lanczos_s` in orthogonalization (Gram–Schmidt passes and block QR).
+    pub orthogonalization_s: f64,
+    /// Seconds of `lanczos_s` in Rayleigh–Ritz (dense eigensolves of T, basis rotations).
+    pub ritz_s: f64,
+    /// Full Gram–Schmidt passes over the basis (one per block when the local pass suffices).
+    pub full_passes: usize,
     /// Thick restarts done.
     pub restarts: usize,
     /// Columns to which `(C − σI)^-1` was applied.

@@ -33,8 +33,10 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
 };
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
 use rayon::prelude::*;
@@ -83,13 +85,15 @@ impl ShiftInvert {
             col_ptr.push(row_idx.len());
         }
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
+        // Supernodal always: its multi-right-hand-side solves run as dense blocks, several
+        // times faster than the simplicial kernel for a block of b columns.
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, params)
+                .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
         let mut values = vec![0.0f64; symbolic.len_val()];
         let req = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
         let mut buf =
@@ -136,23 +140,24 @@ fn gram(v: MatRef<'_, f64>, z: MatRef<'_, f64>) -> Mat<f64> {
         .map(|ci| {
             let r0 = ci * ROW_CHUNK;
             let rn = ROW_CHUNK.min(n - r0);
-            let mut h = Mat::<f64>::zeros(v.ncols(), z.ncols());
+            // Computed as (Zᵀ V)ᵀ: the small block is the packed operand, V is streamed once.
+            let mut ht = Mat::<f64>::zeros(z.ncols(), v.ncols());
             matmul(
-                h.as_mut(),
+                ht.as_mut(),
                 Accum::Replace,
-                v.subrows(r0, rn).transpose(),
-                z.subrows(r0, rn),
+                z.subrows(r0, rn).transpose(),
+                v.subrows(r0, rn),
                 1.0,
                 Par::Seq,
             );
-            h
+            ht
         })
         .collect();
-    let mut h = Mat::<f64>::zeros(v.ncols(), z.ncols());
+    let mut ht = Mat::<f64>::zeros(z.ncols(), v.ncols());
     for p in &parts {
-        h += p;
+        ht += p;
     }
-    h
+    ht.transpose().to_owned()
 }
 
 /// `Z ← Z − V H`, rows in fixed chunks.
@@ -285,6 +290,48 @@ fn block_qr(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>, rng: &mut Rng) -> Ma
     r
 }
 
+/// Orthogonalizes block `z` against all of `basis`; returns the accumulated coefficients
+/// `basisᵀ z` (what T needs).
+///
+/// Block classical Gram–Schmidt with selective reorthogonalization: first a cheap pass
+/// against `basis[:, local..]` (the columns the Lanczos recurrence couples `z` to, which
+/// carry its large components), then a full pass `H = Vᵀ Z; Z −= V H`, repeated (at most
+/// twice more) while some column lost more than 30% of its norm in the last pass
+/// ("twice is enough", Kahan–Parlett/DGKS criterion). Every pass is a pair of
+/// matrix-matrix products; CGS2 is the worst case.
+fn orthogonalize(
+    basis: MatRef<'_, f64>,
+    local: usize,
+    mut z: MatMut<'_, f64>,
+) -> (Mat<f64>, usize) {
+    let nb = basis.ncols();
+    let mut h = Mat::<f64>::zeros(nb, z.ncols());
+    if local < nb && local > 0 {
+        let vl = basis.subcols(local, nb - local);
+        let hl = gram(vl, z.rb());
+        sub_mul(z.rb_mut(), vl, hl.as_ref());
+        h.as_mut().subrows_mut(local, nb - local).copy_from(&hl);
+    }
+    let mut passes = 0;
+    for _pass in 0..3 {
+        passes += 1;
+        let before: Vec<f64> = (0..z.ncols())
+            .map(|j| col_dot(col(z.rb(), j), col(z.rb(), j)))
+            .collect();
+        let h1 = gram(basis, z.rb());
+        sub_mul(z.rb_mut(), basis, h1.as_ref());
+        h += &h1;
+        let lost = (0..z.ncols()).any(|j| {
+            let after = col_dot(col(z.rb(), j), col(z.rb(), j));
+            after < 0.49 * before[j] // ‖after‖ < 0.7 ‖before‖
+        });
+        if !lost {
+            break;
+        }
+    }
+    (h, passes)
+}
+
 /// Full CGS2 of block `z` against `basis`; returns the accumulated coefficients `basisᵀ z`.
 fn project_out(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>) -> Mat<f64> {
     let mut h = gram(basis, z.rb());
@@ -360,6 +407,7 @@ pub(crate) fn solve(
         v.subcols_mut(c, b).copy_from(&z);
     }
     let mut p = b; // Krylov columns in the basis
+    let mut kept = 0usize; // Krylov columns kept at the last restart
     let mut z = Mat::<f64>::zeros(n, b);
     let mut restarts = 0usize;
     loop {
@@ -367,10 +415,16 @@ pub(crate) fn solve(
         while p <= m - b + b {
             // Apply B to the last block.
             z.copy_from(v.as_ref().subcols(c + p - b, b));
+            let ts = Instant::now();
             op.solve_in_place(z.as_mut());
+            stats.solve_s += ts.elapsed().as_secs_f64();
+            let ts = Instant::now();
             stats.operator_applications += b;
-            let basis = v.as_ref().subcols(0, c + p);
-            let h = project_out(basis, z.as_mut());
+            // Local pass against the columns the recurrence couples the last block to (its
+            // predecessor block; after a restart, all kept Ritz vectors), then full passes.
+            let lo = if p - b == kept { 0 } else { p - 2 * b };
+            let (h, passes) = orthogonalize(v.as_ref().subcols(0, c + p), c + lo, z.as_mut());
+            stats.full_passes += passes;
             for jj in 0..b {
                 let colj = p - b + jj;
                 for i in 0..p {
@@ -390,10 +444,13 @@ pub(crate) fn solve(
             }
             let basis = v.as_ref().subcols(0, c + p);
             let r = block_qr(basis, z.as_mut(), &mut rng);
+            stats.orthogonalization_s += ts.elapsed().as_secs_f64();
             v.subcols_mut(c + p, b).copy_from(&z);
             if p == m {
                 // Rayleigh–Ritz with the pending block's coupling r.
+                let ts = Instant::now();
                 let (theta, y) = dense::sym_eig(t.as_ref())?;
+                stats.ritz_s += ts.elapsed().as_secs_f64();
                 let mut converged = 0usize;
                 for idx in (m - wanted..m).rev() {
                     let mut rn = 0.0;
@@ -425,7 +482,9 @@ pub(crate) fn solve(
                 let l = ((wanted + (m - wanted - 2 * b) / 2).div_ceil(b) * b)
                     .clamp(wanted.div_ceil(b) * b, m - 2 * b);
                 let yl = y.as_ref().subcols(m - l, l);
+                let ts = Instant::now();
                 rotate_in_place(v.as_mut().subcols_mut(c, m), yl);
+                stats.ritz_s += ts.elapsed().as_secs_f64();
                 let pending = v.as_ref().subcols(c + m, b).to_owned();
                 v.subcols_mut(c + l, b).copy_from(&pending);
                 t.fill(0.0);
@@ -443,6 +502,7 @@ pub(crate) fn solve(
                     }
                 }
                 p = l + b;
+                kept = l;
                 break;
             }
             for a in 0..b {

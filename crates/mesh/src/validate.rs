@@ -254,35 +254,55 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
 pub fn facts(mesh: &TriMesh) -> (Facts, Vec<u32>) {
     let nv = mesh.positions.len();
     let nf = mesh.faces.len();
-    // Directed half-edges (lo, hi, forward?) sorted to group the faces of each edge.
-    let mut half: Vec<(u64, bool)> = Vec::with_capacity(3 * nf);
+    // Half-edges bucketed by their smaller vertex (counting sort, O(F)), each bucket
+    // sorted by the larger one with the direction in the low bit: equal keys >> 1 are
+    // the faces of one edge. Much faster than one global sort of 3F keys.
+    let mut start = vec![0u32; nv + 1];
+    for f in &mesh.faces {
+        for k in 0..3 {
+            let lo = f[k].min(f[(k + 1) % 3]);
+            start[lo as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut half = vec![0u64; 3 * nf];
     for f in &mesh.faces {
         for k in 0..3 {
             let (a, b) = (f[k], f[(k + 1) % 3]);
-            let (lo, hi, fwd) = if a < b { (a, b, true) } else { (b, a, false) };
-            half.push(((lo as u64) << 32 | hi as u64, fwd));
+            let (lo, hi, fwd) = if a < b { (a, b, 1) } else { (b, a, 0) };
+            half[fill[lo as usize] as usize] = (hi as u64) << 1 | fwd;
+            fill[lo as usize] += 1;
         }
     }
-    half.sort_unstable();
+    drop(fill);
     let mut edges = 0;
-    let mut boundary = Vec::new();
+    let mut boundary: Vec<u64> = Vec::new();
     let mut nonmanifold_edges = 0;
     let mut inconsistent = 0;
-    let mut i = 0;
-    while i < half.len() {
-        let mut j = i;
-        while j < half.len() && half[j].0 == half[i].0 {
-            j += 1;
+    for lo in 0..nv {
+        let bucket = &mut half[start[lo] as usize..start[lo + 1] as usize];
+        bucket.sort_unstable();
+        let mut i = 0;
+        while i < bucket.len() {
+            let hi = bucket[i] >> 1;
+            let mut j = i + 1;
+            while j < bucket.len() && bucket[j] >> 1 == hi {
+                j += 1;
+            }
+            edges += 1;
+            match j - i {
+                1 => boundary.push((lo as u64) << 32 | hi),
+                2 if bucket[i] == bucket[i + 1] => inconsistent += 1,
+                2 => {}
+                _ => nonmanifold_edges += 1,
+            }
+            i = j;
         }
-        edges += 1;
-        match j - i {
-            1 => boundary.push(half[i].0),
-            2 if half[i].1 == half[i + 1].1 => inconsistent += 1,
-            2 => {}
-            _ => nonmanifold_edges += 1,
-        }
-        i = j;
     }
+    drop(half);
 
     // Boundary loops: components of the boundary-edge graph.
     let boundary_loops = {
@@ -322,21 +342,45 @@ pub fn facts(mesh: &TriMesh) -> (Facts, Vec<u32>) {
         }
         let mut count = 0;
         let mut local: Vec<u32> = Vec::new();
+        let mut parent: Vec<usize> = Vec::new();
         for v in 0..nv {
             let l = &link[start[v]..start[v + 1]];
             if l.len() <= 1 {
                 continue;
             }
             local.clear();
-            local.extend(l.iter().flatten());
-            local.sort_unstable();
-            local.dedup();
-            let id = |w: u32| local.binary_search(&w).unwrap_or(0);
-            let mut uf = UnionFind::new(local.len());
-            for &[a, b] in l {
-                uf.union(id(a), id(b));
+            let small = l.len() <= 24;
+            if small {
+                // Typical valence: a linear scan beats sorting.
+                for &w in l.iter().flatten() {
+                    if !local.contains(&w) {
+                        local.push(w);
+                    }
+                }
+            } else {
+                local.extend(l.iter().flatten());
+                local.sort_unstable();
+                local.dedup();
             }
-            if uf.count() > 1 {
+            parent.clear();
+            parent.extend(0..local.len());
+            let id = |w: u32| {
+                if small {
+                    local.iter().position(|&x| x == w).unwrap_or(0)
+                } else {
+                    local.binary_search(&w).unwrap_or(0)
+                }
+            };
+            for &[a, b] in l {
+                let (ra, rb) = (root(&mut parent, id(a)), root(&mut parent, id(b)));
+                if ra != rb {
+                    parent[ra.max(rb)] = ra.min(rb);
+                }
+            }
+            let fans = (0..parent.len())
+                .filter(|&i| root(&mut parent, i) == i)
+                .count();
+            if fans > 1 {
                 count += 1;
             }
         }
@@ -380,6 +424,14 @@ pub fn facts(mesh: &TriMesh) -> (Facts, Vec<u32>) {
         bbox_diagonal: crate::norm(crate::sub(bbox_max, bbox_min)),
     };
     (facts, comps.labels)
+}
+
+fn root(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
 }
 
 struct UnionFind {

@@ -111,7 +111,7 @@ pub struct BagMatrix {
 impl BagMatrix {
     /// Wraps a row-major matrix; `keys[i]` is the tie-breaking key (shape id) of row i.
     pub fn new(dim: usize, data: Vec<f32>, keys: Vec<u32>) -> Result<Self, EngineError> {
-        if dim == 0 || data.len() % dim != 0 {
+        if dim == 0 || !data.len().is_multiple_of(dim) {
             return Err(EngineError::Shape {
                 len: data.len(),
                 dim,
@@ -132,7 +132,7 @@ impl BagMatrix {
 
     /// Rows keyed by their position (key = row index).
     pub fn with_row_keys(dim: usize, data: Vec<f32>) -> Result<Self, EngineError> {
-        let rows = if dim == 0 { 0 } else { data.len() / dim };
+        let rows = data.len().checked_div(dim).unwrap_or(0);
         Self::new(dim, data, (0..rows as u32).collect())
     }
 

@@ -316,7 +316,7 @@ impl Searcher {
         let shapes = &self.index.shapes;
         let exclude = |row: u32| {
             let rec = &shapes[row as usize];
-            exclusion.paths.iter().any(|p| *p == rec.path)
+            exclusion.paths.contains(&rec.path)
                 || exclusion
                     .source
                     .as_deref()

@@ -16,6 +16,7 @@
 //! assert!((m.ap - (1.0 + 2.0 / 3.0 + 0.5) / 3.0).abs() < 1e-12);
 //! ```
 
+pub mod demo;
 pub mod metrics;
 pub mod plots;
 pub mod report;

@@ -542,12 +542,19 @@ pub fn render_markdown(report: &Report, plots: &[String]) -> String {
 
     let _ = writeln!(s, "## Time per stage\n");
     let _ = writeln!(s, "| stage | items | seconds |\n|---|---:|---:|");
-    let mut total = 0.0;
     for t in &report.timings {
-        total += t.seconds;
-        let _ = writeln!(s, "| {} | {} | {:.2} |", t.stage, t.items, t.seconds);
+        let items = if t.items > 0 {
+            t.items.to_string()
+        } else {
+            String::new()
+        };
+        let _ = writeln!(s, "| {} | {items} | {:.2} |", t.stage, t.seconds);
     }
-    let _ = writeln!(s, "| **total** | | **{total:.2}** |\n");
+    let _ = writeln!(
+        s,
+        "\nStages run one after another (wall time); \"of which\" rows sum per-mesh times over \
+         the worker threads (thread-seconds), so they can exceed the wall time of their stage.\n"
+    );
 
     if !report.notes.is_empty() {
         let _ = writeln!(s, "## Notes\n");

@@ -33,9 +33,12 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use heatseek_descriptor::{
-    band, choose_window, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
+    band, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
-use heatseek_index::{distance, BagTimings, Described, Index, IndexParams, Vocabulary};
+use heatseek_index::{
+    distance, BagTimings, Described, Index, IndexParams, ShapeRecord, Vocabulary,
+};
+use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::TriMesh;
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -80,17 +83,51 @@ pub trait VariantMaker: Sync {
     ) -> Result<TriMesh, String>;
 }
 
+/// The project's variant generator as a [`VariantMaker`].
+///
+/// Until the variants module lands this knows only `scale` (factors 0.5, 2, 10, 0.1, 100
+/// at strengths 1..5 — the 0.01x..100x range DESIGN.md promises, both ways).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Variants;
+
+impl VariantMaker for Variants {
+    fn kinds(&self) -> Vec<String> {
+        vec!["scale".into()]
+    }
+    fn make(
+        &self,
+        mesh: &TriMesh,
+        _source: &LabelledShape,
+        kind: &str,
+        strength: u8,
+        _seed: u64,
+    ) -> Result<TriMesh, String> {
+        match kind {
+            "scale" => {
+                let f = [0.5, 2.0, 10.0, 0.1, 100.0]
+                    .get(strength.saturating_sub(1) as usize)
+                    .copied()
+                    .ok_or_else(|| format!("strength {strength} outside 1..5"))?;
+                let mut m = mesh.clone();
+                heatseek_mesh::transform::scale(&mut m, f);
+                Ok(m)
+            }
+            other => Err(format!("unknown variant kind {other:?}")),
+        }
+    }
+}
+
 /// Progress callback: (stage, done, total). Called from worker threads.
 pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
 /// What to run and how.
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalOptions {
-    /// Descriptor, vocabulary and distance settings; the τ window is (re)chosen from the
-    /// collection unless `keep_window`.
+    /// Descriptor, vocabulary and distance settings for ingest (which chooses the τ window
+    /// from the collection); ignored when an index is given.
     pub params: IndexParams,
-    /// Keep `params.descriptor.sihks.window` as given (e.g. from an existing index).
-    pub keep_window: bool,
+    /// Ingest's descriptor cache (None: in memory).
+    pub cache_dir: Option<PathBuf>,
     /// Run protocol 1 (leave-one-out).
     pub leave_one_out: bool,
     /// Variant kinds for protocol 2 (empty: protocol 2 is not run).
@@ -115,7 +152,7 @@ impl Default for EvalOptions {
     fn default() -> Self {
         Self {
             params: IndexParams::default(),
-            keep_window: false,
+            cache_dir: None,
             leave_one_out: true,
             kinds: Vec::new(),
             strengths: (1..=5).collect(),
@@ -154,58 +191,44 @@ pub enum EvalError {
     /// The options make no sense.
     #[error("{0}")]
     Options(String),
+    /// Ingest failed as a whole (not a single file: those are skipped and reported).
+    #[error("indexing the collection: {0}")]
+    Ingest(#[from] heatseek_ingest::IngestError),
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Pool(String),
 }
 
-/// Finds the mesh files under `root` (sorted by path) and labels each by its first folder
-/// under the root (`cat/cat-01.obj` → `cat`); a file directly in the root is labelled by its
-/// name without a trailing number (`horse-03.obj` → `horse`).
+/// The labelled shapes under `root`, as ingest scans them ([`heatseek_ingest::scan_dir`]:
+/// sorted by path, class = parent folder relative to the root), with classes from a
+/// `path,class` CSV when `labels` is given. A file directly in the root (ingest's
+/// "unlabelled") is labelled by its name without a trailing number (`horse-03.obj` →
+/// `horse`), so a flat folder of numbered files is a benchmark too.
 pub fn scan_collection(root: &Path) -> Result<Vec<LabelledShape>, EvalError> {
-    let mut out = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        let rd = std::fs::read_dir(&dir).map_err(|source| EvalError::Io {
-            path: dir.clone(),
-            source,
-        })?;
-        for e in rd {
-            let e = e.map_err(|source| EvalError::Io {
-                path: dir.clone(),
-                source,
-            })?;
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-                continue;
-            }
-            let ext = p
-                .extension()
-                .map(|x| x.to_string_lossy().to_ascii_lowercase())
-                .unwrap_or_default();
-            if !MESH_EXTENSIONS.contains(&ext.as_str()) {
-                continue;
-            }
-            let rel = p.strip_prefix(root).unwrap_or(&p);
-            let parts: Vec<String> = rel
-                .components()
-                .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                .collect();
-            let class = if parts.len() > 1 {
-                parts[0].clone()
-            } else {
-                class_from_stem(&p)
+    scan_collection_with_labels(root, None)
+}
+
+/// [`scan_collection`] with an optional `path,class` CSV overriding the folder labels.
+pub fn scan_collection_with_labels(
+    root: &Path,
+    labels: Option<&Path>,
+) -> Result<Vec<LabelledShape>, EvalError> {
+    let files = heatseek_ingest::scan_dir(root)?;
+    let table = match labels {
+        Some(l) => heatseek_ingest::read_labels(l)?,
+        None => BTreeMap::new(),
+    };
+    Ok(files
+        .into_iter()
+        .map(|(file, path, class)| {
+            let class = match table.get(&path) {
+                Some(c) => c.clone(),
+                None if !path.contains('/') => class_from_stem(&file),
+                None => class,
             };
-            out.push(LabelledShape {
-                path: parts.join("/"),
-                class,
-                file: p,
-            });
-        }
-    }
-    out.sort_by(|a, b| a.path.cmp(&b.path));
-    Ok(out)
+            LabelledShape { path, class, file }
+        })
+        .collect())
 }
 
 /// `horse-03` → `horse`, `ball_on_stand_2` → `ball_on_stand`, `cat` → `cat`.
@@ -369,10 +392,12 @@ fn seed_for(seed: u64, source: usize, kind: usize, strength: u8) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Runs the protocols on `shapes` and returns the report (not yet written; see
+/// Runs the protocols on `shapes` (indexed by ingest, or given as an existing `index` whose
+/// records name them by path) and returns the report (not yet written; see
 /// [`crate::report::write`]).
 pub fn run(
     shapes: &[LabelledShape],
+    index: Option<Index>,
     opts: &EvalOptions,
     variants: Option<&dyn VariantMaker>,
     progress: Option<Progress<'_>>,
@@ -381,7 +406,7 @@ pub fn run(
         .num_threads(opts.jobs)
         .build()
         .map_err(|e| EvalError::Pool(e.to_string()))?;
-    pool.install(|| run_in_pool(shapes, opts, variants, progress))
+    pool.install(|| run_in_pool(shapes, index, opts, variants, progress))
 }
 
 fn tick(progress: Option<Progress<'_>>, stage: &str, done: &AtomicUsize, total: usize) {
@@ -393,6 +418,7 @@ fn tick(progress: Option<Progress<'_>>, stage: &str, done: &AtomicUsize, total: 
 
 fn run_in_pool(
     shapes: &[LabelledShape],
+    index: Option<Index>,
     opts: &EvalOptions,
     variants: Option<&dyn VariantMaker>,
     progress: Option<Progress<'_>>,
@@ -425,84 +451,113 @@ fn run_in_pool(
         }
     }
 
-    // 1. Load the collection.
+    // 1. The SI-HKS index: given, or built by ingest exactly as `heatseek index` builds it
+    //    (its τ window, its vocabulary sample, its bags).
     let t = Instant::now();
-    let done = AtomicUsize::new(0);
-    let loaded: Vec<Result<TriMesh, String>> = shapes
-        .par_iter()
-        .map(|s| {
-            let r = heatseek_mesh::load(&s.file)
-                .map(|(m, _)| m)
-                .map_err(|e| e.to_string());
-            tick(progress, "load", &done, shapes.len());
-            r
-        })
-        .collect();
-    stage(&mut timings, "load collection", t, shapes.len());
-
-    // 2. Eigenpairs of the collection (kept until the libraries are built).
-    let t = Instant::now();
-    let done = AtomicUsize::new(0);
-    let spectra: Vec<Result<ShapeSpectrum, String>> = loaded
-        .par_iter()
-        .map(|m| {
-            let r = match m {
-                Ok(m) => spectrum(m, &opts.params.descriptor.spectrum).map_err(|e| e.to_string()),
-                Err(e) => Err(e.clone()),
+    let (index, summary) = match index {
+        Some(ix) => (ix, None),
+        None => {
+            let files: Vec<FileEntry> = shapes
+                .iter()
+                .map(|s| (s.file.clone(), s.path.clone(), s.class.clone()))
+                .collect();
+            let io = IngestOptions {
+                params: opts.params.clone(),
+                jobs: opts.jobs,
+                cache_dir: opts.cache_dir.clone(),
+                quiet: true,
+                progress: false,
+                ..Default::default()
             };
-            tick(progress, "eigenpairs (collection)", &done, shapes.len());
-            r
-        })
-        .collect();
-    stage(&mut timings, "eigenpairs (collection)", t, shapes.len());
-
-    let mut kept: Vec<(usize, ShapeSpectrum)> = Vec::new();
-    let mut meshes: Vec<TriMesh> = Vec::new();
-    for (i, (s, m)) in spectra.into_iter().zip(loaded).enumerate() {
-        match (s, m) {
-            (Ok(s), Ok(m)) => {
-                kept.push((i, s));
-                meshes.push(m);
+            if let Some(p) = progress {
+                p("indexing the collection (ingest)", 0, shapes.len());
             }
-            (Err(e), _) => skipped.push((shapes[i].path.clone(), e)),
-            (Ok(_), Err(e)) => skipped.push((shapes[i].path.clone(), e)),
+            let (ix, sum) = ingest_files(&files, &io)?;
+            (ix, Some(sum))
+        }
+    };
+    stage(
+        &mut timings,
+        "index the collection (ingest)",
+        t,
+        index.shapes.len(),
+    );
+    if let Some(sum) = &summary {
+        for (name, secs) in [
+            (
+                "  of which: ingest descriptors (wall)",
+                sum.timings.describe_s,
+            ),
+            ("  of which: ingest vocabulary", sum.timings.vocabulary_s),
+            ("  of which: ingest bags", sum.timings.bags_s),
+        ] {
+            timings.push(StageTime {
+                stage: name.into(),
+                seconds: secs,
+                items: 0,
+            });
+        }
+        if !sum.out_of_window.is_empty() {
+            notes.push(format!(
+                "{} collection shapes have a measured τ band outside the index window",
+                sum.out_of_window.len()
+            ));
         }
     }
-    if kept.len() < 2 {
+    for k in &index.skipped {
+        skipped.push((k.path.clone(), k.reason.clone()));
+    }
+    let params = index.params.clone();
+    let by_path: BTreeMap<&str, &LabelledShape> =
+        shapes.iter().map(|s| (s.path.as_str(), s)).collect();
+    let records: Vec<(ShapeRecord, &LabelledShape)> = index
+        .shapes
+        .iter()
+        .filter_map(|r| by_path.get(r.path.as_str()).map(|s| (r.clone(), *s)))
+        .collect();
+    if records.len() < 2 {
         return Err(EvalError::NotEnough(format!(
             "{} usable shapes of {}: need at least 2",
-            kept.len(),
+            records.len(),
             shapes.len()
         )));
     }
 
-    // 3. The τ window, the vocabularies (SI-HKS through the index, HKS baseline).
+    // 2. Load the indexed shapes and eigensolve them once more, for the baseline and the
+    //    variants (ingest keeps SI-HKS descriptors, not eigenpairs).
     let t = Instant::now();
-    let bands: Vec<(f64, f64)> = kept.iter().map(|(_, s)| band(s)).collect();
-    let mut params = opts.params.clone();
-    if !opts.keep_window {
-        params.descriptor.sihks.window = choose_window(
-            &bands,
-            params.scale_range,
-            params.descriptor.sihks.window.step,
-        );
-    }
-    let si_descs: Vec<Descriptors> = kept
+    let done = AtomicUsize::new(0);
+    let loaded: Vec<Result<(TriMesh, ShapeSpectrum), String>> = records
         .par_iter()
-        .map(|(_, s)| sihks(s, &params.descriptor.sihks))
+        .map(|(_, s)| {
+            let r = heatseek_mesh::load(&s.file)
+                .map_err(|e| e.to_string())
+                .and_then(|(m, _)| {
+                    spectrum(&m, &params.descriptor.spectrum)
+                        .map(|sp| (m, sp))
+                        .map_err(|e| e.to_string())
+                });
+            tick(progress, "eigenpairs (collection)", &done, records.len());
+            r
+        })
         .collect();
-    let (samples, weights) = training_sample(
-        &si_descs.iter().collect::<Vec<_>>(),
-        params.sample_cap,
-        params.seed,
+    stage(
+        &mut timings,
+        "load + eigenpairs (collection, for HKS and variants)",
+        t,
+        records.len(),
     );
-    let dim = si_descs[0].dim;
-    let si_voc = Vocabulary::train(&samples, dim, &weights, params.vocab_size, params.seed)
-        .map_err(|source| EvalError::Vocabulary {
-            method: METHODS[0].into(),
-            source,
-        })?;
-    drop(si_descs);
+    let mut kept: Vec<(usize, TriMesh, ShapeSpectrum)> = Vec::new();
+    for (i, r) in loaded.into_iter().enumerate() {
+        match r {
+            Ok((m, sp)) => kept.push((i, m, sp)),
+            Err(e) => skipped.push((records[i].0.path.clone(), e)),
+        }
+    }
+
+    // 3. The HKS baseline's times and vocabulary, from the same spectra.
+    let t = Instant::now();
+    let bands: Vec<(f64, f64)> = kept.iter().map(|(_, _, s)| band(s)).collect();
     let hks_lib = if opts.hks_times > 0 {
         let lo = bands
             .iter()
@@ -514,13 +569,19 @@ fn run_in_pool(
             .map(|b| b.1)
             .filter(|x| x.is_finite())
             .fold(f64::NEG_INFINITY, f64::max);
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Err(EvalError::NotEnough("no shape has a finite τ band".into()));
+        }
         let span = TauWindow {
             min: lo,
             max: hi,
             step: params.descriptor.sihks.window.step,
         };
         let hp = HksParams::log_spaced(&span, params.descriptor.sihks.alpha, opts.hks_times);
-        let hd: Vec<Descriptors> = kept.par_iter().map(|(_, s)| log_hks(hks(s, &hp))).collect();
+        let hd: Vec<Descriptors> = kept
+            .par_iter()
+            .map(|(_, _, s)| log_hks(hks(s, &hp)))
+            .collect();
         let (samples, weights) = training_sample(
             &hd.iter().collect::<Vec<_>>(),
             params.sample_cap,
@@ -542,41 +603,56 @@ fn run_in_pool(
         None
     };
     let libs = Libraries {
-        index: Index {
-            params: params.clone(),
-            vocabulary: si_voc,
-            shapes: Vec::new(),
-            skipped: Vec::new(),
-            idf: Vec::new(),
-        },
+        index,
         hks: hks_lib,
     };
-    stage(&mut timings, "window + vocabularies", t, kept.len());
+    stage(
+        &mut timings,
+        "HKS baseline: times + vocabulary",
+        t,
+        kept.len(),
+    );
 
-    // 4. Bags of the collection.
+    // 4. Collection bags: SI-HKS from the index (and recomputed from our spectra as a check
+    //    that the two paths agree bit for bit), HKS from the same spectra.
     let t = Instant::now();
     let sums = Mutex::new(Sums::default());
-    let coll_bags: Vec<Result<Bagged, String>> =
-        kept.par_iter().map(|(_, s)| libs.bag(s, &sums)).collect();
-    // Release the eigenvectors (the bulk of the memory) as soon as the bags exist.
-    let kept_ids: Vec<usize> = kept.into_iter().map(|(i, _)| i).collect();
+    let coll_bags: Vec<Result<Bagged, String>> = kept
+        .par_iter()
+        .map(|(_, _, s)| libs.bag(s, &sums))
+        .collect();
     let mut collection: Vec<Entry> = Vec::new();
     let mut coll_mesh: Vec<TriMesh> = Vec::new();
-    for (i, (b, m)) in kept_ids.into_iter().zip(coll_bags.into_iter().zip(meshes)) {
+    let mut mismatched = 0usize;
+    for ((i, m, _), b) in kept.into_iter().zip(coll_bags) {
+        let (rec, shape) = &records[i];
         match b {
-            Ok(b) => {
+            Ok(mut b) => {
+                if b.bags[0] != rec.bag {
+                    mismatched += 1;
+                }
+                b.bags[0] = rec.bag.clone();
+                b.fits_window = rec.fits_window;
                 collection.push(Entry {
-                    path: shapes[i].path.clone(),
-                    class: shapes[i].class.clone(),
-                    source: i,
+                    path: rec.path.clone(),
+                    class: rec.class.clone(),
+                    source: shapes
+                        .iter()
+                        .position(|x| x.path == shape.path)
+                        .unwrap_or(i),
                     kind: None,
                     strength: None,
                     bagged: b,
                 });
                 coll_mesh.push(m);
             }
-            Err(e) => skipped.push((shapes[i].path.clone(), e)),
+            Err(e) => skipped.push((rec.path.clone(), e)),
         }
+    }
+    if mismatched > 0 {
+        notes.push(format!(
+            "{mismatched} collection shapes: the bag recomputed here differs from the index's (ingest and query paths disagree)"
+        ));
     }
     stage(
         &mut timings,
@@ -584,6 +660,13 @@ fn run_in_pool(
         t,
         collection.len(),
     );
+    if collection.len() < 2 {
+        return Err(EvalError::NotEnough(format!(
+            "{} usable shapes of {}: need at least 2",
+            collection.len(),
+            shapes.len()
+        )));
+    }
 
     let mut classes: BTreeMap<String, usize> = BTreeMap::new();
     for e in &collection {
@@ -599,10 +682,14 @@ fn run_in_pool(
     let methods = libs.methods();
     let idf: Vec<Vec<f32>> = (0..methods)
         .map(|m| {
-            distance::idf(
-                collection.iter().map(|e| e.bagged.bags[m].as_slice()),
-                params.vocab_size,
-            )
+            if m == 0 && libs.index.idf.len() == params.vocab_size {
+                libs.index.idf.clone()
+            } else {
+                distance::idf(
+                    collection.iter().map(|e| e.bagged.bags[m].as_slice()),
+                    params.vocab_size,
+                )
+            }
         })
         .collect();
     let mut protocols = Vec::new();
@@ -958,7 +1045,7 @@ mod tests {
         };
         opts.params.vocab_size = 8;
         opts.params.descriptor.spectrum.k = 30;
-        let r = run(&shapes, &opts, Some(&Scale), None).unwrap();
+        let r = run(&shapes, None, &opts, Some(&Scale), None).unwrap();
         assert_eq!(r.protocols.len(), 2);
         assert_eq!(r.classes["round"], 4);
 
@@ -1009,7 +1096,13 @@ mod tests {
         assert!(r
             .timings
             .iter()
-            .any(|t| t.stage == "eigenpairs (collection)"));
+            .any(|t| t.stage == "index the collection (ingest)"));
+        // The bags recomputed from our spectra equal ingest's, bit for bit.
+        assert!(
+            !r.notes.iter().any(|n| n.contains("differs from the index")),
+            "{:?}",
+            r.notes
+        );
     }
 
     #[test]
@@ -1021,12 +1114,12 @@ mod tests {
             ..Default::default()
         };
         assert!(matches!(
-            run(&shapes, &opts, Some(&Scale), None),
+            run(&shapes, None, &opts, Some(&Scale), None),
             Err(EvalError::Options(_))
         ));
         let opts = EvalOptions::default();
         assert!(matches!(
-            run(&shapes[..1], &opts, None, None),
+            run(&shapes[..1], None, &opts, None, None),
             Err(EvalError::NotEnough(_))
         ));
     }

@@ -21,3 +21,5 @@ pub mod metrics;
 pub mod plots;
 pub mod report;
 pub mod runner;
+pub mod synth;
+pub mod variants;

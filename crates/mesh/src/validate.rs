@@ -191,7 +191,8 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
         let longest = crate::dot(e0, e0)
             .max(crate::dot(e1, e1))
             .max(crate::dot(e2, e2));
-        if !(twice_area > ZERO_AREA_REL * longest) {
+        // Written so that a NaN area also counts as degenerate.
+        if twice_area.partial_cmp(&(ZERO_AREA_REL * longest)) != Some(std::cmp::Ordering::Greater) {
             repairs.zero_area_faces_dropped += 1;
             continue;
         }

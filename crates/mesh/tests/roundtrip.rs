@@ -158,7 +158,7 @@ fn ply_ascii_and_binary_with_extras_round_trip() {
 #[test]
 fn ply_extras_of_wrong_length_are_refused() {
     let m = sphere(5, 4, 4, 1.0);
-    let short = vec![0.0f32; 3];
+    let short = [0.0f32; 3];
     let props = [("q", &short[..])];
     let mut out = Vec::new();
     let e = io::write_ply_to(

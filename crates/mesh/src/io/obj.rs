@@ -62,7 +62,6 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut cursor = std::io::Cursor::new(text.as_bytes());
     let models =
@@ -107,11 +106,13 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
             faces.push(f);
         }
     }
-    let mut read = RawRead::default();
     // File vertices that repeat an earlier position: faces now use the earlier one, and
     // the repeat is removed later as unreferenced.
-    read.welded_vertices = positions.len() - first.len();
-    read.mesh = TriMesh::new(positions, faces);
+    let read = RawRead {
+        welded_vertices: positions.len() - first.len(),
+        mesh: TriMesh::new(positions, faces),
+        ..Default::default()
+    };
     Ok(read)
 }
 

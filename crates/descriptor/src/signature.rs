@@ -16,7 +16,7 @@
 //! underflow at large t even for a spectrum without an exact zero mode; with the usual
 //! zero mode λ_min = 0 and nothing changes. Zero modes are exactly 0 before exp
 //! ([`crate::ComponentSpectrum::clamped_values`]). Rows are processed in blocks of
-//! [`ROW_BLOCK`] so the temporaries stay small (≈ 1.6 MB for 400 τ samples).
+//! [`ROW_BLOCK`] so the temporaries stay small (≈ 0.8 MB each for 400 τ samples).
 //!
 //! **Why the DC bin is skipped (default bins 1..=6).** The DC bin is Σ s Δτ =
 //! log h(τ_max) − log h(τ_min), the total fall of log h across the window: the ratio of
@@ -40,8 +40,9 @@ use serde::{Deserialize, Serialize};
 use crate::spectrum::{ComponentSpectrum, ShapeSpectrum};
 use crate::window::TauWindow;
 
-/// Rows per block in the products (bounds temporaries; large enough for full-speed GEMM).
-pub const ROW_BLOCK: usize = 512;
+/// Rows per block: the h, Σλh and s temporaries (3 × 256 × ~400 doubles ≈ 2.4 MB) stay in
+/// L2; measured on the cat, 512 rows was ~30% slower (memory-bound, not flop-bound).
+pub const ROW_BLOCK: usize = 256;
 
 /// How the τ-derivative of log h is taken.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -241,16 +242,41 @@ pub fn hks(s: &ShapeSpectrum, params: &HksParams) -> Descriptors {
 
 /// Small-t regime: columns with (λ_max − λ_min)·t ≤ `TAYLOR_X` use the Taylor series of
 /// e^{−λt} in the spectral moments M_p = Σ_i μ_i^p φ_i² (μ = λ/λ_max ≤ 1) instead of the
-/// k-term sum. `TAYLOR_TERMS` terms: truncation 2^25/25! ≈ 2e-18, cancellation ≤ e^{2x}·ε ≈
-/// 5e-15 relative — f64 round-off level, at 26/k of the cost.
+/// k-term sum, with as many terms as the column's x = λ_max·t needs for a truncation
+/// x^T/T! ≤ `TAYLOR_TOL` (2 terms at x = 1e-7, 26 at x = 2). Cancellation is at most
+/// e^{2x}·ε ≈ 5e-15 relative: f64 round-off level, at a few % of the cost of k terms.
 const TAYLOR_X: f64 = 2.0;
-const TAYLOR_TERMS: usize = 25;
-/// Large-t regime: a mode with (λ − λ_min)·t > `DECAYED` contributes e^{−60} ≈ 1e-26
-/// relative to the slowest mode (times φ²/φ_min², which would have to exceed 1e10 to
-/// matter), so each column only multiplies the prefix of modes still alive.
-const DECAYED: f64 = 60.0;
-/// Columns per block in the large-t regime (each block uses its first column's prefix).
+const TAYLOR_TOL: f64 = 1e-19;
+/// Large-t regime: a mode with (λ − λ_min)·t > `DECAYED` adds at most
+/// DECAYED·e^{−DECAYED}·φ²/φ_min² ≈ 2e-16 (for φ²/φ_min² up to 100) to s, so each column
+/// only multiplies the prefix of modes still alive.
+const DECAYED: f64 = 40.0;
+/// Columns per block (each block uses its last column's term count / first column's
+/// live-mode count).
 const COL_BLOCK: usize = 16;
+
+/// Series terms needed at x: the smallest T with x^T / T! ≤ `TAYLOR_TOL` (at least 1).
+fn taylor_terms(x: f64) -> usize {
+    let mut term = 1.0;
+    let mut t = 0;
+    while term > TAYLOR_TOL && t < 60 {
+        t += 1;
+        term *= x / t as f64;
+    }
+    t.max(1)
+}
+
+/// One block of columns of the product.
+struct Block {
+    c0: usize,
+    width: usize,
+    /// Taylor block: series terms (moments 0..=terms used); else live modes.
+    rows: usize,
+    taylor: bool,
+    /// Weights for h (rows × width) and for Σ Δλ e φ².
+    den: Mat<f64>,
+    num: Mat<f64>,
+}
 
 /// Precomputed per-component pieces of the SI-HKS products.
 ///
@@ -258,22 +284,16 @@ const COL_BLOCK: usize = 16;
 /// τ, because most of E is either ≈ 1 − λt (small t: all modes alive, the Taylor series
 /// in a few spectral moments is exact to round-off) or ≈ 0 (large t: only the first few
 /// modes are alive). Only the informative band in between needs all k modes. On the cat
-/// (k = 100, 399 τ samples) this is about 3× fewer flops than the full product, with the
+/// (k = 100, 399 τ samples) this is about 5× fewer flops than the full product, with the
 /// same values to ~1e-14 (tests compare against the plain sums).
 struct Kernel {
     /// t_j = α^τ_j.
     t: Vec<f64>,
     lam_min: f64,
     n_tau: usize,
-    /// Columns 0..n_taylor use the moments.
-    n_taylor: usize,
-    /// k × (TAYLOR_TERMS + 1): μ_i^p.
+    /// k × (max terms + 1): μ_i^p (empty without Taylor columns).
     powers: Mat<f64>,
-    /// (TAYLOR_TERMS + 1) × n_taylor weights for h and for Σ Δλ e φ².
-    taylor_den: Mat<f64>,
-    taylor_num: Mat<f64>,
-    /// Large-t blocks: (first column, column count, live modes, E block, ΔλE block).
-    blocks: Vec<(usize, usize, usize, Mat<f64>, Mat<f64>)>,
+    blocks: Vec<Block>,
     /// Signal length L × 2B DFT weights (cos | −sin).
     w: Mat<f64>,
     /// Also compute the numerator (analytic mode).
@@ -292,50 +312,73 @@ impl Kernel {
         let d: Vec<f64> = lam.iter().map(|&l| l - lam_min).collect();
         let top = d.iter().cloned().fold(0.0, f64::max);
         let analytic = p.derivative == Derivative::Analytic;
-
-        // t ascends with τ (α > 1), so the small-t columns are a prefix.
-        let n_taylor = t.iter().take_while(|&&tj| top * tj <= TAYLOR_X).count();
         let scale = if top > 0.0 { top } else { 1.0 };
-        let nt = TAYLOR_TERMS + 1;
-        let powers = Mat::from_fn(k, nt, |i, q| (d[i] / scale).powi(q as i32));
-        let coef = |q: usize, j: usize| {
-            // (−x)^q / q!, x = top · t_j
-            let x = top * t[j];
+        // (−x)^q / q!
+        let coef = |q: usize, x: f64| {
             let mut c = 1.0;
             for r in 1..=q {
                 c *= -x / r as f64;
             }
             c
         };
-        let taylor_den = Mat::from_fn(nt, n_taylor, |q, j| {
-            if q < TAYLOR_TERMS {
-                coef(q, j)
-            } else {
-                0.0
-            }
-        });
-        let taylor_num = Mat::from_fn(nt, n_taylor, |q, j| {
-            if q >= 1 {
-                scale * coef(q - 1, j)
-            } else {
-                0.0
-            }
-        });
 
+        // t ascends with τ (α > 1), so the small-t columns are a prefix.
+        let n_taylor = t.iter().take_while(|&&tj| top * tj <= TAYLOR_X).count();
         let mut blocks = Vec::new();
-        let mut c0 = n_taylor;
+        let mut max_terms = 0;
+        let mut c0 = 0;
         while c0 < n_tau {
-            let width = COL_BLOCK.min(n_tau - c0);
-            let live = d
-                .iter()
-                .take_while(|&&di| di * t[c0] <= DECAYED)
-                .count()
-                .max(1);
-            let e = Mat::from_fn(live, width, |i, j| (-d[i] * t[c0 + j]).exp());
-            let ne = Mat::from_fn(live, width, |i, j| d[i] * e[(i, j)]);
-            blocks.push((c0, width, live, e, ne));
+            let taylor = c0 < n_taylor;
+            let end = if taylor { n_taylor } else { n_tau };
+            let width = COL_BLOCK.min(end - c0);
+            let block = if taylor {
+                let terms = taylor_terms(top * t[c0 + width - 1]);
+                max_terms = max_terms.max(terms);
+                let den = Mat::from_fn(terms + 1, width, |q, j| {
+                    if q < terms {
+                        coef(q, top * t[c0 + j])
+                    } else {
+                        0.0
+                    }
+                });
+                let num = Mat::from_fn(terms + 1, width, |q, j| {
+                    if q >= 1 {
+                        scale * coef(q - 1, top * t[c0 + j])
+                    } else {
+                        0.0
+                    }
+                });
+                Block {
+                    c0,
+                    width,
+                    rows: terms + 1,
+                    taylor,
+                    den,
+                    num,
+                }
+            } else {
+                let live = d
+                    .iter()
+                    .take_while(|&&di| di * t[c0] <= DECAYED)
+                    .count()
+                    .max(1);
+                let den = Mat::from_fn(live, width, |i, j| (-d[i] * t[c0 + j]).exp());
+                let num = Mat::from_fn(live, width, |i, j| d[i] * den[(i, j)]);
+                Block {
+                    c0,
+                    width,
+                    rows: live,
+                    taylor,
+                    den,
+                    num,
+                }
+            };
+            blocks.push(block);
             c0 += width;
         }
+        let powers = Mat::from_fn(k, if max_terms > 0 { max_terms + 1 } else { 0 }, |i, q| {
+            (d[i] / scale).powi(q as i32)
+        });
 
         let (len, dft_scale) = if analytic {
             (n_tau, p.window.step)
@@ -360,10 +403,7 @@ impl Kernel {
             t,
             lam_min,
             n_tau,
-            n_taylor,
             powers,
-            taylor_den,
-            taylor_num,
             blocks,
             w,
             need_num: analytic,
@@ -378,45 +418,30 @@ impl Kernel {
         let pm = squared_rows(phi, r0, r1);
         let mut den = Mat::<f64>::zeros(b, n);
         let mut num = Mat::<f64>::zeros(b, if self.need_num { n } else { 0 });
-        if self.n_taylor > 0 {
-            let mut mom = Mat::<f64>::zeros(b, self.powers.ncols());
+        let mut mom = Mat::<f64>::zeros(b, self.powers.ncols());
+        if self.powers.ncols() > 0 {
             matmul(&mut mom, Accum::Replace, &pm, &self.powers, 1.0, Par::Seq);
-            let nt = self.n_taylor;
-            matmul(
-                den.as_mut().submatrix_mut(0, 0, b, nt),
-                Accum::Replace,
-                &mom,
-                &self.taylor_den,
-                1.0,
-                Par::Seq,
-            );
-            if self.need_num {
-                matmul(
-                    num.as_mut().submatrix_mut(0, 0, b, nt),
-                    Accum::Replace,
-                    &mom,
-                    &self.taylor_num,
-                    1.0,
-                    Par::Seq,
-                );
-            }
         }
-        for (c0, width, live, e, ne) in &self.blocks {
-            let lhs = pm.as_ref().subcols(0, *live);
+        for blk in &self.blocks {
+            let lhs = if blk.taylor {
+                mom.as_ref().subcols(0, blk.rows)
+            } else {
+                pm.as_ref().subcols(0, blk.rows)
+            };
             matmul(
-                den.as_mut().submatrix_mut(0, *c0, b, *width),
+                den.as_mut().submatrix_mut(0, blk.c0, b, blk.width),
                 Accum::Replace,
                 lhs,
-                e,
+                &blk.den,
                 1.0,
                 Par::Seq,
             );
             if self.need_num {
                 matmul(
-                    num.as_mut().submatrix_mut(0, *c0, b, *width),
+                    num.as_mut().submatrix_mut(0, blk.c0, b, blk.width),
                     Accum::Replace,
                     lhs,
-                    ne,
+                    &blk.num,
                     1.0,
                     Par::Seq,
                 );
@@ -446,14 +471,18 @@ impl Kernel {
         };
         let ln_a = p.alpha.ln();
         let s = match p.derivative {
-            Derivative::Analytic => Mat::from_fn(b, n, |i, j| {
-                let v = -ln_a * self.t[j] * (self.lam_min + num[(i, j)] / h[(i, j)]);
-                if v.is_finite() {
-                    v
-                } else {
-                    0.0
+            Derivative::Analytic => {
+                let mut s = Mat::<f64>::zeros(b, n);
+                for j in 0..n {
+                    let f = -ln_a * self.t[j];
+                    let (hc, nc) = (h.col_as_slice(j), num.col_as_slice(j));
+                    for (o, (&hv, &nv)) in s.col_as_slice_mut(j).iter_mut().zip(hc.iter().zip(nc)) {
+                        let v = f * (self.lam_min + nv / hv);
+                        *o = if v.is_finite() { v } else { 0.0 };
+                    }
                 }
-            }),
+                s
+            }
             Derivative::FiniteDifference => Mat::from_fn(b, n.saturating_sub(1), |i, j| {
                 let v = logh(i, j + 1) - logh(i, j);
                 if v.is_finite() {
@@ -730,10 +759,10 @@ mod tests {
             let v = vc.vertex as usize;
             for (j, &t) in vc.times.iter().enumerate() {
                 let (mut h, mut num) = (0.0, 0.0);
-                for i in 0..c.k() {
-                    let e = (-lam[i] * t).exp() * c.vectors[i * n + v].powi(2);
+                for (i, &l) in lam.iter().enumerate() {
+                    let e = (-l * t).exp() * c.vectors[i * n + v].powi(2);
                     h += e;
-                    num += lam[i] * e;
+                    num += l * e;
                 }
                 let want = -(2f64.ln()) * t * num / h;
                 let got = vc.log_derivative[j];

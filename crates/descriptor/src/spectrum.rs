@@ -179,12 +179,19 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
     };
     let mut components = Vec::with_capacity(groups.len());
     for (ci, vertices) in groups.into_iter().enumerate() {
-        let sub = if params.per_component {
+        let mut sub = if params.per_component {
             mesh.submesh(&vertices)
         } else {
             mesh.clone()
         };
         let nc = vertices.len();
+        // Solve at about unit area, by a power of two (exact in floating point, undone
+        // exactly below): the solver sees the same numbers for a part at any scale.
+        let beta = unit_area_factor(sub.total_area());
+        if beta != 1.0 {
+            heatseek_mesh::transform::scale(&mut sub, beta);
+        }
+        let b2 = beta * beta;
         let lap = if sub.face_count() > 0 {
             Some(laplacian(&sub, params.mass))
         } else {
@@ -192,7 +199,7 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
         };
         let mass: Vec<f64> = lap
             .as_ref()
-            .map(|l| l.mass.clone())
+            .map(|l| l.mass.iter().map(|&m| m / b2).collect())
             .unwrap_or_else(|| vec![0.0; nc]);
         for (i, &v) in vertices.iter().enumerate() {
             vertex_area[v as usize] = mass[i];
@@ -220,13 +227,36 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
                 source,
             })?;
         let keep = whole_eigenspaces(&pairs.values, k);
-        components.push(component_from_pairs(vertices, &pairs, keep, area));
+        let mut c = component_from_pairs(vertices, &pairs, keep, area);
+        if beta != 1.0 {
+            // λ of the mesh scaled by β is λ/β²; A-orthonormal φ scale by β.
+            c.values.iter_mut().for_each(|l| *l *= b2);
+            c.vectors.iter_mut().for_each(|x| *x *= beta);
+        }
+        components.push(c);
     }
     Ok(ShapeSpectrum {
         n_vertices: n,
         components,
         vertex_area,
     })
+}
+
+/// The power of two β with β²·`area` in [1/2, 2): scaling a part by β is exact in
+/// floating point (cotangent weights unchanged, masses × β² exactly), so solving the
+/// scaled part and mapping back (λ·β², φ·β) changes nothing but the solver's conditioning.
+/// Why: the eigensolver's tolerances see absolute numbers; measured, the cat scaled by 0.01
+/// (area 3.5e-5) failed to converge (96 of 100 pairs after 300 restarts) while every scale
+/// of it that this maps to unit area converges.
+pub fn unit_area_factor(area: f64) -> f64 {
+    if !(area > 0.0 && area.is_finite()) {
+        return 1.0;
+    }
+    let e = -(area.log2() / 2.0).round();
+    if e.abs() > 1000.0 {
+        return 1.0;
+    }
+    2f64.powi(e as i32)
 }
 
 /// Relative gap below which two eigenvalues count as one eigenspace (see

@@ -25,9 +25,12 @@ pub const BAND_LO_FLAT: f64 = 0.01;
 pub const BAND_HI_DECAY: f64 = 7.0;
 
 /// Flat margin (in τ units) that [`choose_window`] adds on each side of the promised
-/// range and [`window_fit`] requires. Measured on cat-reference (k = 100, step 1/8, the
-/// `window_margin_sweep` test prints the table): the mean relative SI-HKS change between
-/// the cat and the cat scaled to either end of the range falls below 1e-4 at this margin.
+/// range and [`window_fit`] requires. Measured on cat-reference (k = 100, step 1/8; the
+/// margin sweep in `tests/descriptor_invariance.rs` prints the table): the mean relative
+/// SI-HKS change of the cat scaled by 0.01 (the band's small-t end at the window's edge,
+/// where s decays only by half per unit τ) is 7.9e-4 at margin 0, 1.9e-4 at 2, 9.4e-5 at
+/// 3, 4.7e-5 at 4; by 100 (large-t end, super-exponential decay) 1.3e-4 at 0 and 1.6e-8
+/// at 3. 3 keeps both ends under 1e-4 for 6 extra τ units (~50 samples).
 pub const WINDOW_MARGIN: f64 = 3.0;
 
 /// A uniform τ grid τ_i = min + i·step, i = 0..=round((max − min)/step) (both ends
@@ -38,21 +41,26 @@ pub struct TauWindow {
     pub min: f64,
     /// Last τ sample.
     pub max: f64,
-    /// Spacing. 1/8 by default: the log-derivative is smooth on the scale of one τ unit,
-    /// so the kept low bins do not change at 1/16 (the `step_sweep` test prints it) and
-    /// the grid costs half as much.
+    /// Spacing. 1/8 by default: scale invariance is the same from 1/16 to 1/2 (the
+    /// log-derivative is smooth on the scale of one τ unit; step sweep in
+    /// `tests/descriptor_invariance.rs`: worst change over 0.01×..100× 8.1e-5 at 1/16,
+    /// 7.9e-5 at 1/8, 6.9e-5 at 1/2). Values on one window differ from step 1/16's by
+    /// 1e-3 at 1/8 and 7e-3 at 1/2, because the DFT period N·Δτ = span + Δτ moves the bin
+    /// frequencies: never mix steps in one index.
+    /// 1/8 keeps about 400 samples over a window twice as wide as the paper's.
     pub step: f64,
 }
 
 impl Default for TauWindow {
-    /// −34..14 step 1/8 (385 samples): the three shared unit-size meshes' bands
-    /// (cat [−18.4, −1.4], lion and horse similar) widened for 0.01×..100× (±13.3) and
-    /// [`WINDOW_MARGIN`], i.e. [`choose_window`] on them. An index replaces it with the
-    /// window chosen for its own library.
+    /// −34.75..18.125 step 1/8 (424 samples): [`choose_window`] on the bands of the three
+    /// shared reference meshes (cat [−18.42, −1.36], lion [−17.67, −0.64], horse
+    /// [−15.43, 1.71]; about unit size) for 0.01×..100×, checked by
+    /// `weyl_band_against_measured_bands`. An index replaces it with the window chosen
+    /// for its own library.
     fn default() -> Self {
         Self {
-            min: -34.0,
-            max: 14.0,
+            min: -34.75,
+            max: 18.125,
             step: 0.125,
         }
     }
@@ -61,7 +69,7 @@ impl Default for TauWindow {
 impl TauWindow {
     /// Number of samples.
     pub fn len(&self) -> usize {
-        if !(self.step > 0.0) || !(self.max >= self.min) || !self.min.is_finite() {
+        if !(self.step > 0.0 && self.max >= self.min && self.min.is_finite()) {
             return 0;
         }
         ((self.max - self.min) / self.step).round() as usize + 1
@@ -122,7 +130,7 @@ pub const WEYL_LAMBDA1: f64 = 0.25;
 /// deliberately generous (elongated shapes have small λ₁). Use [`band`] when eigenvalues
 /// exist.
 pub fn weyl_band(area: f64, k: usize) -> (f64, f64) {
-    if !(area > 0.0) || k < 2 {
+    if !(area > 0.0 && k >= 2) {
         return (f64::NAN, f64::NAN);
     }
     let four_pi = 4.0 * std::f64::consts::PI;

@@ -254,6 +254,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         &curves,
         other_curves.as_deref(),
         &params,
+        if a.vertices.is_some() {
+            &[]
+        } else {
+            &["min SI-HKS₁", "median", "max"]
+        },
     )?;
 
     let summary = serde_json::json!({
@@ -449,6 +454,7 @@ fn plot_signatures(
     main: &[VertexCurves],
     other: Option<&[VertexCurves]>,
     p: &SiHksParams,
+    roles: &[&str],
 ) -> anyhow::Result<()> {
     let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("drawing {}: {e}", path.display());
     let root = SVGBackend::new(path, (1650, 560)).into_drawing_area();
@@ -484,7 +490,11 @@ fn plot_signatures(
             .x_labels(6)
             .x_label_formatter(&|x| format!("{x:.0e}"))
             .y_label_formatter(&|y| format!("{y:.0e}"))
-            .label_style(("sans-serif", 14))
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(RGBColor(0xf0, 0xf0, 0xf0))
+            .x_max_light_lines(2)
+            .y_max_light_lines(2)
             .draw()
             .map_err(|e| err(&e))?;
         for (set, dashed) in &sets {
@@ -520,7 +530,11 @@ fn plot_signatures(
         ch.configure_mesh()
             .x_desc("τ")
             .y_desc(ylabel)
-            .label_style(("sans-serif", 14))
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(RGBColor(0xf0, 0xf0, 0xf0))
+            .x_max_light_lines(2)
+            .y_max_light_lines(2)
             .draw()
             .map_err(|e| err(&e))?;
         for (set, dashed) in &sets {
@@ -564,7 +578,11 @@ fn plot_signatures(
             .x_desc("frequency (cycles per unit τ)")
             .y_desc("|DFT|")
             .x_label_formatter(&|x| format!("{x:.2}"))
-            .label_style(("sans-serif", 14))
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(RGBColor(0xf0, 0xf0, 0xf0))
+            .x_max_light_lines(2)
+            .y_max_light_lines(2)
             .draw()
             .map_err(|e| err(&e))?;
         for (set, dashed) in &sets {
@@ -589,7 +607,10 @@ fn plot_signatures(
                             .map(|&(x, y)| Circle::new((x, y), 3, color.filled())),
                     )
                     .map_err(|e| err(&e))?
-                    .label(format!("vertex {}", c.vertex))
+                    .label(match roles.get(i) {
+                        Some(r) => format!("vertex {} ({r})", c.vertex),
+                        None => format!("vertex {}", c.vertex),
+                    })
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                     });

@@ -1,25 +1,547 @@
-//! `heatseek index|add|remove|info` (being built).
+//! `heatseek index|add|remove|info`: build and maintain a library file. Thin: the work is
+//! in heatseek-ingest (pipeline) and heatseek-index (file format).
 
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-#[derive(clap::Args)]
-pub struct IndexArgs {}
-#[derive(clap::Args)]
-pub struct AddArgs {}
-#[derive(clap::Args)]
-pub struct RemoveArgs {}
-#[derive(clap::Args)]
-pub struct InfoArgs {}
+use anyhow::Context;
+use heatseek_descriptor::TauWindow;
+use heatseek_index::{Distance, Index, IndexParams, INDEX_FORMAT};
+use heatseek_ingest::{
+    add_files, ingest_dir, relative, remove_paths, IngestError, IngestOptions, IngestSummary,
+};
 
-pub fn run_index(_a: IndexArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("not built yet")
+/// Exit status when `--strict` is given and something was skipped (the index is written).
+const EXIT_STRICT: u8 = 2;
+
+/// Arguments of `heatseek index`.
+#[derive(clap::Args)]
+#[command(after_help = "\
+Scans DIR recursively for .obj .off .ply .stl files (sorted by path). Each shape's class
+is its parent folder relative to DIR (or --labels FILE.csv with lines `path,class`).
+Meshes are processed in parallel; a broken mesh (unreadable, invalid, eigensolver failure)
+is reported with its reason and skipped.
+
+The SI-HKS τ window is chosen once for the library from the shapes' areas (Weyl's law),
+with margin for queries scaled 0.01x..100x, and stored in the index; --tau fixes it.
+Descriptors are cached (--cache, default LIBRARY.cache beside the output) by file content
+and parameters, so re-indexing after adding files only computes the new ones.
+
+The same files and parameters give a byte-identical index for any --jobs.
+
+Exit status: 0 when something was indexed; 1 when nothing was (or on an error);
+2 with --strict when any file was skipped (the index is still written).
+
+Examples:
+  heatseek index ../shared/data/poses -o poses.hsx
+  heatseek index scans/ -o scans.hsx --labels labels.csv --jobs 2 --json")]
+pub struct IndexArgs {
+    /// Folder of meshes.
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
+    /// Output index file.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// CSV of `path,class` (paths relative to DIR) overriding folder labels.
+    #[arg(long, value_name = "FILE.csv")]
+    pub labels: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(short, long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Descriptor cache folder (default: OUTPUT.cache beside the index).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+    /// Do not use a descriptor cache (descriptors stay in memory).
+    #[arg(long, conflicts_with = "cache")]
+    pub no_cache: bool,
+    /// Fixed τ window MIN:MAX[:STEP] (τ = log2 t) instead of the chosen one.
+    #[arg(long, value_name = "MIN:MAX[:STEP]", allow_hyphen_values = true, value_parser = parse_tau)]
+    pub tau: Option<TauWindow>,
+    /// Vocabulary size V (words).
+    #[arg(long, value_name = "V")]
+    pub vocab: Option<usize>,
+    /// Eigenpairs per component K.
+    #[arg(long, value_name = "K")]
+    pub k: Option<usize>,
+    /// SI-HKS frequency bins kept (descriptor dimension).
+    #[arg(long, value_name = "B")]
+    pub bins: Option<usize>,
+    /// Seed of the vocabulary sample and k-means++.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Descriptors sampled (area-weighted) to train the vocabulary.
+    #[arg(long, value_name = "N")]
+    pub sample_cap: Option<usize>,
+    /// Default distance stored in the index: l1, l2 or tfidf.
+    #[arg(long, value_name = "D", value_parser = parse_distance)]
+    pub distance: Option<Distance>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Exit with status 2 when any file was skipped.
+    #[arg(long)]
+    pub strict: bool,
 }
-pub fn run_add(_a: AddArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("not built yet")
+
+/// Arguments of `heatseek add`.
+#[derive(clap::Args)]
+#[command(after_help = "\
+Adds mesh files to an existing library with its vocabulary and τ window unchanged. A file
+whose relative path is already indexed replaces it. The relative path is taken against
+--root (default: the path as given) and the class is --class, or the parent folder of
+the relative path.
+
+Examples:
+  heatseek add poses.hsx --root ../shared/data/poses ../shared/data/poses/cat/cat-01.obj
+  heatseek add scans.hsx --class chair new/chair-17.ply")]
+pub struct AddArgs {
+    /// The library file.
+    #[arg(value_name = "LIBRARY")]
+    pub library: PathBuf,
+    /// Mesh files to add.
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+    /// Collection root the stored relative paths are taken against.
+    #[arg(long, value_name = "DIR")]
+    pub root: Option<PathBuf>,
+    /// Class label for all added files.
+    #[arg(long, value_name = "LABEL")]
+    pub class: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(short, long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Descriptor cache folder (default: LIBRARY.cache beside the index).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Exit with status 2 when any file was skipped.
+    #[arg(long)]
+    pub strict: bool,
 }
-pub fn run_remove(_a: RemoveArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("not built yet")
+
+/// Arguments of `heatseek remove`.
+#[derive(clap::Args)]
+#[command(after_help = "\
+Removes shapes (and skipped-file entries) by their stored relative path, as `heatseek info`
+lists them. The vocabulary and the other shapes' bags are unchanged.
+
+Exit status: 1 when a path matched nothing (the others are still removed).")]
+pub struct RemoveArgs {
+    /// The library file.
+    #[arg(value_name = "LIBRARY")]
+    pub library: PathBuf,
+    /// Relative paths to remove.
+    #[arg(required = true, value_name = "PATH")]
+    pub paths: Vec<String>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
-pub fn run_info(_a: InfoArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("not built yet")
+
+/// Arguments of `heatseek info`.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Prints the parameters, counts per class, shapes outside the τ window \
+and skipped files of a library. --shapes also lists every shape."
+)]
+pub struct InfoArgs {
+    /// The library file.
+    #[arg(value_name = "LIBRARY")]
+    pub library: PathBuf,
+    /// Also list every shape (id, class, vertices, path).
+    #[arg(long)]
+    pub shapes: bool,
+    /// Print as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_tau(s: &str) -> Result<TauWindow, String> {
+    let parts: Vec<&str> = s.split([':', ',']).collect();
+    let num = |x: &str| {
+        x.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("{x:?} is not a number"))
+    };
+    let (min, max, step) = match parts.as_slice() {
+        [a, b] => (num(a)?, num(b)?, TauWindow::default().step),
+        [a, b, c] => (num(a)?, num(b)?, num(c)?),
+        _ => return Err("expected MIN:MAX or MIN:MAX:STEP".into()),
+    };
+    let w = TauWindow { min, max, step };
+    if !(min.is_finite() && max.is_finite() && max > min && step > 0.0) || w.len() < 8 {
+        return Err(format!(
+            "window {min}..{max} step {step} is empty or too short (need MIN < MAX, STEP > 0, at least 8 samples)"
+        ));
+    }
+    Ok(w)
+}
+
+fn parse_distance(s: &str) -> Result<Distance, String> {
+    Distance::parse(s).ok_or_else(|| format!("unknown distance {s:?} (l1, l2, tfidf)"))
+}
+
+fn default_cache(index: &Path) -> PathBuf {
+    let name = index
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "library".into());
+    index.with_file_name(format!("{name}.cache"))
+}
+
+fn jobs(j: Option<usize>) -> usize {
+    j.unwrap_or(0)
+}
+
+fn window_text(w: &TauWindow) -> String {
+    format!("{}..{} step {} ({} samples)", w.min, w.max, w.step, w.len())
+}
+
+fn print_summary(
+    out: &mut impl Write,
+    s: &IngestSummary,
+    index: &Index,
+    path: &Path,
+) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "indexed {} shape(s) this run; library {} now holds {} shape(s) in {} class(es)",
+        s.indexed,
+        path.display(),
+        index.shapes.len(),
+        index.class_counts().len()
+    )?;
+    if let Some(w) = &s.window {
+        writeln!(out, "τ window: {} [{}]", window_text(w), s.window_source)?;
+    }
+    if let Some((lo, hi)) = s.weyl_error {
+        writeln!(
+            out,
+            "Weyl band estimate vs measured: lower edge within {lo:.2}, upper edge {} by up to {:.2} (τ)",
+            if hi > 0.0 { "under" } else { "over" },
+            hi.abs()
+        )?;
+    }
+    writeln!(
+        out,
+        "descriptors: {} computed, {} from cache; {} vertices; {:.1} s",
+        s.computed, s.cache_hits, s.vertices, s.timings.total_s
+    )?;
+    if let Some((it, conv, sigma)) = s.vocabulary {
+        writeln!(
+            out,
+            "vocabulary: {} words from {} samples, {} Lloyd iteration(s){}, σ = {sigma:.4}",
+            index.vocabulary.len(),
+            s.sample_size,
+            it,
+            if conv { "" } else { " (cap reached)" }
+        )?;
+    }
+    if !s.out_of_window.is_empty() {
+        writeln!(
+            out,
+            "warning: {} shape(s) have a τ band outside the window over the promised scale range:",
+            s.out_of_window.len()
+        )?;
+        for o in &s.out_of_window {
+            writeln!(
+                out,
+                "  {} (band {:.1}..{:.1}, room {:.1} below, {:.1} above)",
+                o.path, o.band.0, o.band.1, o.room.0, o.room.1
+            )?;
+        }
+    }
+    for u in &s.unmatched_labels {
+        writeln!(out, "warning: label for {u} matched no file")?;
+    }
+    if !s.skipped.is_empty() {
+        writeln!(out, "skipped {} file(s):", s.skipped.len())?;
+        for k in &s.skipped {
+            writeln!(out, "  {}: {}", k.path, k.reason)?;
+        }
+    }
+    Ok(())
+}
+
+fn summary_json(s: &IngestSummary, index: &Index, path: &Path) -> serde_json::Value {
+    serde_json::json!({
+        "library": path.display().to_string(),
+        "shapes": index.shapes.len(),
+        "classes": index.class_counts().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
+        "summary": s,
+    })
+}
+
+fn exit(strict: bool, s: &IngestSummary) -> ExitCode {
+    if strict && !s.skipped.is_empty() {
+        ExitCode::from(EXIT_STRICT)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// Runs `heatseek index`.
+pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
+    let mut params = IndexParams::default();
+    if let Some(v) = a.vocab {
+        anyhow::ensure!(v >= 1, "--vocab must be at least 1");
+        params.vocab_size = v;
+    }
+    if let Some(k) = a.k {
+        anyhow::ensure!(k >= 2, "--k must be at least 2");
+        params.descriptor.spectrum.k = k;
+    }
+    if let Some(b) = a.bins {
+        anyhow::ensure!(b >= 1, "--bins must be at least 1");
+        params.descriptor.sihks.bins = b;
+    }
+    if let Some(s) = a.seed {
+        params.seed = s;
+    }
+    if let Some(c) = a.sample_cap {
+        params.sample_cap = c;
+    }
+    if let Some(d) = a.distance {
+        params.distance = d;
+    }
+    anyhow::ensure!(a.dir.is_dir(), "{}: not a folder", a.dir.display());
+    let cache = if a.no_cache {
+        None
+    } else {
+        Some(a.cache.clone().unwrap_or_else(|| default_cache(&a.output)))
+    };
+    let opts = IngestOptions {
+        params,
+        tau: a.tau,
+        jobs: jobs(a.jobs),
+        cache_dir: cache,
+        labels: a.labels.clone(),
+        quiet: a.quiet,
+        progress: !a.quiet && !a.json,
+    };
+    let (index, summary) = match ingest_dir(&a.dir, &opts) {
+        Ok(x) => x,
+        Err(IngestError::NothingIndexed { skipped }) => {
+            if a.json {
+                println!(
+                    "{}",
+                    serde_json::json!({"library": null, "shapes": 0, "skipped": skipped})
+                );
+            }
+            anyhow::bail!(
+                "nothing indexed in {}: {} file(s) found, all skipped{}",
+                a.dir.display(),
+                skipped.len(),
+                skipped
+                    .iter()
+                    .map(|k| format!("\n  {}: {}", k.path, k.reason))
+                    .collect::<String>()
+            );
+        }
+        Err(e) => return Err(e).context(format!("indexing {}", a.dir.display())),
+    };
+    index.save(&a.output)?;
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    if a.json {
+        writeln!(out, "{}", summary_json(&summary, &index, &a.output))?;
+    } else {
+        print_summary(&mut out, &summary, &index, &a.output)?;
+    }
+    Ok(exit(a.strict, &summary))
+}
+
+/// Runs `heatseek add`.
+pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
+    let mut index = Index::open(&a.library)?;
+    let files: Vec<(PathBuf, String, String)> = a
+        .files
+        .iter()
+        .map(|f| {
+            let rel = match &a.root {
+                Some(r) => relative(r, f),
+                None => relative(Path::new(""), f),
+            };
+            let rel = rel.trim_start_matches("./").to_string();
+            let class = a.class.clone().unwrap_or_else(|| match rel.rfind('/') {
+                Some(i) => rel[..i].to_string(),
+                None => "unlabelled".into(),
+            });
+            (f.clone(), rel, class)
+        })
+        .collect();
+    let opts = IngestOptions {
+        params: index.params.clone(),
+        tau: None,
+        jobs: jobs(a.jobs),
+        cache_dir: Some(a.cache.clone().unwrap_or_else(|| default_cache(&a.library))),
+        labels: None,
+        quiet: a.quiet,
+        progress: !a.quiet && !a.json,
+    };
+    let summary = add_files(&mut index, &files, &opts)?;
+    if summary.indexed > 0 || !summary.skipped.is_empty() {
+        index.save(&a.library)?;
+    }
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    if a.json {
+        writeln!(out, "{}", summary_json(&summary, &index, &a.library))?;
+    } else {
+        print_summary(&mut out, &summary, &index, &a.library)?;
+    }
+    if summary.indexed == 0 {
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(exit(a.strict, &summary))
+}
+
+/// Runs `heatseek remove`.
+pub fn run_remove(a: RemoveArgs) -> anyhow::Result<ExitCode> {
+    let mut index = Index::open(&a.library)?;
+    let before = index.shapes.len();
+    let missing = remove_paths(&mut index, &a.paths);
+    let removed = before - index.shapes.len();
+    index.save(&a.library)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"removed": removed, "not_found": missing, "shapes": index.shapes.len()})
+        );
+    } else {
+        println!(
+            "removed {removed} shape(s); {} remain in {}",
+            index.shapes.len(),
+            a.library.display()
+        );
+        for m in &missing {
+            eprintln!("warning: {m} is not in the library");
+        }
+    }
+    Ok(if missing.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+/// Runs `heatseek info`.
+pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
+    let index = Index::open(&a.library)?;
+    let p = &index.params;
+    let d = &p.descriptor;
+    let out_of_window: Vec<&str> = index
+        .shapes
+        .iter()
+        .filter(|s| !s.fits_window)
+        .map(|s| s.path.as_str())
+        .collect();
+    if a.json {
+        let mut v = serde_json::json!({
+            "library": a.library.display().to_string(),
+            "format_version": INDEX_FORMAT.version,
+            "params": p,
+            "vocabulary": {
+                "words": index.vocabulary.len(),
+                "dim": index.vocabulary.dim,
+                "sigma": index.vocabulary.sigma,
+                "iterations": index.vocabulary.iterations,
+                "converged": index.vocabulary.converged,
+            },
+            "shapes": index.shapes.len(),
+            "classes": index.class_counts().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
+            "out_of_window": out_of_window,
+            "skipped": index.skipped,
+        });
+        if a.shapes {
+            v["shape_list"] = serde_json::json!(index
+                .shapes
+                .iter()
+                .map(
+                    |s| serde_json::json!({"id": s.id, "path": s.path, "class": s.class,
+                    "vertices": s.vertices, "faces": s.faces, "components": s.components,
+                    "band": s.band, "fits_window": s.fits_window})
+                )
+                .collect::<Vec<_>>());
+        }
+        println!("{v}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let stdout = std::io::stdout();
+    let mut o = stdout.lock();
+    writeln!(
+        o,
+        "library      {} (format version {})",
+        a.library.display(),
+        INDEX_FORMAT.version
+    )?;
+    writeln!(
+        o,
+        "shapes       {} in {} class(es)",
+        index.shapes.len(),
+        index.class_counts().len()
+    )?;
+    writeln!(
+        o,
+        "spectrum     k = {}, mass {:?}, per component {}, components under {} vertices skipped",
+        d.spectrum.k, d.spectrum.mass, d.spectrum.per_component, d.spectrum.min_component_vertices
+    )?;
+    writeln!(
+        o,
+        "SI-HKS       α = {}, τ window {}, bins {}..={}, {:?} derivative",
+        d.sihks.alpha,
+        window_text(&d.sihks.window),
+        d.sihks.first_bin,
+        (d.sihks.first_bin + d.sihks.bins).saturating_sub(1),
+        d.sihks.derivative
+    )?;
+    writeln!(
+        o,
+        "vocabulary   {} words in {} dimensions, σ = {:.4}, {} Lloyd iteration(s){}, sample cap {}, seed {}",
+        index.vocabulary.len(),
+        index.vocabulary.dim,
+        index.vocabulary.sigma,
+        index.vocabulary.iterations,
+        if index.vocabulary.converged { "" } else { " (cap reached)" },
+        p.sample_cap,
+        p.seed
+    )?;
+    writeln!(o, "distance     {:?}", p.distance)?;
+    writeln!(o, "scale range  {}x..{}x", p.scale_range.0, p.scale_range.1)?;
+    writeln!(o, "classes")?;
+    for (c, n) in index.class_counts() {
+        writeln!(o, "  {n:6}  {c}")?;
+    }
+    if !out_of_window.is_empty() {
+        writeln!(o, "outside the τ window ({}):", out_of_window.len())?;
+        for s in &out_of_window {
+            writeln!(o, "  {s}")?;
+        }
+    }
+    if !index.skipped.is_empty() {
+        writeln!(o, "skipped ({}):", index.skipped.len())?;
+        for k in &index.skipped {
+            writeln!(o, "  {}: {}", k.path, k.reason)?;
+        }
+    }
+    if a.shapes {
+        writeln!(o, "shapes")?;
+        for s in &index.shapes {
+            writeln!(
+                o,
+                "  {:5}  {:12} {:7}  {}",
+                s.id, s.class, s.vertices, s.path
+            )?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -222,7 +222,11 @@ pub fn describe_mesh(mesh: &TriMesh, params: &Params) -> Result<Described, Descr
     let t0 = Instant::now();
     let s = heatseek_descriptor::spectrum(mesh, &params.spectrum)?;
     let t1 = Instant::now();
-    let band = heatseek_descriptor::band(&s);
+    // Rounded to 1e-6 τ: the eigensolver's last bits vary between processes (~1e-14
+    // relative, measured), and the band is stored in the index, which must be
+    // byte-identical on a rerun. A micro-τ is far below anything the band is used for.
+    let (lo, hi) = heatseek_descriptor::band(&s);
+    let band = (round_band(lo), round_band(hi));
     let components = s.components.len() as u32;
     let descriptors = heatseek_descriptor::sihks(&s, &params.sihks);
     let t2 = Instant::now();
@@ -236,6 +240,14 @@ pub fn describe_mesh(mesh: &TriMesh, params: &Params) -> Result<Described, Descr
             bag_s: 0.0,
         },
     })
+}
+
+fn round_band(x: f64) -> f64 {
+    if x.is_finite() {
+        (x * 1e6).round() / 1e6
+    } else {
+        x
+    }
 }
 
 /// Whether `band` fits `window` (the descriptor crate's rule), and a suggested rescale.

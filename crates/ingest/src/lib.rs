@@ -157,6 +157,10 @@ pub struct IngestSummary {
     pub vocabulary: Option<(u32, bool, f32)>,
     /// Label CSV entries that matched no file.
     pub unmatched_labels: Vec<String>,
+    /// How far the Weyl band estimates (made before any eigensolve, from areas) were from
+    /// the measured bands: (max |Δ lower edge|, max (measured − estimated) upper edge), τ
+    /// units. Positive upper excess means the estimate was too low there.
+    pub weyl_error: Option<(f64, f64)>,
     /// Timings.
     pub timings: IngestTimings,
 }
@@ -898,6 +902,13 @@ fn records_from(
             }),
             Ok(bag) => {
                 let fit = window_fit(d.band, &window, range);
+                if s.weyl.0.is_finite() && d.band.0.is_finite() {
+                    let (lo, hi) = summary.weyl_error.unwrap_or((0.0, f64::NEG_INFINITY));
+                    summary.weyl_error = Some((
+                        lo.max((d.band.0 - s.weyl.0).abs()),
+                        hi.max(d.band.1 - s.weyl.1),
+                    ));
+                }
                 if !fit.fits {
                     summary.out_of_window.push(OutOfWindow {
                         path: s.rel.clone(),

@@ -1,0 +1,190 @@
+//! The index file: round trip, corruption (truncation, byte flips), wrong magic, future
+//! versions, and crash safety of the writer — on a hand-built index (no meshes needed).
+
+use heatseek_index::format::{Fault, HEADER_LEN};
+use heatseek_index::{
+    Distance, FormatError, Index, IndexError, IndexParams, ShapeRecord, Skipped, Vocabulary,
+};
+use proptest::prelude::*;
+
+fn index(n: usize, seed: u64) -> Index {
+    let dim = 6;
+    let samples: Vec<f32> = (0..600 * dim)
+        .map(|i| ((i as u64 * 2654435761 + seed) % 1000) as f32 / 1000.0)
+        .collect();
+    let params = IndexParams {
+        vocab_size: 8,
+        distance: Distance::TfIdf,
+        ..Default::default()
+    };
+    let vocabulary = Vocabulary::train(&samples, dim, &vec![1.0; 600], 8, seed).unwrap();
+    let shapes: Vec<ShapeRecord> = (0..n)
+        .map(|i| {
+            let rows = &samples[i * 10 * dim..(i + 1) * 10 * dim];
+            ShapeRecord {
+                id: i as u32,
+                path: format!("class{}/shape-{i:03}.obj", i % 3),
+                class: format!("class{}", i % 3),
+                vertices: 10,
+                faces: 16,
+                components: 1,
+                bag: vocabulary.bag_rows(rows, &[1.0; 10]).unwrap(),
+                band: (-18.0, -1.5),
+                fits_window: true,
+                content_hash: format!("{i:064x}"),
+            }
+        })
+        .collect();
+    let mut idx = Index {
+        params,
+        vocabulary,
+        shapes,
+        skipped: vec![Skipped {
+            path: "bad.obj".into(),
+            reason: "line 3: vertex has 2 coordinates".into(),
+        }],
+        idf: Vec::new(),
+    };
+    idx.refresh_idf();
+    idx
+}
+
+#[test]
+fn save_open_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("lib.hsx");
+    let idx = index(20, 1);
+    idx.save(&p).unwrap();
+    let back = Index::open(&p).unwrap();
+    assert_eq!(back, idx);
+    assert_eq!(back.params.distance, Distance::TfIdf);
+    assert_eq!(
+        back.class_counts(),
+        vec![
+            ("class0".to_string(), 7),
+            ("class1".to_string(), 7),
+            ("class2".to_string(), 6)
+        ]
+    );
+    // Saving twice gives identical bytes (no timestamps).
+    assert_eq!(std::fs::read(&p).unwrap(), idx.to_bytes().unwrap());
+}
+
+fn format_err(r: Result<Index, IndexError>) -> FormatError {
+    match r {
+        Err(IndexError::Format { source, .. }) => source,
+        other => panic!("expected a format error, got {other:?}"),
+    }
+}
+
+#[test]
+fn truncation_anywhere_is_refused() {
+    let bytes = index(5, 2).to_bytes().unwrap();
+    let p = std::path::Path::new("lib.hsx");
+    // Every offset in the header, then a spread through the body.
+    let mut cuts: Vec<usize> = (0..=HEADER_LEN + 8).collect();
+    cuts.extend((HEADER_LEN..bytes.len()).step_by(7));
+    cuts.push(bytes.len() - 1);
+    for cut in cuts {
+        let e = format_err(Index::from_bytes(&bytes[..cut], p));
+        assert!(matches!(e, FormatError::Truncated { .. }), "cut {cut}: {e}");
+        assert!(e.to_string().contains("truncated"));
+    }
+}
+
+#[test]
+fn wrong_magic_and_future_version_have_their_own_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("lib.hsx");
+    let bytes = index(3, 3).to_bytes().unwrap();
+
+    std::fs::write(&p, b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
+    let e = Index::open(&p).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("not a heatseek index"), "{msg}");
+    assert!(msg.contains("lib.hsx"), "the message names the file: {msg}");
+
+    let mut future = bytes.clone();
+    future[8..12].copy_from_slice(&2u32.to_le_bytes());
+    std::fs::write(&p, &future).unwrap();
+    let e = Index::open(&p).unwrap_err();
+    assert!(
+        e.to_string().contains("newer heatseek: format version 2"),
+        "{e}"
+    );
+
+    let mut flipped = bytes.clone();
+    flipped[HEADER_LEN + 10] ^= 1;
+    std::fs::write(&p, &flipped).unwrap();
+    let e = Index::open(&p).unwrap_err();
+    assert!(e.to_string().contains("checksum mismatch"), "{e}");
+
+    std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
+    assert!(Index::open(&p)
+        .unwrap_err()
+        .to_string()
+        .contains("truncated"));
+
+    let e = Index::open(&dir.path().join("missing.hsx")).unwrap_err();
+    assert!(matches!(e, IndexError::Io { .. }));
+}
+
+#[test]
+fn consistent_checksum_but_inconsistent_contents_is_refused() {
+    let mut idx = index(4, 4);
+    idx.shapes[2].bag.pop();
+    let bytes = idx.to_bytes().unwrap();
+    let e = Index::from_bytes(&bytes, std::path::Path::new("x.hsx")).unwrap_err();
+    assert!(matches!(e, IndexError::Invalid { .. }), "{e}");
+    let mut idx = index(4, 4);
+    idx.shapes[3].id = 0;
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), std::path::Path::new("x.hsx"));
+    assert!(e.unwrap_err().to_string().contains("duplicate shape id"));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+    #[test]
+    fn random_corruption_is_an_error_never_a_panic(
+        flips in prop::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 1..6),
+        cut in prop::option::of(any::<prop::sample::Index>()),
+    ) {
+        let bytes = index(6, 5).to_bytes().unwrap();
+        let mut b = bytes.clone();
+        for (i, x) in &flips {
+            let at = i.index(b.len());
+            b[at] ^= x;
+        }
+        if let Some(c) = cut {
+            b.truncate(c.index(b.len()));
+        }
+        prop_assert!(b != bytes);
+        prop_assert!(Index::from_bytes(&b, std::path::Path::new("x.hsx")).is_err());
+    }
+}
+
+#[test]
+fn interrupted_save_leaves_the_previous_index_loadable_and_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("lib.hsx");
+    let old = index(10, 6);
+    old.save(&p).unwrap();
+    let old_bytes = std::fs::read(&p).unwrap();
+    let new = index(30, 7);
+    let len = new.to_bytes().unwrap().len();
+    for after in [0, 5, HEADER_LEN, len / 3, len - 1] {
+        let r = new.save_with_fault(
+            &p,
+            Fault {
+                after_bytes: Some(after),
+            },
+        );
+        assert!(r.is_err(), "fault after {after}");
+        assert_eq!(std::fs::read(&p).unwrap(), old_bytes);
+        assert_eq!(Index::open(&p).unwrap(), old);
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 1, "temporary files removed");
+    new.save(&p).unwrap();
+    assert_eq!(Index::open(&p).unwrap(), new);
+}

@@ -26,7 +26,10 @@
 //! cat vertex 0 in refpy's output), so with it the distances between descriptors would be
 //! mostly about k: a component whose k is capped by its size, or a remeshed copy, would
 //! sit far from the same shape with full k. Bins ≥ 1 only see how log h falls, which is
-//! what the heat diffusion says about the shape. The pose test prints both variants.
+//! what the heat diffusion says about the shape. Measured on the cat's nine poses
+//! (`tests/descriptor_invariance.rs`): pose difference / random-pair difference is
+//! 0.06–0.24 with bins 1..=6 and 0.07–0.27 with bins 0..=5 — skipping DC separates
+//! vertices slightly better, besides not encoding k.
 //!
 //! **Normalisation.** The analytic mode multiplies the DFT by Δτ (a Riemann sum of the
 //! continuous Fourier transform), so its values do not depend on the τ step and are close
@@ -284,13 +287,13 @@ struct Block {
 /// τ, because most of E is either ≈ 1 − λt (small t: all modes alive, the Taylor series
 /// in a few spectral moments is exact to round-off) or ≈ 0 (large t: only the first few
 /// modes are alive). Only the informative band in between needs all k modes. On the cat
-/// (k = 100, 399 τ samples) this is about 5× fewer flops than the full product, with the
-/// same values to ~1e-14 (tests compare against the plain sums).
+/// (k = 100, 399 τ samples) SI-HKS went from 84 ms with the full product to 15–20 ms
+/// (`benches/descriptor.rs`), with the same values to ~1e-14 (tests compare against the
+/// plain sums).
 struct Kernel {
     /// t_j = α^τ_j.
     t: Vec<f64>,
     lam_min: f64,
-    n_tau: usize,
     /// k × (max terms + 1): μ_i^p (empty without Taylor columns).
     powers: Mat<f64>,
     blocks: Vec<Block>,
@@ -298,10 +301,22 @@ struct Kernel {
     w: Mat<f64>,
     /// Also compute the numerator (analytic mode).
     need_num: bool,
+    /// Columns computed: all, or (analytic mode, `skip_tail`) those before the tail where
+    /// every non-zero mode has decayed (Δλ₁·t > `DECAYED`): there s = −ln α·t·λ_min for
+    /// every vertex, exactly as far as f64 can tell, so its DFT is one shared vector.
+    n_cols: usize,
+    /// DFT of the tail columns (2B; zero when λ_min = 0, the usual case).
+    tail_dft: Vec<f64>,
 }
 
 impl Kernel {
-    fn new(c: &ComponentSpectrum, p: &SiHksParams, first_bin: usize, bins: usize) -> Self {
+    fn new(
+        c: &ComponentSpectrum,
+        p: &SiHksParams,
+        first_bin: usize,
+        bins: usize,
+        skip_tail: bool,
+    ) -> Self {
         let taus = p.window.taus();
         let n_tau = taus.len();
         let t: Vec<f64> = taus.iter().map(|&tau| p.alpha.powf(tau)).collect();
@@ -322,14 +337,28 @@ impl Kernel {
             c
         };
 
-        // t ascends with τ (α > 1), so the small-t columns are a prefix.
+        // t ascends with τ (α > 1), so the small-t columns are a prefix and the decayed
+        // tail a suffix.
         let n_taylor = t.iter().take_while(|&&tj| top * tj <= TAYLOR_X).count();
+        let d1 = d
+            .iter()
+            .cloned()
+            .filter(|&x| x > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        let n_cols = if skip_tail && analytic && d1.is_finite() {
+            t.iter()
+                .take_while(|&&tj| d1 * tj <= DECAYED)
+                .count()
+                .max(n_taylor)
+        } else {
+            n_tau
+        };
         let mut blocks = Vec::new();
         let mut max_terms = 0;
         let mut c0 = 0;
-        while c0 < n_tau {
+        while c0 < n_cols {
             let taylor = c0 < n_taylor;
-            let end = if taylor { n_taylor } else { n_tau };
+            let end = if taylor { n_taylor } else { n_cols };
             let width = COL_BLOCK.min(end - c0);
             let block = if taylor {
                 let terms = taylor_terms(top * t[c0 + width - 1]);
@@ -399,14 +428,23 @@ impl Kernel {
                 dft_scale * ang.cos()
             }
         });
+        let ln_a = p.alpha.ln();
+        let tail_dft = (0..2 * bins)
+            .map(|b| {
+                (n_cols..n_tau)
+                    .map(|j| -ln_a * t[j] * lam_min * w[(j, b)])
+                    .sum()
+            })
+            .collect();
         Self {
             t,
             lam_min,
-            n_tau,
             powers,
             blocks,
             w,
             need_num: analytic,
+            n_cols,
+            tail_dft,
         }
     }
 
@@ -414,7 +452,7 @@ impl Kernel {
     /// (Δλ = λ − λ_min), each b × N; `num` is empty unless the analytic mode needs it.
     fn sums(&self, phi: MatRef<'_, f64>, r0: usize, r1: usize) -> (Mat<f64>, Mat<f64>) {
         let b = r1 - r0;
-        let n = self.n_tau;
+        let n = self.n_cols;
         let pm = squared_rows(phi, r0, r1);
         let mut den = Mat::<f64>::zeros(b, n);
         let mut num = Mat::<f64>::zeros(b, if self.need_num { n } else { 0 });
@@ -462,7 +500,7 @@ impl Kernel {
         want_logh: bool,
     ) -> (Mat<f64>, Option<Mat<f64>>) {
         let b = r1 - r0;
-        let n = self.n_tau;
+        let n = self.n_cols;
         let (h, num) = self.sums(phi, r0, r1);
         let logh = |i: usize, j: usize| {
             let x = h[(i, j)];
@@ -511,14 +549,18 @@ pub fn sihks(s: &ShapeSpectrum, params: &SiHksParams) -> Descriptors {
         if c.too_small || c.k() == 0 {
             continue;
         }
-        let kernel = Kernel::new(c, params, params.first_bin, dim);
+        let kernel = Kernel::new(c, params, params.first_bin, dim, true);
+        let w = kernel
+            .w
+            .as_ref()
+            .subrows(0, kernel.w.nrows().min(kernel.n_cols));
         let phi = phi(c);
         let nc = c.vertices.len();
         for r0 in (0..nc).step_by(ROW_BLOCK) {
             let r1 = (r0 + ROW_BLOCK).min(nc);
             let (sig, _) = kernel.signal(phi, r0, r1, params, false);
-            let mut f = Mat::<f64>::zeros(r1 - r0, 2 * dim);
-            matmul(&mut f, Accum::Replace, &sig, &kernel.w, 1.0, Par::Seq);
+            let mut f = Mat::from_fn(r1 - r0, 2 * dim, |_, b| kernel.tail_dft[b]);
+            matmul(&mut f, Accum::Add, &sig, w, 1.0, Par::Seq);
             for i in 0..r1 - r0 {
                 let v = c.vertices[r0 + i] as usize;
                 for j in 0..dim {
@@ -584,7 +626,7 @@ pub fn hks_curves(
                 return vc;
             }
             let row = c.vertices.binary_search(&v).unwrap_or(0);
-            let kernel = Kernel::new(c, params, 0, n_bins);
+            let kernel = Kernel::new(c, params, 0, n_bins, false);
             let (sig, logh) = kernel.signal(phi(c), row, row + 1, params, true);
             let logh = logh.expect("requested");
             let mut f = Mat::<f64>::zeros(1, 2 * n_bins);
@@ -777,6 +819,46 @@ mod tests {
                     vc.taus[j],
                     vc.hks[j]
                 );
+            }
+        }
+    }
+
+    /// sihks (tail columns skipped, their DFT shared) equals the plain |DFT|·Δτ of the full
+    /// log-derivative, with and without an exact zero mode.
+    #[test]
+    fn analytic_sihks_is_the_dft_of_the_full_log_derivative() {
+        for shift in [0.0, 3.0] {
+            let mut s = synthetic(120, 30, 0.0, 1.0);
+            for l in s.components[0].values.iter_mut() {
+                *l += shift;
+            }
+            let p = SiHksParams {
+                window: TauWindow {
+                    min: -16.0,
+                    max: 14.0,
+                    step: 0.125,
+                },
+                ..Default::default()
+            };
+            let d = sihks(&s, &p);
+            for vc in hks_curves(&s, &p, &[0, 60, 119], 8) {
+                let m = vc.log_derivative.len();
+                for b in 0..6 {
+                    let (mut re, mut im) = (0.0, 0.0);
+                    for (n, x) in vc.log_derivative.iter().enumerate() {
+                        let a = 2.0 * std::f64::consts::PI * ((b + 1) * n) as f64 / m as f64;
+                        re += x * a.cos() * p.window.step;
+                        im -= x * a.sin() * p.window.step;
+                    }
+                    let want = re.hypot(im);
+                    let got = d.row(vc.vertex as usize)[b] as f64;
+                    assert!(
+                        (got - want).abs() <= 1e-6 * want.max(1e-3),
+                        "shift {shift} v {} bin {}: {got} vs {want}",
+                        vc.vertex,
+                        b + 1
+                    );
+                }
             }
         }
     }

@@ -3,8 +3,11 @@
 //! * One sparse Cholesky `C − σI = L Lᵀ` (faer, AMD fill-reducing ordering, supernodal).
 //! * Block Lanczos with block size b: each step applies B to b vectors at once (one
 //!   multi-right-hand-side triangular solve per column chunk) and orthogonalizes the new block
-//!   against the whole basis with block classical Gram–Schmidt, twice (CGS2), as
-//!   matrix-matrix products `H = Vᵀ Z; Z −= V H`. Within the block, a small Gram–Schmidt QR
+//!   against the whole basis with block classical Gram–Schmidt as matrix-matrix products
+//!   `H = Vᵀ Z; Z −= V H`: a cheap local pass against the blocks the recurrence couples it
+//!   to, then full passes, repeated while a column loses > 30% of its norm (CGS2 is the
+//!   worst case), and skipped when `H` is already below [`SKIP_UPDATE`]. The final Ritz
+//!   vectors are re-orthonormalized and refined by Rayleigh–Ritz with C itself. Within the block, a small Gram–Schmidt QR
 //!   (also twice) gives `Z = Q R`; a column that vanishes (an invariant subspace, e.g. a small
 //!   connected component exhausted) is replaced by a fresh random direction with `R = 0`.
 //! * The known null space of C (one A^½·indicator per connected component) sits in front of
@@ -45,6 +48,11 @@ use crate::{dense, EigOptions, EigStats, Laplacian, SpectralError};
 
 /// Rows per chunk of the dense orthogonalization kernels (fixed: part of the arithmetic).
 pub(crate) const ROW_CHUNK: usize = 4096;
+/// After the local pass, a block whose remaining components along the basis are below this
+/// (relative to its norm; measured 4e-13..5e-12 on the shared meshes) skips the full update
+/// pass. 3e-12 halves the orthogonalization traffic at a cost in residual (issue's measure:
+/// ~1e-11 instead of ~3e-13 on the reference poses; the limit is 1e-10).
+const SKIP_UPDATE: f64 = 3e-12;
 /// Right-hand sides per triangular-solve task (fixed: part of the arithmetic).
 const SOLVE_CHUNK: usize = 4;
 
@@ -319,6 +327,20 @@ fn orthogonalize(
             .map(|j| col_dot(col(z.rb(), j), col(z.rb(), j)))
             .collect();
         let h1 = gram(basis, z.rb());
+        // Components this small are left in place (the update pass would read all of V
+        // again for nothing): they stay in the residual block, so B V = V T + Z holds as
+        // computed, and V stays orthonormal to about SKIP_UPDATE.
+        let rel = (0..z.ncols())
+            .map(|j| {
+                let hn = (0..h1.nrows())
+                    .map(|i| h1[(i, j)] * h1[(i, j)])
+                    .sum::<f64>();
+                (hn / before[j].max(f64::MIN_POSITIVE)).sqrt()
+            })
+            .fold(0.0f64, f64::max);
+        if rel <= SKIP_UPDATE {
+            break;
+        }
         sub_mul(z.rb_mut(), basis, h1.as_ref());
         h += &h1;
         let lost = (0..z.ncols()).any(|j| {
@@ -467,7 +489,14 @@ pub(crate) fn solve(
                 }
                 if converged == wanted {
                     stats.restarts = restarts;
-                    return finish(lap, sqrt_a, v.as_ref().subcols(c, m), y.as_ref(), wanted);
+                    return finish(
+                        lap,
+                        sqrt_a,
+                        null.as_ref(),
+                        v.as_ref().subcols(c, m),
+                        y.as_ref(),
+                        wanted,
+                    );
                 }
                 if restarts >= opts.max_restarts {
                     return Err(SpectralError::NoConvergence {
@@ -520,6 +549,7 @@ pub(crate) fn solve(
 fn finish(
     lap: &Laplacian,
     sqrt_a: &[f64],
+    null: MatRef<'_, f64>,
     v: MatRef<'_, f64>,
     y: MatRef<'_, f64>,
     wanted: usize,
@@ -542,31 +572,81 @@ fn finish(
                 Par::Seq,
             );
         });
-    // Rayleigh quotients ψᵀCψ / ψᵀψ, one column per task (sequential inside).
-    let lam: Vec<f64> = (0..wanted)
-        .into_par_iter()
-        .map(|j| {
+    // Remove what the skipped updates left along the null space, then re-orthonormalize Ψ
+    // (Cholesky QR, order-preserving): the basis is orthonormal only to
+    // about SKIP_UPDATE, the result should be to rounding.
+    if null.ncols() > 0 {
+        project_out(null, psi.as_mut());
+    }
+    {
+        let g = gram(psi.as_ref(), psi.as_ref());
+        let mut err = 0.0f64;
+        for i in 0..wanted {
+            for j in 0..wanted {
+                err = err.max((g[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs());
+            }
+        }
+        if err > 1e-14 {
+            let llt = g
+                .as_ref()
+                .llt(Side::Lower)
+                .map_err(|e| SpectralError::Dense(format!("Ritz vectors rank-deficient: {e:?}")))?;
+            // Ψ ← Ψ L^-T, row chunks (each row of Ψ independently: Lᵀ-solve from the right).
+            let l = llt.L().to_owned();
+            psi.as_mut().par_row_chunks_mut(ROW_CHUNK).for_each(|pc| {
+                faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                    l.as_ref(),
+                    pc.transpose_mut(),
+                    Par::Seq,
+                );
+            });
+        }
+    }
+    // Final Rayleigh–Ritz with C itself on span(Ψ): Ψ ← Ψ Y, λ = eig(Ψᵀ C Ψ). It undoes
+    // mixing inside clusters left by the ~SKIP_UPDATE non-orthogonality of the basis and
+    // returns eigenvalues as Ritz values of C (not σ + 1/θ).
+    let mut cpsi = Mat::<f64>::zeros(n, wanted);
+    cpsi.as_mut()
+        .par_col_chunks_mut(1)
+        .enumerate()
+        .for_each(|(j, mut out)| {
             let pj = col(psi.as_ref(), j);
-            let mut num = 0.0;
+            let o = col_mut(out.rb_mut(), 0);
             for (cidx, colw) in lap.stiffness.outer_iterator().enumerate() {
                 let x = pj[cidx] / sqrt_a[cidx];
-                let mut s = 0.0;
                 for (i, &w) in colw.iter() {
-                    s += w * pj[i] / sqrt_a[i];
+                    o[i] += w * x;
                 }
-                num += s * x;
             }
-            let den = col_dot(pj, pj);
-            (num / den).max(0.0)
-        })
-        .collect();
-    let mut order: Vec<usize> = (0..wanted).collect();
-    order.sort_by(|&a, &b| lam[a].total_cmp(&lam[b]).then(a.cmp(&b)));
-    let mut out = Mat::<f64>::zeros(n, wanted);
-    let mut vals = Vec::with_capacity(wanted);
-    for (dst, &src) in order.iter().enumerate() {
-        out.col_mut(dst).copy_from(psi.col(src));
-        vals.push(lam[src]);
+            for (i, v) in o.iter_mut().enumerate() {
+                *v /= sqrt_a[i];
+            }
+        });
+    let mut g = gram(psi.as_ref(), cpsi.as_ref());
+    for i in 0..wanted {
+        for j in 0..i {
+            let avg = 0.5 * (g[(i, j)] + g[(j, i)]);
+            g[(i, j)] = avg;
+            g[(j, i)] = avg;
+        }
     }
+    let (lam, yy) = dense::sym_eig(g.as_ref())?;
+    let mut out = Mat::<f64>::zeros(n, wanted);
+    out.as_mut()
+        .par_row_chunks_mut(ROW_CHUNK)
+        .enumerate()
+        .for_each(|(ci, oc)| {
+            let r0 = ci * ROW_CHUNK;
+            let rn = oc.nrows();
+            matmul(
+                oc,
+                Accum::Replace,
+                psi.as_ref().subrows(r0, rn),
+                yy.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+        });
+    let vals = lam.iter().map(|&x| x.max(0.0)).collect();
     Ok((vals, out))
 }

@@ -1,0 +1,195 @@
+//! Same as the root `benches/spectral.rs`, buildable without the rest of the workspace
+//! (`cargo run -p heatseek-spectral --release --example stages -- --only cat-reference`).
+//!
+//! Spectral benchmark: per-stage wall time (load, Laplacian, factorization, Lanczos) for
+//! k = 100 on cat-reference, horse-reference, and the horse subdivided once and twice
+//! (midpoint 1→4, our own `heatseek_mesh::subdivide`). Prints a table; medians of `--repeat`.
+//!
+//! ```text
+//! cargo bench --bench spectral                                  # all four meshes
+//! cargo bench --bench spectral -- --only horse-sub2 --json out.json
+//! cargo bench --bench spectral -- --write-meshes benches/out/spectral   # OBJs for refpy
+//! ```
+//! Flags: `--repeat N` (default 3), `--only NAME` (repeatable), `--k K`,
+//! `--mass barycentric|voronoi`, `--json FILE` (timings, eigenvalues, peak RSS),
+//! `--block B`, `--basis M` (solver experiments), `--write-meshes DIR` (write the four meshes as OBJ and exit). Threads: `RAYON_NUM_THREADS`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use heatseek_mesh::subdivide::subdivide_midpoint;
+use heatseek_mesh::TriMesh;
+use heatseek_spectral::{eigs_with_stats, laplacian, quality, EigOptions, MassKind};
+
+const NAMES: [&str; 4] = [
+    "cat-reference",
+    "horse-reference",
+    "horse-sub1",
+    "horse-sub2",
+];
+
+fn mesh(name: &str) -> (TriMesh, f64) {
+    let t = Instant::now();
+    let (class, sub) = match name {
+        "cat-reference" => ("cat", 0),
+        "horse-reference" => ("horse", 0),
+        "horse-sub1" => ("horse", 1),
+        "horse-sub2" => ("horse", 2),
+        _ => panic!("unknown mesh {name}; one of {NAMES:?}"),
+    };
+    let shared = std::env::var("HEATSEEK_SHARED_DATA")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
+    let path = PathBuf::from(shared).join(format!("poses/{class}/{class}-reference.obj"));
+    let (mut m, _) = heatseek_mesh::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    for _ in 0..sub {
+        m = subdivide_midpoint(&m);
+    }
+    (m, t.elapsed().as_secs_f64())
+}
+
+fn write_obj(path: &Path, m: &TriMesh) {
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    for p in &m.positions {
+        writeln!(out, "v {:?} {:?} {:?}", p[0], p[1], p[2]).unwrap();
+    }
+    for f in &m.faces {
+        writeln!(out, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1).unwrap();
+    }
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mut repeat = 3usize;
+    let mut only: Vec<String> = Vec::new();
+    let mut k = 100usize;
+    let mut kind = MassKind::Barycentric;
+    let mut json: Option<PathBuf> = None;
+    let mut write: Option<PathBuf> = None;
+    let mut opts = EigOptions::default();
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--repeat" => repeat = args.next().unwrap().parse().unwrap(),
+            "--only" => only.push(args.next().unwrap()),
+            "--k" => k = args.next().unwrap().parse().unwrap(),
+            "--mass" => {
+                kind = match args.next().unwrap().as_str() {
+                    "voronoi" => MassKind::Voronoi,
+                    _ => MassKind::Barycentric,
+                }
+            }
+            "--block" => opts.block_size = args.next().unwrap().parse().unwrap(),
+            "--basis" => opts.basis_size = args.next().unwrap().parse().unwrap(),
+            "--json" => json = Some(args.next().unwrap().into()),
+            "--write-meshes" => write = Some(args.next().unwrap().into()),
+            _ => {} // `cargo bench` passes --bench
+        }
+    }
+    let names: Vec<&str> = if only.is_empty() {
+        NAMES.to_vec()
+    } else {
+        NAMES
+            .iter()
+            .copied()
+            .filter(|n| only.iter().any(|o| o == n))
+            .collect()
+    };
+    if let Some(dir) = write {
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in &names {
+            let (m, _) = mesh(name);
+            write_obj(&dir.join(format!("{name}.obj")), &m);
+            println!("{name}: {} vertices", m.vertex_count());
+        }
+        return;
+    }
+    let threads = rayon::current_num_threads();
+    println!("spectral bench: k = {k}, mass {kind:?}, rayon threads {threads}, median of {repeat}");
+    println!(
+        "{:<16} {:>8} {:>8} {:>10} {:>9} {:>9} {:>10} {:>6} {:>6} {:>9} {:>9} {:>8}",
+        "mesh",
+        "vertices",
+        "load s",
+        "laplace s",
+        "factor s",
+        "lanczos s",
+        "eigsolve s",
+        "rest.",
+        "ops",
+        "residual",
+        "orth",
+        "RSS MiB"
+    );
+    let mut records = Vec::new();
+    for name in &names {
+        let (m, t_load) = mesh(name);
+        let (mut tl, mut tf, mut tz, mut te) = (vec![], vec![], vec![], vec![]);
+        let mut last = None;
+        for _ in 0..repeat.max(1) {
+            let t = Instant::now();
+            let lap = laplacian(&m, kind);
+            tl.push(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            let (ep, st) = eigs_with_stats(&lap, k, &opts).unwrap();
+            te.push(t.elapsed().as_secs_f64());
+            tf.push(st.factorization_s);
+            tz.push(st.lanczos_s);
+            last = Some((lap, ep, st));
+        }
+        let (lap, ep, st) = last.unwrap();
+        let q = quality(&lap, &ep);
+        eprintln!(
+            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s, {} full passes for {} blocks, factor nnz {}",
+            st.solve_s, st.orthogonalization_s, st.ritz_s, st.full_passes,
+            st.operator_applications / st.block_size.max(1), st.factor_nnz
+        );
+        let rss = peak_rss_mib();
+        let (ml, mf, mz, me) = (
+            median(&mut tl),
+            median(&mut tf),
+            median(&mut tz),
+            median(&mut te),
+        );
+        println!(
+            "{:<16} {:>8} {:>8.3} {:>10.3} {:>9.3} {:>9.3} {:>10.3} {:>6} {:>6} {:>9.1e} {:>9.1e} {:>8.0}",
+            name,
+            m.vertex_count(),
+            t_load,
+            ml,
+            mf,
+            mz,
+            me,
+            st.restarts,
+            st.operator_applications,
+            q.residual,
+            q.orthogonality,
+            rss
+        );
+        records.push(serde_json::json!({
+            "mesh": name, "vertices": m.vertex_count(), "threads": threads, "k": k,
+            "load_s": t_load, "laplacian_s": ml, "factorization_s": mf, "lanczos_s": mz,
+            "eigensolve_s": me, "eigensolve_all_s": te, "restarts": st.restarts,
+            "operator_applications": st.operator_applications, "factor_nnz": st.factor_nnz,
+            "quality": q, "peak_rss_mib": rss, "eigenvalues": ep.values,
+        }));
+    }
+    if let Some(path) = json {
+        std::fs::write(&path, serde_json::to_string_pretty(&records).unwrap()).unwrap();
+    }
+}

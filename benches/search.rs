@@ -50,7 +50,17 @@ fn main() {
     println!("search alone, V = 48, k = {k}, {metric:?}, {nq} queries per row, one thread");
     println!(
         "{:>9} {:>9} {:>10} {:>10} {:>11} {:>11} {:>10} {:>12}",
-        "bags", "family", "strategy", "build ms", "median ms", "mean ms", "queries/s", "exact evals"
+        "bags",
+        "family",
+        "strategy",
+        "build ms",
+        "median ms",
+        "mean ms",
+        "queries/s",
+        "exact evals"
+    );
+    println!(
+        "(build = structures the strategy needs, from the bag matrix; exact evals = f32 distances per query)"
     );
     for &n in &sizes {
         for kind in [BagKind::Clustered, BagKind::Uniform] {
@@ -61,10 +71,17 @@ fn main() {
                 let t = Instant::now();
                 let engine = Engine::build(bags.clone(), metric, strategy);
                 let build_ms = t.elapsed().as_secs_f64() * 1e3;
-                let mut times = Vec::with_capacity(nq);
+                // The tree prunes nothing in 48-d L1 (see the table) and then costs more
+                // than a scan: fewer queries for it at 1M keep the run short.
+                let this_nq = if strategy == Strategy::Tree && n >= 1_000_000 {
+                    nq.min(10)
+                } else {
+                    nq
+                };
+                let mut times = Vec::with_capacity(this_nq);
                 let mut evals = 0usize;
                 let total = Instant::now();
-                for (i, q) in qs.iter().enumerate() {
+                for (i, q) in qs.iter().take(this_nq).enumerate() {
                     let t = Instant::now();
                     let (hits, stats) = engine.search(q, k, &|_| false).expect("valid query");
                     times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -85,8 +102,8 @@ fn main() {
                     build_ms,
                     median(&mut times),
                     mean,
-                    nq as f64 / total_s,
-                    evals as f64 / nq as f64
+                    this_nq as f64 / total_s,
+                    evals as f64 / this_nq as f64
                 );
             }
         }

@@ -468,10 +468,13 @@ struct Quantised {
     scale: f32, // value = code * scale
     codes: Vec<u8>,
     err: Vec<f32>, // ‖x − x̃‖ under the engine metric, rounded up
+    err_max: f32,
 }
 
 impl Quantised {
     fn build(bags: &BagMatrix, metric: Metric) -> Self {
+        // Step from the largest value (a high quantile instead was measured: more clamped
+        // rows with loose bounds, 5x the exact evaluations on clustered bags).
         let max = bags.data().iter().fold(0f32, |m, &v| m.max(v.abs()));
         // Bags are non-negative histograms. A negative value would be clamped to code 0:
         // the exact per-row error term keeps the bound valid whatever the clamp did.
@@ -503,7 +506,13 @@ impl Quantised {
             };
             err[i] = (e * (1.0 + 1e-4) + 1e-6) as f32;
         }
-        Quantised { scale, codes, err }
+        let err_max = err.iter().fold(0f32, |m, &e| m.max(e));
+        Quantised {
+            scale,
+            codes,
+            err,
+            err_max,
+        }
     }
 }
 
@@ -511,6 +520,25 @@ impl Quantised {
 #[inline(always)]
 fn code_dist_body(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
     match metric {
+        Metric::L1 if dim < 4096 => {
+            // 16 u16 lanes (no overflow below 4096 dims: 255 × 4096/16 < 65536).
+            for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+                let mut acc = [0u16; 16];
+                let cq = q.chunks_exact(16);
+                let cr = r.chunks_exact(16);
+                let (tq, tr) = (cq.remainder(), cr.remainder());
+                for (a, b) in cq.zip(cr) {
+                    for l in 0..16 {
+                        acc[l] += a[l].abs_diff(b[l]) as u16;
+                    }
+                }
+                let mut s: u32 = acc.iter().map(|&x| x as u32).sum();
+                for (a, b) in tq.iter().zip(tr) {
+                    s += a.abs_diff(*b) as u32;
+                }
+                *o = s;
+            }
+        }
         Metric::L1 => {
             for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
                 let mut s = 0u32;
@@ -794,11 +822,30 @@ impl Engine {
         let mut cands: Vec<(f32, u32)> = Vec::new(); // (lower bound, row)
         let mut buf = [0u32; BLOCK];
         let mut thresh = f32::INFINITY;
+        // Integer pre-filter: a row can pass `lower <= thresh` only if its code distance is
+        // at most `ccut` (computed with the largest row error; +1 absorbs rounding).
+        let metric = self.metric;
+        let code_cut = |thresh: f32| -> u32 {
+            let real = (thresh + BOUND_ABS_SLACK) / (1.0 - BOUND_REL_SLACK) + qz.err_max + qerr;
+            let c = match metric {
+                Metric::L1 => real as f64 / scale as f64,
+                Metric::L2 => (real as f64 / scale as f64).powi(2),
+            };
+            if c.is_finite() && c < u32::MAX as f64 - 2.0 {
+                c as u32 + 1
+            } else {
+                u32::MAX
+            }
+        };
+        let mut ccut = u32::MAX;
         for (b, block) in qz.codes.chunks(BLOCK * dim).enumerate() {
             let rows = block.len() / dim;
             code_distances(self.metric, &qc, block, dim, &mut buf[..rows]);
             let base = b * BLOCK;
             for (i, &c) in buf[..rows].iter().enumerate() {
+                if c > ccut {
+                    continue;
+                }
                 let row = base + i;
                 let approx = to_real(c);
                 let e = qz.err[row] + qerr;
@@ -817,6 +864,7 @@ impl Engine {
                     ub_top.truncate(k);
                     if ub_top.len() == k {
                         thresh = ub_top[k - 1];
+                        ccut = code_cut(thresh);
                     }
                 }
             }

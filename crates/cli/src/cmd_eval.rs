@@ -2,10 +2,80 @@
 
 use std::process::ExitCode;
 
+/// `heatseek synth`: synthetic shape families — watertight, manifold meshes of posed
+/// capsule skeletons — written as DIR/<class>/<class>-<pose>.<ext> plus DIR/synth.json.
 #[derive(clap::Args)]
-pub struct SynthArgs {}
+pub struct SynthArgs {
+    /// Output folder (created).
+    #[arg(long, required_unless_present = "list")]
+    pub out: Option<std::path::PathBuf>,
+    /// Classes, comma-separated (default: all; see --list).
+    #[arg(long)]
+    pub classes: Option<String>,
+    /// Poses per class.
+    #[arg(long, default_value_t = 10)]
+    pub poses: usize,
+    /// Seed of the poses (same seed, same bytes).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Grid cells across a class's nominal size: 40 gives about 2k vertices, 100 about
+    /// 12.5k, 126 about 20k.
+    #[arg(long, default_value_t = 48)]
+    pub resolution: usize,
+    /// Fit the resolution per shape to about this many vertices instead.
+    #[arg(long)]
+    pub vertices: Option<usize>,
+    /// Mesh format: ply (binary, float), off or obj.
+    #[arg(long, default_value = "ply")]
+    pub format: String,
+    /// Print the classes and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, short = 'j', default_value_t = 0)]
+    pub jobs: usize,
+    /// Hide the progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+/// `heatseek variants`: transformed copies of a collection's shapes (scale, bend, noise,
+/// holes, remeshing, splits...), each a mesh file, listed in manifest.json / manifest.csv.
 #[derive(clap::Args)]
-pub struct VariantsArgs {}
+pub struct VariantsArgs {
+    /// The collection folder (class = first sub-folder). A synthetic collection (with
+    /// synth.json, from `heatseek synth`) can also be re-posed (`articulation`).
+    pub collection: std::path::PathBuf,
+    /// Output folder (created): OUT/<class>/<stem>--<kind>-<strength>.<ext>.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
+    /// Kinds, comma-separated, or `all`: scale, scale-down, local-scale, bend, twist,
+    /// articulation, noise, shot-noise, holes, micro-holes, partial, subdivide, loop,
+    /// decimate, split, add-part.
+    #[arg(long, default_value = "all")]
+    pub kinds: String,
+    /// Strengths: `1..5`, `2..3` or a list `1,3,5`.
+    #[arg(long, default_value = "1..5")]
+    pub strengths: String,
+    /// Base seed (each source mixes in its path).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Only these sources (paths relative to the collection, comma-separated).
+    #[arg(long)]
+    pub only: Option<String>,
+    /// Exactly these variants instead, comma-separated `SOURCE=KIND:STRENGTH`
+    /// (e.g. `hand/hand-01.ply=scale:4`); --kinds, --strengths and --only are ignored.
+    #[arg(long)]
+    pub pick: Option<String>,
+    /// Mesh format: ply (binary, float), off or obj.
+    #[arg(long, default_value = "ply")]
+    pub format: String,
+    /// Worker threads (default: all cores).
+    #[arg(long, short = 'j', default_value_t = 0)]
+    pub jobs: usize,
+    /// Hide the progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
 /// `heatseek eval`: protocol 1 (leave-one-out) and protocol 2 (variants) with the SI-HKS
 /// index and a plain-HKS baseline, written as report.md, report.json and SVG plots.
 #[derive(clap::Args)]
@@ -82,11 +152,177 @@ pub struct DemoArgs {
     pub json: bool,
 }
 
-pub fn run_synth(_a: SynthArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("not built yet")
+/// A progress bar on stderr when it is a terminal and not `quiet`.
+fn gen_progress(total: usize, what: &str, quiet: bool) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta}}] {{msg}}"
+        ))
+        .expect("valid template"),
+    );
+    bar
 }
-pub fn run_variants(_a: VariantsArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("not built yet")
+
+/// Runs `f` on a pool of `jobs` threads (all cores when 0).
+fn with_jobs<T: Send>(jobs: usize, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
+    Ok(pool.install(f))
+}
+
+fn parse_format(s: &str) -> anyhow::Result<heatseek_eval::synth::MeshFormat> {
+    heatseek_eval::synth::MeshFormat::parse(s)
+        .ok_or_else(|| anyhow::anyhow!("unknown mesh format {s:?}: use ply, off or obj"))
+}
+
+pub fn run_synth(a: SynthArgs) -> anyhow::Result<ExitCode> {
+    use heatseek_eval::synth::{self, SynthOptions};
+    if a.list {
+        for c in synth::CLASSES {
+            println!(
+                "{:14} components {}  genus {}  pose parameters {}",
+                c.name, c.components, c.genus, c.params
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let out = a.out.clone().expect("clap requires --out");
+    let format = parse_format(&a.format)?;
+    let opts = SynthOptions {
+        classes: a
+            .classes
+            .as_deref()
+            .map(|s| {
+                s.split(',')
+                    .map(|c| c.trim().to_string())
+                    .filter(|c| !c.is_empty())
+                    .collect()
+            })
+            .unwrap_or_default(),
+        poses: a.poses,
+        seed: a.seed,
+        resolution: a.resolution,
+        target_vertices: a.vertices,
+        ..Default::default()
+    };
+    let n_classes = if opts.classes.is_empty() {
+        synth::CLASSES.len()
+    } else {
+        opts.classes.len()
+    };
+    let t0 = std::time::Instant::now();
+    let bar = gen_progress(n_classes * opts.poses, "synth", a.quiet);
+    let shapes = with_jobs(a.jobs, || {
+        synth::generate_with(&opts, &|s| {
+            bar.inc(1);
+            bar.set_message(format!("{}-{:02}", s.class, s.pose));
+        })
+    })??;
+    bar.finish_and_clear();
+    let manifest = synth::write_collection(&out, &shapes, &opts, format)?;
+    let verts: Vec<usize> = manifest.shapes.iter().map(|r| r.vertices).collect();
+    println!(
+        "wrote {} shapes ({} classes x {} poses) to {} in {:.1} s; vertices {}..{}; manifest {}",
+        manifest.shapes.len(),
+        n_classes,
+        opts.poses,
+        out.display(),
+        t0.elapsed().as_secs_f64(),
+        verts.iter().min().copied().unwrap_or(0),
+        verts.iter().max().copied().unwrap_or(0),
+        out.join(synth::MANIFEST).display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run_variants(a: VariantsArgs) -> anyhow::Result<ExitCode> {
+    use heatseek_eval::variants::{self, Kind, VariantOptions};
+    let kinds: Vec<Kind> = match a.kinds.trim() {
+        "all" => {
+            let synthetic = a.collection.join(heatseek_eval::synth::MANIFEST).is_file();
+            Kind::ALL
+                .iter()
+                .copied()
+                .filter(|k| *k != Kind::Articulation || synthetic)
+                .collect()
+        }
+        list => list
+            .split(',')
+            .map(|k| {
+                Kind::parse(k).ok_or_else(|| {
+                    let known: Vec<&str> = Kind::ALL.iter().map(|k| k.name()).collect();
+                    anyhow::anyhow!("unknown variant kind {k:?}; known: {}", known.join(", "))
+                })
+            })
+            .collect::<anyhow::Result<_>>()?,
+    };
+    let opts = VariantOptions {
+        kinds,
+        strengths: parse_strengths(&a.strengths)?,
+        seed: a.seed,
+        format: parse_format(&a.format)?,
+        only: a
+            .only
+            .as_deref()
+            .map(|s| s.split(',').map(|p| p.trim().to_string()).collect())
+            .unwrap_or_default(),
+        picks: match a.pick.as_deref() {
+            None => Vec::new(),
+            Some(list) => list
+                .split(',')
+                .map(|item| {
+                    let bad = || anyhow::anyhow!("--pick wants SOURCE=KIND:STRENGTH, got {item:?}");
+                    let (src, rest) = item.trim().rsplit_once('=').ok_or_else(bad)?;
+                    let (kind, strength) = rest.split_once(':').ok_or_else(bad)?;
+                    let kind = Kind::parse(kind).ok_or_else(bad)?;
+                    Ok((src.to_string(), kind, strength.trim().parse::<u8>()?))
+                })
+                .collect::<anyhow::Result<_>>()?,
+        },
+    };
+    let sources = variants::collection_files(&a.collection)?
+        .iter()
+        .filter(|(rel, _, _)| {
+            if opts.picks.is_empty() {
+                opts.only.is_empty() || opts.only.contains(rel)
+            } else {
+                opts.picks.iter().any(|p| &p.0 == rel)
+            }
+        })
+        .count();
+    if sources == 0 {
+        anyhow::bail!(
+            "no mesh files (obj, off, ply, stl) under {}",
+            a.collection.display()
+        );
+    }
+    let t0 = std::time::Instant::now();
+    let bar = gen_progress(sources, "variants", a.quiet);
+    let manifest = with_jobs(a.jobs, || {
+        variants::write_variants(&a.collection, &a.out, &opts, &|src| {
+            bar.inc(1);
+            bar.set_message(src.to_string());
+        })
+    })??;
+    bar.finish_and_clear();
+    println!(
+        "wrote {} variants of {} shapes to {} in {:.1} s (manifest.json, manifest.csv)",
+        manifest.variants.len(),
+        sources,
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    if !manifest.skipped.is_empty() {
+        println!("skipped {}:", manifest.skipped.len());
+        for s in manifest.skipped.iter().take(10) {
+            println!("  {} {} {}: {}", s.source, s.kind, s.strength, s.reason);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 /// Parses `1..5`, `1..=5`, `3` or `1,3,5` into strengths 1..=5.
 fn parse_strengths(s: &str) -> anyhow::Result<Vec<u8>> {

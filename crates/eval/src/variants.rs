@@ -257,6 +257,11 @@ pub fn make(mesh: &TriMesh, kind: Kind, strength: u8, seed: u64) -> Result<TriMe
     }
     let i = (strength - 1) as usize;
     let mut r = rng(kind, strength, seed);
+    // Regions grow about one centre across strengths (nested, so stronger is more).
+    let centre = {
+        let mut c = rng(kind, 0, seed);
+        c.random_range(0..mesh.vertex_count()) as u32
+    };
     let fail = |reason: String| VariantError::Failed {
         kind,
         strength,
@@ -267,10 +272,9 @@ pub fn make(mesh: &TriMesh, kind: Kind, strength: u8, seed: u64) -> Result<TriMe
         Kind::ScaleDown => deform::scale(mesh, SCALE_DOWN[i]),
         Kind::LocalScale => {
             let nb = geom::neighbours(mesh);
-            let v = r.random_range(0..mesh.vertex_count()) as u32;
-            let dist = geom::geodesic(mesh, &nb, v);
+            let dist = geom::geodesic(mesh, &nb, centre);
             let radius = geom::radius_for_area(&dist, &geom::vertex_areas(mesh), LOCAL_AREA);
-            deform::local_scale(mesh, v, radius, LOCAL_SCALE[i])
+            deform::local_scale(mesh, centre, radius, LOCAL_SCALE[i])
         }
         Kind::Bend => {
             let side = if r.random::<bool>() { 1.0 } else { -1.0 };
@@ -314,12 +318,11 @@ pub fn make(mesh: &TriMesh, kind: Kind, strength: u8, seed: u64) -> Result<TriMe
             }
             m
         }
-        Kind::Partial => cut::partial(mesh, PARTIAL[i], &mut r),
+        Kind::Partial => cut::partial(mesh, centre, PARTIAL[i]),
         Kind::Subdivide | Kind::Loop => {
             let fraction = 0.2 * strength as f64;
             let nb = geom::neighbours(mesh);
-            let v = r.random_range(0..mesh.vertex_count()) as u32;
-            let dist = geom::geodesic(mesh, &nb, v);
+            let dist = geom::geodesic(mesh, &nb, centre);
             let radius = if strength == 5 {
                 f64::INFINITY
             } else {
@@ -446,6 +449,9 @@ pub struct VariantOptions {
     pub format: MeshFormat,
     /// Only the sources whose relative path is listed (all when empty).
     pub only: Vec<String>,
+    /// When not empty: exactly these (source, kind, strength) variants, instead of every
+    /// kind at every strength (`kinds`, `strengths` and `only` are then ignored).
+    pub picks: Vec<(String, Kind, u8)>,
 }
 
 impl Default for VariantOptions {
@@ -456,6 +462,7 @@ impl Default for VariantOptions {
             seed: 0,
             format: MeshFormat::Ply,
             only: Vec::new(),
+            picks: Vec::new(),
         }
     }
 }
@@ -567,14 +574,24 @@ pub fn write_variants(
     opts: &VariantOptions,
     done: &(dyn Fn(&str) + Sync),
 ) -> Result<VariantManifest, VariantError> {
-    for &s in &opts.strengths {
+    for &s in opts.strengths.iter().chain(opts.picks.iter().map(|p| &p.2)) {
         if !(1..=5).contains(&s) {
             return Err(VariantError::Strength(s));
         }
     }
     let generator = Generator::new(collection);
     let mut files = collection_files(collection)?;
-    if !opts.only.is_empty() {
+    if !opts.picks.is_empty() {
+        for (src, _, _) in &opts.picks {
+            if !files.iter().any(|(rel, _, _)| rel == src) {
+                return Err(VariantError::Load(format!(
+                    "{src}: no such mesh in {}",
+                    collection.display()
+                )));
+            }
+        }
+        files.retain(|(rel, _, _)| opts.picks.iter().any(|p| &p.0 == rel));
+    } else if !opts.only.is_empty() {
         files.retain(|(rel, _, _)| opts.only.contains(rel));
     }
     let io_err = |path: &Path| {
@@ -597,8 +614,20 @@ pub fn write_variants(
             std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
             let mut rows = Vec::new();
             let mut skipped = Vec::new();
-            for &kind in &opts.kinds {
-                for &strength in &opts.strengths {
+            let todo: Vec<(Kind, u8)> = if opts.picks.is_empty() {
+                opts.kinds
+                    .iter()
+                    .flat_map(|&k| opts.strengths.iter().map(move |&s| (k, s)))
+                    .collect()
+            } else {
+                opts.picks
+                    .iter()
+                    .filter(|p| &p.0 == rel)
+                    .map(|p| (p.1, p.2))
+                    .collect()
+            };
+            {
+                for (kind, strength) in todo {
                     match generator.make(&mesh, rel, kind, strength, seed) {
                         Ok(v) => {
                             let name = format!(

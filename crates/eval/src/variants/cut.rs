@@ -121,13 +121,12 @@ pub fn holes(mesh: &TriMesh, count: usize, radius: f64, rng: &mut impl Rng) -> (
     (geom::compact(&out), made)
 }
 
-/// Drops the geodesic disc holding `fraction` of the area around a random vertex and
+/// Drops the geodesic disc holding `fraction` of the area around vertex `centre` and
 /// keeps the largest remaining piece (repaired to stay manifold).
-pub fn partial(mesh: &TriMesh, fraction: f64, rng: &mut impl Rng) -> TriMesh {
+pub fn partial(mesh: &TriMesh, centre: u32, fraction: f64) -> TriMesh {
     let nb = geom::neighbours(mesh);
     let areas = geom::vertex_areas(mesh);
-    let v = rng.random_range(0..mesh.vertex_count().max(1)) as u32;
-    let dist = geom::geodesic(mesh, &nb, v);
+    let dist = geom::geodesic(mesh, &nb, centre);
     let r = geom::radius_for_area(&dist, &areas, fraction);
     let drop: Vec<bool> = mesh
         .faces
@@ -333,11 +332,12 @@ fn ear_clip(pts: &[[f64; 2]], sign: f64) -> Vec<[usize; 3]> {
 }
 
 /// Adds a sphere of `radius` beside the shape: beyond its extent along the second
-/// principal axis by `gap`, meshed at about the shape's edge length.
+/// principal axis by `gap`, meshed at about the shape's edge length (an icosphere of
+/// level 1 to 4: at most 2562 vertices).
 pub fn add_part(mesh: &TriMesh, frame: &Frame, radius: f64, gap: f64) -> TriMesh {
     let edge = geom::mean_edge(mesh).max(f64::MIN_POSITIVE);
     // Icosphere edge length at level L is about 1.1 r / 2^L.
-    let level = (0..=5u32)
+    let level = (0..=4u32)
         .min_by(|&a, &b| {
             let ea = (1.1 * radius / 2f64.powi(a as i32) / edge).ln().abs();
             let eb = (1.1 * radius / 2f64.powi(b as i32) / edge).ln().abs();

@@ -216,6 +216,15 @@ fn holes_partial_and_refinement_change_what_they_should() {
         let v = make(&m, Kind::Loop, s, 5).unwrap();
         assert_eq!(v.face_count(), 4 * m.face_count());
     }
+    // Regions are nested across strengths: more strength, more refined, more removed.
+    let counts: Vec<usize> = (1..=5)
+        .map(|s| make(&m, Kind::Subdivide, s, 5).unwrap().vertex_count())
+        .collect();
+    assert!(counts.windows(2).all(|w| w[0] < w[1]), "{counts:?}");
+    let areas: Vec<f64> = (1..=5)
+        .map(|s| make(&m, Kind::Partial, s, 5).unwrap().total_area())
+        .collect();
+    assert!(areas.windows(2).all(|w| w[0] > w[1]), "{areas:?}");
     let all = make(&m, Kind::Subdivide, 5, 5).unwrap();
     assert_eq!(all.face_count(), 4 * m.face_count());
     let part = make(&m, Kind::Subdivide, 2, 5).unwrap();
@@ -304,6 +313,18 @@ fn write_variants_writes_files_and_a_manifest_and_reposes_synthetic_shapes() {
     let row = &ma.variants[0];
     assert_eq!(row.source, "ball-on-stand/ball-on-stand-00.ply");
     assert_eq!(row.path, "ball-on-stand/ball-on-stand-00--scale-1.ply");
+    // Picks: exactly the variants asked for.
+    let p = tempfile::tempdir().unwrap();
+    let picks = VariantOptions {
+        picks: vec![
+            ("dumbbell/dumbbell-00.ply".into(), Kind::Split, 3),
+            ("dumbbell/dumbbell-00.ply".into(), Kind::Articulation, 5),
+        ],
+        ..vopts.clone()
+    };
+    let mp = write_variants(col.path(), p.path(), &picks, &|_| {}).unwrap();
+    let got: Vec<(Kind, u8)> = mp.variants.iter().map(|r| (r.kind, r.strength)).collect();
+    assert_eq!(got, vec![(Kind::Split, 3), (Kind::Articulation, 5)]);
     // A plain collection cannot be re-posed: the manifest says so.
     std::fs::remove_file(col.path().join(synth::MANIFEST)).unwrap();
     let c = tempfile::tempdir().unwrap();

@@ -1,17 +1,27 @@
 //! heatseek-mesh: here is a file, give me a clean triangle mesh.
 //!
 //! [`TriMesh`] is the one mesh type of heatseek: positions and triangles, nothing else.
-//! Readers for OBJ, OFF, PLY and STL, writers, validation/repair ([`MeshReport`]),
-//! connected components and transforms live in the modules below.
+//! [`load`] reads OBJ, OFF, PLY or STL (by extension, else by content), refuses what cannot
+//! be used with a [`MeshError`] naming the file and the line or element, repairs what can
+//! be repaired (degenerate and duplicate faces, unreferenced vertices) and returns a
+//! [`MeshReport`] with the repairs and the facts (counts, boundary, non-manifold edges and
+//! vertices, components, Euler characteristic, area, bounding box). [`io`] has the raw
+//! readers and the writers (OBJ, OFF, PLY with colours and float properties, STL);
+//! [`components`], [`transform`] and [`subdivide`] work on a loaded mesh.
 //!
 //! ```
-//! use heatseek_mesh::TriMesh;
-//! let m = TriMesh::new(
-//!     vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
-//!     vec![[0, 1, 2]],
-//! );
-//! assert_eq!(m.vertex_count(), 3);
-//! assert!((m.total_area() - 0.5).abs() < 1e-12);
+//! use heatseek_mesh::{load_bytes, Format, TriMesh};
+//! let off = b"OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n3 0 0 1\n";
+//! let (mesh, report) = load_bytes(off, Format::Off).unwrap();
+//! assert_eq!(mesh.face_count(), 2); // the quad, fan-triangulated
+//! assert_eq!(report.repairs.repeated_index_faces_dropped, 1);
+//! assert_eq!(report.facts.boundary_loops, 1);
+//! assert!((mesh.total_area() - 1.0).abs() < 1e-12);
+//!
+//! let bad = heatseek_mesh::load_bytes(b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", Format::Off);
+//! assert_eq!(bad.unwrap_err().to_string(),
+//!            "<bytes>: line 6: face index 7 out of range (the file has 3 vertices)");
+//! # let _ = TriMesh::default();
 //! ```
 
 pub mod components;

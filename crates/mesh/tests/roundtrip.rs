@@ -283,3 +283,10 @@ fn random_positions_round_trip_through_text_formats() {
         assert_eq!(back.positions, m.positions, "{format}");
     }
 }
+
+#[test]
+fn obj_polylines_are_not_faces() {
+    let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nl 1 2 3\nl 1 4\nf 1 2 4\n";
+    let m = io::read_bytes(text.as_bytes(), Format::Obj).unwrap();
+    assert_eq!(m.faces, vec![[0, 1, 3]]);
+}

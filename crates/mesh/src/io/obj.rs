@@ -20,6 +20,9 @@ use crate::TriMesh;
 pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
     let mut positions: Vec<[f64; 3]> = Vec::with_capacity(data.len() / 40);
     let mut face_lines = 0usize;
+    // Byte offsets of `l` (polyline) lines: tobj reads `l a b c` as a triangle even with
+    // `ignore_lines`, so they are commented out before tobj sees the file.
+    let mut polylines: Vec<usize> = Vec::new();
     for (n, line) in Lines::new(data) {
         let line = line.trim_ascii_start();
         match line {
@@ -40,6 +43,7 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
                 positions.push(p);
             }
             [b'f', w, ..] if w.is_ascii_whitespace() => face_lines += 1,
+            [b'l', w, ..] if w.is_ascii_whitespace() => polylines.push(line_start(data, line)),
             _ => {}
         }
     }
@@ -56,7 +60,17 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         return Err(MeshError::at(Location::File, Problem::NoFaces));
     }
 
-    let text: Cow<'_, str> = String::from_utf8_lossy(data);
+    let blanked: Cow<'_, [u8]> = if polylines.is_empty() {
+        Cow::Borrowed(data)
+    } else {
+        let mut bytes = data.to_vec();
+        for &o in &polylines {
+            bytes[o] = b'#';
+        }
+        Cow::Owned(bytes)
+    };
+    // tobj reads lines as UTF-8; a stray Latin-1 byte in a comment must not refuse the file.
+    let text: Cow<'_, str> = String::from_utf8_lossy(&blanked);
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
@@ -114,6 +128,11 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         ..Default::default()
     };
     Ok(read)
+}
+
+/// Byte offset of `line` (a sub-slice of `data`) in `data`.
+fn line_start(data: &[u8], line: &[u8]) -> usize {
+    line.as_ptr() as usize - data.as_ptr() as usize
 }
 
 /// Finds the `f` line tobj refused; falls back to tobj's own message.

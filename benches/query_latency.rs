@@ -67,6 +67,6 @@ fn main() {
     println!("{:>16} {:>10} {:>7}", "stage", "median s", "share");
     for (i, name) in names.iter().enumerate() {
         let m = median(stages.iter().map(|s| s[i]).collect());
-        println!("{name:>16} {m:>10.4} {:>6.1}%", 100.0 * m / total);
+        println!("{name:>16} {m:>10.6} {:>6.1}%", 100.0 * m / total);
     }
 }

@@ -99,6 +99,10 @@ pub struct EvalArgs {
     /// Use at most this many shapes per class (first by path): a quick subset.
     #[arg(long)]
     pub per_class: Option<usize>,
+    /// Make variants of only the first N shapes per class (protocol 1 and the database
+    /// still use every shape): a cheaper protocol 2 on a large collection.
+    #[arg(long)]
+    pub variant_sources: Option<usize>,
     /// `path,class` CSV overriding the folder labels of a collection.
     #[arg(long)]
     pub labels: Option<std::path::PathBuf>,
@@ -348,7 +352,17 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     use anyhow::Context;
     use heatseek_eval::runner::{self, EvalOptions, LabelledShape};
 
-    let maker = heatseek_eval::runner::Variants;
+    let root = if a.collection.is_file() {
+        a.root.clone().unwrap_or_else(|| {
+            a.collection
+                .parent()
+                .map(|p| p.to_path_buf())
+                .unwrap_or_default()
+        })
+    } else {
+        a.collection.clone()
+    };
+    let maker = heatseek_eval::variants::Generator::new(&root);
     let known = runner::VariantMaker::kinds(&maker);
     let kinds: Vec<String> = match a.variants.trim() {
         "all" => known.clone(),
@@ -364,6 +378,7 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
         kinds,
         strengths: parse_strengths(&a.strengths)?,
         leave_one_out: !a.no_loo,
+        variant_sources: a.variant_sources,
         seed: a.seed,
         hks_times: a.hks_times,
         jobs: a.jobs,
@@ -416,12 +431,23 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
             a.collection.display()
         );
     }
+    let n_sources = match a.variant_sources {
+        Some(n) => {
+            let mut per = std::collections::BTreeMap::<&str, usize>::new();
+            for s in &shapes {
+                *per.entry(s.class.as_str()).or_default() += 1;
+            }
+            per.values().map(|&c| c.min(n)).sum()
+        }
+        None => shapes.len(),
+    };
     eprintln!(
-        "evaluating {} shapes; protocol 2: {} kinds x {} strengths = {} variants",
+        "evaluating {} shapes; protocol 2: {} sources x {} kinds x {} strengths = {} variants",
         shapes.len(),
+        n_sources,
         opts.kinds.len(),
         opts.strengths.len(),
-        shapes.len() * opts.kinds.len() * opts.strengths.len()
+        n_sources * opts.kinds.len() * opts.strengths.len()
     );
 
     let bar = indicatif::ProgressBar::new(0);
@@ -435,12 +461,21 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
         .expect("template")
         .progress_chars("=> "),
     );
+    // Without a terminal (logs, CI) the bar is invisible: print a line per 10% instead.
+    let plain = !a.quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let t0 = std::time::Instant::now();
     let cb = |stage: &str, done: usize, total: usize| {
         if bar.length() != Some(total as u64) || bar.message() != stage {
             bar.set_length(total as u64);
             bar.set_message(stage.to_string());
         }
         bar.set_position(done as u64);
+        if plain && total > 0 && (done * 10 / total) != ((done.max(1) - 1) * 10 / total) {
+            eprintln!(
+                "{stage}: {done}/{total} ({:.0} s)",
+                t0.elapsed().as_secs_f64()
+            );
+        }
     };
     if index.is_some() && (a.eigenpairs.is_some() || a.vocab_size.is_some()) {
         anyhow::bail!("--eigenpairs and --vocab-size apply when indexing a collection, not to an existing index");

@@ -71,7 +71,10 @@ pub trait VariantMaker: Sync {
     /// Every kind this maker knows, in report order.
     fn kinds(&self) -> Vec<String>;
     /// The variant of `mesh` (collection shape `source`) of `kind` at `strength` (1..=5),
-    /// deterministic in `seed`. `Err` when the kind does not apply to this shape (for
+    /// deterministic in `seed` (the runner passes
+    /// [`crate::variants::variant_seed`]`(base seed, source path)`, as `heatseek variants`
+    /// does, so `heatseek variants --seed S` writes the very meshes `heatseek eval --seed S`
+    /// evaluates). `Err` when the kind does not apply to this shape (for
     /// example articulation without a known skeleton) or generation failed.
     fn make(
         &self,
@@ -81,40 +84,6 @@ pub trait VariantMaker: Sync {
         strength: u8,
         seed: u64,
     ) -> Result<TriMesh, String>;
-}
-
-/// The project's variant generator as a [`VariantMaker`].
-///
-/// Until the variants module lands this knows only `scale` (factors 0.5, 2, 10, 0.1, 100
-/// at strengths 1..5 — the 0.01x..100x range DESIGN.md promises, both ways).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Variants;
-
-impl VariantMaker for Variants {
-    fn kinds(&self) -> Vec<String> {
-        vec!["scale".into()]
-    }
-    fn make(
-        &self,
-        mesh: &TriMesh,
-        _source: &LabelledShape,
-        kind: &str,
-        strength: u8,
-        _seed: u64,
-    ) -> Result<TriMesh, String> {
-        match kind {
-            "scale" => {
-                let f = [0.5, 2.0, 10.0, 0.1, 100.0]
-                    .get(strength.saturating_sub(1) as usize)
-                    .copied()
-                    .ok_or_else(|| format!("strength {strength} outside 1..5"))?;
-                let mut m = mesh.clone();
-                heatseek_mesh::transform::scale(&mut m, f);
-                Ok(m)
-            }
-            other => Err(format!("unknown variant kind {other:?}")),
-        }
-    }
 }
 
 /// Progress callback: (stage, done, total). Called from worker threads.
@@ -134,6 +103,9 @@ pub struct EvalOptions {
     pub kinds: Vec<String>,
     /// Strengths for protocol 2.
     pub strengths: Vec<u8>,
+    /// Make variants of only the first N shapes of each class (by path); the database
+    /// still holds the whole collection. `None`: every shape.
+    pub variant_sources: Option<usize>,
     /// Seed of the variants.
     pub seed: u64,
     /// Number of HKS times of the baseline (0: no baseline).
@@ -156,6 +128,7 @@ impl Default for EvalOptions {
             leave_one_out: true,
             kinds: Vec::new(),
             strengths: (1..=5).collect(),
+            variant_sources: None,
             seed: 1,
             hks_times: 6,
             top: 5,
@@ -379,17 +352,6 @@ struct Entry {
     kind: Option<String>,
     strength: Option<u8>,
     bagged: Bagged,
-}
-
-fn seed_for(seed: u64, source: usize, kind: usize, strength: u8) -> u64 {
-    // splitmix64 over the tuple: independent, reproducible streams per variant.
-    let mut z = seed
-        ^ (source as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (kind as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ (strength as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Runs the protocols on `shapes` (indexed by ingest, or given as an existing `index` whose
@@ -732,7 +694,15 @@ fn run_in_pool(
             .map(|k| all_kinds.iter().position(|x| x == k).expect("checked"))
             .collect();
         let mut jobs: Vec<(usize, usize, u8)> = Vec::new(); // (collection entry, kind id, strength)
-        for ci in 0..collection.len() {
+        let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
+        let sources: Vec<usize> = (0..collection.len())
+            .filter(|&ci| {
+                let n = per_class.entry(collection[ci].class.as_str()).or_default();
+                *n += 1;
+                opts.variant_sources.is_none_or(|cap| *n <= cap)
+            })
+            .collect();
+        for ci in sources {
             for &k in &kind_ids {
                 for &s in &opts.strengths {
                     jobs.push((ci, k, s));
@@ -749,7 +719,7 @@ fn run_in_pool(
                 let src = &collection[ci];
                 let shape = &shapes[src.source];
                 let kind = &all_kinds[k];
-                let seed = seed_for(opts.seed, src.source, k, s);
+                let seed = crate::variants::variant_seed(opts.seed, &shape.path);
                 let t0 = Instant::now();
                 let made = vm.make(&coll_mesh[ci], shape, kind, s, seed).and_then(|m| {
                     heatseek_mesh::clean(m)
@@ -833,7 +803,11 @@ fn run_in_pool(
             id: "variants".into(),
             title: "Protocol 2: variants".into(),
             description: format!(
-                "Queries: every collection shape transformed by each kind ({}) at strengths {:?}. Database: the collection plus all variants, excluding for each query the shapes with its own source and kind; K = same-class shapes left.",
+                "Queries: {} transformed by each kind ({}) at strengths {:?}. Database: the collection plus all variants, excluding for each query the shapes with its own source and kind; K = same-class shapes left.",
+                match opts.variant_sources {
+                    Some(n) => format!("the first {n} shapes of each class"),
+                    None => "every collection shape".to_string(),
+                },
                 opts.kinds.join(", "),
                 opts.strengths
             ),
@@ -881,6 +855,7 @@ fn run_in_pool(
         "hks_transform": "ln h per coordinate",
         "kinds": opts.kinds,
         "strengths": opts.strengths,
+        "variant_sources_per_class": opts.variant_sources,
         "seed": opts.seed,
         "jobs": rayon::current_num_threads(),
         "vocabulary_trained_on": "the collection (protocol 2 adds variants to that index, as `heatseek add` would)",
@@ -963,7 +938,7 @@ mod tests {
     fn ellipsoid(axes: [f64; 3], seed: u64) -> TriMesh {
         let mut m = icosphere(3);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let phase: f64 = rand::Rng::random_range(&mut rng, 0.0..6.28);
+        let phase: f64 = rand::Rng::random_range(&mut rng, 0.0..std::f64::consts::TAU);
         for p in &mut m.positions {
             let bump = 1.0 + 0.03 * (3.0 * p[0] + phase).sin();
             for i in 0..3 {

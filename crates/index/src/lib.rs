@@ -103,7 +103,9 @@ pub struct ShapeRecord {
     pub bag: Vec<f32>,
     /// The shape's informative τ band (from its spectrum).
     pub band: (f64, f64),
-    /// Whether that band fits the index's τ window with the promised scale margin.
+    /// Whether that band fits the index's τ window (with the margin) at the shape's own
+    /// scale, i.e. whether its bag is reliable. Shapes that fit but not over the whole
+    /// promised scale range are named in the ingest summary instead.
     pub fits_window: bool,
     /// blake3 of the source file's bytes (hex), for incremental re-indexing.
     pub content_hash: String,

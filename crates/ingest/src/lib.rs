@@ -934,7 +934,9 @@ fn records_from(
                     components: d.components,
                     bag,
                     band: d.band,
-                    fits_window: fit.fits,
+                    // The bag is reliable when the band fits at the shape's own scale;
+                    // the summary names shapes that miss the promised range.
+                    fits_window: window_fit(d.band, &window, (1.0, 1.0)).fits,
                     content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
                 });
                 id += 1;

@@ -1,0 +1,108 @@
+//! Ingest of the 31 shared pose meshes (cat, horse, lion): counts, labels and parameters
+//! read back, byte-identical for 1 and 2 jobs, add/remove round trip, and query/ingest
+//! bag identity. One test, because every full ingest costs 31 eigensolves.
+
+use heatseek_index::Index;
+use heatseek_ingest::{add_files, ingest_dir, remove_paths, IngestOptions};
+use heatseek_suite::{all_poses, pose, shared_data};
+
+#[test]
+fn shared_poses_index_round_trips_and_is_deterministic() {
+    let root = shared_data().join("poses");
+    assert_eq!(all_poses().len(), 31);
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |jobs: usize, cache: &str| IngestOptions {
+        jobs,
+        cache_dir: Some(tmp.path().join(cache)),
+        ..Default::default()
+    };
+
+    let (index, summary) = ingest_dir(&root, &opts(2, "cache2")).unwrap();
+    assert_eq!(summary.indexed, 31, "{:?}", summary.skipped);
+    assert!(summary.skipped.is_empty());
+    assert_eq!(summary.computed, 31);
+    assert!(
+        summary.out_of_window.is_empty(),
+        "every shared mesh must fit the chosen window over 0.01x..100x: {:?}",
+        summary.out_of_window
+    );
+    let path = tmp.path().join("poses.hsx");
+    index.save(&path).unwrap();
+    let back = Index::open(&path).unwrap();
+    assert_eq!(back, index);
+    assert_eq!(
+        back.class_counts(),
+        vec![
+            ("cat".to_string(), 10),
+            ("horse".to_string(), 11),
+            ("lion".to_string(), 10)
+        ]
+    );
+    assert_eq!(back.params.vocab_size, 48);
+    assert_eq!(back.params.descriptor.spectrum.k, 100);
+    assert_eq!(back.params.descriptor.sihks.window, summary.window.unwrap());
+    let cat = back.shape_by_path("cat/cat-reference.obj").unwrap();
+    assert_eq!(
+        (cat.class.as_str(), cat.vertices, cat.components),
+        ("cat", 7207, 1)
+    );
+    // The measured cat band (DESIGN.md: about [-18.4, -1.4]).
+    assert!(
+        (cat.band.0 + 18.4).abs() < 0.3 && (cat.band.1 + 1.4).abs() < 0.3,
+        "{:?}",
+        cat.band
+    );
+
+    // One job, computed afresh (own cache): byte-identical.
+    let (one, s1) = ingest_dir(&root, &opts(1, "cache1")).unwrap();
+    assert_eq!(s1.computed, 31);
+    assert!(
+        one.to_bytes().unwrap() == index.to_bytes().unwrap(),
+        "jobs 1 vs 2 differ"
+    );
+
+    // Query path == ingest path, bit for bit.
+    let (mesh, _) = heatseek_mesh::load(&pose("horse", "03")).unwrap();
+    let b = index.bag_for_mesh(&mesh).unwrap();
+    assert!(b.bag == index.shape_by_path("horse/horse-03.obj").unwrap().bag);
+    assert!(b.fits_window);
+
+    // add a scaled cat, then remove it: the others' bags and the file come back.
+    let (mut big, _) = heatseek_mesh::load(&pose("cat", "reference")).unwrap();
+    heatseek_mesh::transform::scale(&mut big, 7.0);
+    let extra = tmp.path().join("cat-x7.obj");
+    heatseek_mesh::io::write(&extra, &big, heatseek_mesh::io::Format::Obj).unwrap();
+    let mut grown = index.clone();
+    let s = add_files(
+        &mut grown,
+        &[(extra, "extra/cat-x7.obj".into(), "cat".into())],
+        &opts(2, "cache2"),
+    )
+    .unwrap();
+    assert_eq!(s.indexed, 1);
+    assert_eq!(grown.shapes.len(), 32);
+    // 7x plus the promised 100x is beyond the window: the summary names it.
+    assert_eq!(s.out_of_window.len(), 1);
+    assert_eq!(s.out_of_window[0].path, "extra/cat-x7.obj");
+    for r in &index.shapes {
+        assert_eq!(grown.shape_by_path(&r.path).unwrap().bag, r.bag);
+    }
+    // Scale invariance through the whole pipeline: the 7x cat lands next to its original.
+    let x7 = grown.shape_by_path("extra/cat-x7.obj").unwrap();
+    let l1 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>();
+    let to_ref = l1(&x7.bag, &cat.bag);
+    let to_horse = l1(
+        &x7.bag,
+        &index
+            .shape_by_path("horse/horse-reference.obj")
+            .unwrap()
+            .bag,
+    );
+    assert!(
+        to_ref < 0.05 && to_ref < to_horse / 5.0,
+        "x7 cat: {to_ref} to cat, {to_horse} to horse"
+    );
+    assert!(x7.fits_window);
+    assert!(remove_paths(&mut grown, &["extra/cat-x7.obj".into()]).is_empty());
+    assert!(grown.to_bytes().unwrap() == index.to_bytes().unwrap());
+}

@@ -101,10 +101,11 @@ fn reference_poses_match_the_python_checks() {
         close(x.max_face_area, float("max_face_area"), "max_face_area");
         close(x.bbox_diagonal, float("bbox_diag"), "bbox_diag");
         let ext = c["bbox_extent"].as_array().unwrap();
-        for i in 0..3 {
+        assert_eq!(ext.len(), 3, "{class}: bbox_extent");
+        for (i, e) in ext.iter().enumerate() {
             close(
                 x.bbox_max[i] - x.bbox_min[i],
-                ext[i].as_f64().unwrap(),
+                e.as_f64().unwrap(),
                 "bbox_extent",
             );
         }

@@ -17,6 +17,10 @@ const CHUNK: usize = 4096;
 /// Lloyd iterations stop at this cap when assignments keep changing.
 pub const MAX_LLOYD_ITERATIONS: usize = 100;
 
+/// Lloyd stops (converged) once at most this fraction of the samples changed word in an
+/// iteration (the words are then updated one last time).
+pub const CONVERGED_FRACTION: f64 = 1e-4;
+
 /// Why a vocabulary could not be trained or a bag not built.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum VocabError {
@@ -333,9 +337,13 @@ impl Vocabulary {
                     *a += b;
                 }
             }
-            if changed == 0 {
+            // Converged: no assignment changed, or so few that the words cannot move
+            // measurably (Lloyd's long tail on 100k samples).
+            if changed as f64 <= CONVERGED_FRACTION * n as f64 {
                 converged = true;
-                break;
+                if changed == 0 {
+                    break;
+                }
             }
             // New centres; an empty cluster takes the sample farthest from its centre.
             let mut taken: Vec<usize> = Vec::new();
@@ -362,6 +370,9 @@ impl Vocabulary {
                         centers[k * dim..(k + 1) * dim].copy_from_slice(&src);
                     }
                 }
+            }
+            if converged {
+                break;
             }
         }
 

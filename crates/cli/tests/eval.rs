@@ -201,7 +201,7 @@ fn demo_ranks_queries_and_summarises() {
         .filter(|l| l.trim_start().starts_with("1  "))
         .collect();
     assert_eq!(top_lines.len(), 2, "{stdout}");
-    assert!(top_lines.iter().all(|l| l.ends_with('*')), "{stdout}");
+    assert!(top_lines.iter().all(|l| l.ends_with("  *")), "{stdout}");
 }
 
 #[test]

@@ -100,10 +100,50 @@ pub struct Intended {
     pub variant: Option<String>,
 }
 
-/// Reads `manifest.csv` in the queries folder, if present: a header row naming at least
-/// `path` (relative to the folder) and `class` columns (optionally `kind`, `strength`,
-/// `source`). Returns path → intended.
+/// Splits one CSV line (fields may be double-quoted, with `""` for a quote).
+fn csv_fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur).trim().to_string()),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur.trim().to_string());
+    out
+}
+
+/// The queries folder's manifest, if present: `manifest.json` as `heatseek variants`
+/// writes it ([`crate::variants::VariantManifest`]), else `manifest.csv` with a header row
+/// naming at least `path` (relative to the folder) and `class` (optionally `kind`,
+/// `strength`). Returns path → intended.
 pub fn read_manifest(queries: &Path) -> BTreeMap<String, Intended> {
+    if let Some(m) = std::fs::read_to_string(queries.join("manifest.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<crate::variants::VariantManifest>(&t).ok())
+    {
+        return m
+            .variants
+            .into_iter()
+            .map(|v| {
+                (
+                    v.path,
+                    Intended {
+                        class: Some(v.class),
+                        variant: Some(format!("{} {}", v.kind.name(), v.strength)),
+                    },
+                )
+            })
+            .collect();
+    }
     let mut out = BTreeMap::new();
     let Ok(text) = std::fs::read_to_string(queries.join("manifest.csv")) else {
         return out;
@@ -114,15 +154,18 @@ pub fn read_manifest(queries: &Path) -> BTreeMap<String, Intended> {
     let Some(header) = lines.next() else {
         return out;
     };
-    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
+    let cols: Vec<String> = csv_fields(header)
+        .into_iter()
+        .map(|c| c.to_lowercase())
+        .collect();
     let col = |name: &str| cols.iter().position(|c| c == name);
     let (Some(pc), cc) = (col("path").or_else(|| col("file")), col("class")) else {
         return out;
     };
     let (kc, sc) = (col("kind"), col("strength"));
     for l in lines {
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        let get = |c: Option<usize>| c.and_then(|i| f.get(i)).map(|s| s.to_string());
+        let f = csv_fields(l);
+        let get = |c: Option<usize>| c.and_then(|i| f.get(i)).cloned();
         let Some(path) = get(Some(pc)) else { continue };
         let variant = match (get(kc), get(sc)) {
             (Some(k), Some(s)) => Some(format!("{k} {s}")),
@@ -304,14 +347,13 @@ pub fn render(r: &DemoResult) -> String {
         }
         let _ = writeln!(
             s,
-            "  {:>4}  {:>8}  {:<16}  path",
+            "  {:>4}  {:>8}  {:<16}  path  (* = the intended class)",
             "rank", "distance", "class"
         );
         for h in &q.hits {
             let mark = match &q.intended {
-                Some(c) if c == &h.class => "*",
-                Some(_) => " ",
-                None => " ",
+                Some(c) if c == &h.class => "  *",
+                _ => "",
             };
             let _ = writeln!(
                 s,
@@ -406,12 +448,13 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(
             dir.path().join("manifest.csv"),
-            "source,kind,strength,seed,path,class\nlion/lion-1.obj,scale,3,7,lion-1-scale-3.obj,lion\n",
+            "source,kind,strength,seed,path,note,class\nlion/lion-1.obj,scale,3,7,lion-1-scale-3.obj,\"a, \"\"b\"\"\",lion\n",
         )
         .unwrap();
         let m = read_manifest(dir.path());
         let e = &m["lion-1-scale-3.obj"];
         assert_eq!(e.class.as_deref(), Some("lion"));
         assert_eq!(e.variant.as_deref(), Some("scale 3"));
+        assert_eq!(csv_fields(r#"a,"b, ""c""",d"#), vec!["a", "b, \"c\"", "d"]);
     }
 }

@@ -81,6 +81,15 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(188, 189, 34),  // olive
 ];
 
+/// Line width and marker radius of the `i`-th label: the first wider than the rest.
+fn widths(i: usize) -> (u32, u32) {
+    if i == 0 {
+        (4, 4)
+    } else {
+        (2, 3)
+    }
+}
+
 fn style_of(i: usize) -> (RGBColor, bool) {
     (PALETTE[i % PALETTE.len()], (i / PALETTE.len()) % 2 == 1)
 }
@@ -155,19 +164,26 @@ fn draw_inner(path: &Path, fig: &Figure) -> Result<(), Box<dyn std::error::Error
             .y_label_formatter(&|y| format!("{y:.1}"))
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
+            .light_line_style(RGBColor(246, 246, 246))
             .bold_line_style(RGBColor(210, 210, 210))
             .draw()?;
         for c in &panel.curves {
             let i = labels.iter().position(|l| l == &c.label).unwrap_or(0);
             let (colour, dashed) = style_of(i);
-            let line = colour.stroke_width(2);
+            // The first curve is drawn widest, so a later one lying on top of it (equal
+            // values) leaves it visible as a border.
+            let (width, dot) = widths(i);
+            let line = colour.stroke_width(width);
             if dashed {
                 chart.draw_series(DashedLineSeries::new(c.points.iter().copied(), 8, 5, line))?;
             } else {
                 chart.draw_series(LineSeries::new(c.points.iter().copied(), line))?;
             }
-            chart.draw_series(c.points.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
+            chart.draw_series(
+                c.points
+                    .iter()
+                    .map(|&p| Circle::new(p, dot, colour.filled())),
+            )?;
         }
     }
 
@@ -176,14 +192,15 @@ fn draw_inner(path: &Path, fig: &Figure) -> Result<(), Box<dyn std::error::Error
     for (i, label) in labels.iter().enumerate() {
         let y = 40 + 22 * i as i32;
         let (colour, dashed) = style_of(i);
-        let line = colour.stroke_width(2);
+        let (width, dot) = widths(i);
+        let line = colour.stroke_width(width);
         if dashed {
             legend.draw(&PathElement::new(vec![(12, y), (22, y)], line))?;
             legend.draw(&PathElement::new(vec![(28, y), (38, y)], line))?;
         } else {
             legend.draw(&PathElement::new(vec![(12, y), (38, y)], line))?;
         }
-        legend.draw(&Circle::new((25, y), 3, colour.filled()))?;
+        legend.draw(&Circle::new((25, y), dot, colour.filled()))?;
         legend.draw(&Text::new(
             label.clone(),
             (46, y),

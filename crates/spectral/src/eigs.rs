@@ -304,9 +304,9 @@ pub fn quality(lap: &Laplacian, ep: &Eigenpairs) -> Quality {
         let mut r2 = 0.0;
         let mut pa = 0.0;
         let mut p2 = 0.0;
-        for i in 0..n {
+        for (i, &wp) in wphi.iter().enumerate() {
             let p = ep.vectors[(i, j)];
-            let r = wphi[i] - lam * lap.mass[i] * p;
+            let r = wp - lam * lap.mass[i] * p;
             r2 += r * r;
             pa += p * p * lap.mass[i];
             p2 += p * p;

@@ -591,15 +591,30 @@ fn finish(
                 .as_ref()
                 .llt(Side::Lower)
                 .map_err(|e| SpectralError::Dense(format!("Ritz vectors rank-deficient: {e:?}")))?;
-            // Ψ ← Ψ L^-T, row chunks (each row of Ψ independently: Lᵀ-solve from the right).
+            // Ψ ← Ψ L^-T: form L^-1 (k × k, small), then one row-chunked matmul.
             let l = llt.L().to_owned();
-            psi.as_mut().par_row_chunks_mut(ROW_CHUNK).for_each(|pc| {
-                faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-                    l.as_ref(),
-                    pc.transpose_mut(),
-                    Par::Seq,
-                );
-            });
+            let mut linv = Mat::<f64>::identity(wanted, wanted);
+            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                l.as_ref(),
+                linv.as_mut(),
+                Par::Seq,
+            );
+            let src = psi.clone();
+            psi.as_mut()
+                .par_row_chunks_mut(ROW_CHUNK)
+                .enumerate()
+                .for_each(|(ci, pc)| {
+                    let r0 = ci * ROW_CHUNK;
+                    let rn = pc.nrows();
+                    matmul(
+                        pc,
+                        Accum::Replace,
+                        src.as_ref().subrows(r0, rn),
+                        linv.as_ref().transpose(),
+                        1.0,
+                        Par::Seq,
+                    );
+                });
         }
     }
     // Final Rayleigh–Ritz with C itself on span(Ψ): Ψ ← Ψ Y, λ = eig(Ψᵀ C Ψ). It undoes

@@ -67,13 +67,8 @@ fn two_spheres_two_exact_zeros_and_the_union() {
     let zeros = ep.values.iter().filter(|&&x| x < 1e-9).count();
     assert_eq!(zeros, 2, "{:?}", &ep.values[..4]);
     let want = expected(&[1.0, 2.0], k);
-    for i in 2..k {
-        assert!(
-            (ep.values[i] - want[i]).abs() <= 0.01 * want[i],
-            "λ_{i} = {} expected {}",
-            ep.values[i],
-            want[i]
-        );
+    for (i, (&got, &w)) in ep.values.iter().zip(&want).enumerate().skip(2) {
+        assert!((got - w).abs() <= 0.01 * w, "λ_{i} = {got} expected {w}");
     }
     let q = quality(&lap, &ep);
     assert!(q.residual < 1e-10 && q.orthogonality < 1e-10, "{q:?}");

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Ingest of the 31 shared pose meshes with `heatseek index --jobs 2` against the Python
+# Ingest of the 31 shared pose meshes (heatseek-ingest, as `heatseek index --jobs 2` runs it:
+# the `ingest` example, so only mesh..ingest must build) against the Python
 # reference's per-mesh time (load + Laplacian + eigensolve + HKS + SI-HKS, summed over the
 # same meshes), in one run on the same machine; then peak memory (/usr/bin/time -v) of
 # indexing the 31 meshes vs 310 (10 copies, each made distinct by a trailing comment line,
@@ -25,13 +26,13 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import igl, scipy" 2>
   "$VENV/bin/pip" install -q -r "$REFPY/requirements.txt"
 fi
 cd "$ROOT"
-cargo build -q --release -p heatseek
-HS=$ROOT/target/release/heatseek
+cargo build -q --release -p heatseek-ingest --example ingest
+HS=$ROOT/target/release/examples/ingest
 
 run_hs() { # name dir jobs -> $OUT/name.{json,time}
   rm -rf "$OUT/$1.hsx" "$OUT/$1.cache"
-  /usr/bin/time -v -o "$OUT/$1.time" "$HS" index "$2" -o "$OUT/$1.hsx" --jobs "$3" \
-    --cache "$OUT/$1.cache" --json >"$OUT/$1.json"
+  /usr/bin/time -v -o "$OUT/$1.time" "$HS" "$2" "$OUT/$1.hsx" --jobs "$3" \
+    --cache "$OUT/$1.cache" >"$OUT/$1.json"
 }
 
 echo "== heatseek index, 31 meshes, --jobs 2" >&2

@@ -21,6 +21,10 @@ pub const MAX_LLOYD_ITERATIONS: usize = 100;
 /// iteration (the words are then updated one last time).
 pub const CONVERGED_FRACTION: f64 = 1e-4;
 
+/// ... or once the weighted inertia Σ w‖x − word‖² fell by less than this fraction in an
+/// iteration (a few samples flipping between two words forever).
+pub const INERTIA_TOLERANCE: f64 = 1e-6;
+
 /// Why a vocabulary could not be trained or a bag not built.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum VocabError {
@@ -115,6 +119,11 @@ fn tree<const K: usize>(words: &[f32]) -> Option<Box<dyn Nearest>> {
         .map(|t| Box::new(Tree::<K>(t)) as Box<dyn Nearest>)
 }
 
+/// [`WordSearch::new`] uses the tree from this many words (measured crossover in 6-D).
+pub const TREE_MIN_WORDS: usize = 128;
+/// ... and up to this dimension (above it the scan won at every V measured).
+pub const TREE_MAX_DIM: usize = 8;
+
 /// Nearest-word search over a fixed set of words: a kiddo k-d tree for the low dimensions
 /// it supports here (1..=12: kiddo's dimension is a const generic, so the runtime
 /// dimension is matched over these sizes), an exact scan otherwise.
@@ -125,9 +134,13 @@ pub struct WordSearch {
 }
 
 impl WordSearch {
-    /// Builds the search structure for `words` (row-major, `dim` columns).
+    /// Builds the search structure for `words` (row-major, `dim` columns): the k-d tree
+    /// where it wins, the exact scan elsewhere. Measured (`examples/word_search.rs`,
+    /// 100k queries): in 6-D the tree is 0.8x the scan's speed at V = 48, 1.1x at 128 and
+    /// 2.4x at 512; in 12-D it loses even at 512. So: tree for dim ≤ 8 and V ≥ 128.
     pub fn new(words: &[f32], dim: usize) -> Self {
-        Self::with_tree(words, dim, true)
+        let v = words.len().checked_div(dim).unwrap_or(0);
+        Self::with_tree(words, dim, dim <= TREE_MAX_DIM && v >= TREE_MIN_WORDS)
     }
 
     /// As [`WordSearch::new`], choosing the exact scan when `use_tree` is false
@@ -295,41 +308,46 @@ impl Vocabulary {
         let mut assign: Vec<u32> = vec![u32::MAX; n];
         let mut iterations = 0u32;
         let mut converged = false;
+        let mut prev_inertia = f64::INFINITY;
         for _ in 0..MAX_LLOYD_ITERATIONS {
             iterations += 1;
             let search = WordSearch::new(&centers, dim);
             // Per chunk: (changed, sums v*dim, weight v).
-            let partial: Vec<(usize, Vec<f64>, Vec<f64>)> = assign
+            let partial: Vec<(usize, Vec<f64>, Vec<f64>, f64)> = assign
                 .par_chunks_mut(CHUNK)
                 .enumerate()
                 .map(|(c, out)| {
                     let mut sums = vec![0.0f64; v * dim];
                     let mut wsum = vec![0.0f64; v];
                     let mut changed = 0;
+                    let mut inertia = 0.0f64;
                     for (j, a) in out.iter_mut().enumerate() {
                         let i = c * CHUNK + j;
                         let x = row(i);
-                        let (k, _) = search.nearest(x);
+                        let (k, d2) = search.nearest(x);
                         if *a != k as u32 {
                             changed += 1;
                             *a = k as u32;
                         }
                         let w = weights[i];
                         if w > 0.0 {
+                            inertia += w * d2 as f64;
                             wsum[k] += w;
                             for (s, xv) in sums[k * dim..(k + 1) * dim].iter_mut().zip(x) {
                                 *s += w * (*xv as f64);
                             }
                         }
                     }
-                    (changed, sums, wsum)
+                    (changed, sums, wsum, inertia)
                 })
                 .collect();
             let mut changed = 0;
+            let mut inertia = 0.0;
             let mut sums = vec![0.0f64; v * dim];
             let mut wsum = vec![0.0f64; v];
-            for (ch, s, w) in &partial {
+            for (ch, s, w, e) in &partial {
                 changed += ch;
+                inertia += e;
                 for (a, b) in sums.iter_mut().zip(s) {
                     *a += b;
                 }
@@ -339,7 +357,9 @@ impl Vocabulary {
             }
             // Converged: no assignment changed, or so few that the words cannot move
             // measurably (Lloyd's long tail on 100k samples).
-            if changed as f64 <= CONVERGED_FRACTION * n as f64 {
+            let stalled = prev_inertia - inertia <= INERTIA_TOLERANCE * inertia;
+            prev_inertia = inertia;
+            if changed as f64 <= CONVERGED_FRACTION * n as f64 || stalled {
                 converged = true;
                 if changed == 0 {
                     break;

@@ -96,8 +96,12 @@ fn tree_agrees_with_exact_scan() {
     for dim in [2usize, 3, 6, 12, 20] {
         let mut rng = ChaCha8Rng::seed_from_u64(dim as u64);
         let words: Vec<f32> = (0..48 * dim).map(|_| rng.random::<f32>()).collect();
-        let tree = WordSearch::new(&words, dim);
+        let tree = WordSearch::with_tree(&words, dim, true);
         assert_eq!(tree.is_tree, dim <= 12, "dim {dim}");
+        assert!(
+            !WordSearch::new(&words, dim).is_tree,
+            "48 words: the scan is faster"
+        );
         for _ in 0..2000 {
             let x: Vec<f32> = (0..dim).map(|_| rng.random::<f32>() * 1.2 - 0.1).collect();
             let (i, d) = tree.nearest(&x);

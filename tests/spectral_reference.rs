@@ -64,22 +64,16 @@ fn check(class: &str) {
         assert_eq!(ep.values.len(), 100);
         let floor = 1e-6 * want[99];
         let mut worst = 0.0f64;
-        for i in 0..100 {
-            if want[i] >= floor {
-                let rel = (ep.values[i] - want[i]).abs() / want[i];
+        for (i, (&got, &want)) in ep.values.iter().zip(&want).enumerate() {
+            if want >= floor {
+                let rel = (got - want).abs() / want;
                 worst = worst.max(rel);
                 assert!(
                     rel <= 1e-8,
-                    "{class}/{backend}: λ_{i} = {} vs reference {} (rel {rel:e})",
-                    ep.values[i],
-                    want[i]
+                    "{class}/{backend}: λ_{i} = {got} vs reference {want} (rel {rel:e})"
                 );
             } else {
-                assert!(
-                    ep.values[i] < floor,
-                    "{class}/{backend}: λ_{i} = {}",
-                    ep.values[i]
-                );
+                assert!(got < floor, "{class}/{backend}: λ_{i} = {got}");
             }
         }
         let q = quality(&lap, &ep);

@@ -1,5 +1,6 @@
 //! Describes one mesh several times (1 and 2 threads) and prints whether the eigenvalues
-//! are bit-identical (debugging determinism).
+//! are bit-identical, plus a bit-hash of them: run it twice to see that they differ between
+//! processes (~1e-14) though not within one (why ingest rounds stored bands).
 use heatseek_index::describe_mesh;
 fn main() {
     let p = std::env::args().nth(1).unwrap();
@@ -40,5 +41,3 @@ fn main() {
         m.faces.len()
     );
 }
-#[allow(dead_code)]
-fn _x() {}

@@ -164,7 +164,8 @@ fn draw_inner(path: &Path, fig: &Figure) -> Result<(), Box<dyn std::error::Error
             .y_label_formatter(&|y| format!("{y:.1}"))
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 14))
-            .light_line_style(RGBColor(246, 246, 246))
+            .max_light_lines(4)
+            .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(210, 210, 210))
             .draw()?;
         for c in &panel.curves {

@@ -388,8 +388,9 @@ pub fn render_markdown(report: &Report, plots: &[String]) -> String {
          ranked list; K = the number of shapes of the query's class among the candidates \
          (class size − 1 for leave-one-out). NN = top hit relevant; FT/ST = relevant in the \
          top K / 2K, over K; E = E-measure over the first 32; DCG normalised by the ideal \
-         list's; mAP = mean average precision. Cells \"a / b\" compare methods in the order \
-         given in each table's header.\n"
+         list's; mAP = mean average precision. E looks at the first 32 hits only, so when K is \
+         much larger than 32 (protocol 2) it is bounded by 64/(32 + K). Cells \"a / b\" \
+         compare methods in the order given in each table's header.\n"
     );
 
     // Overview.
@@ -553,7 +554,8 @@ pub fn render_markdown(report: &Report, plots: &[String]) -> String {
     let _ = writeln!(
         s,
         "\nStages run one after another (wall time); \"of which\" rows sum per-mesh times over \
-         the worker threads (thread-seconds), so they can exceed the wall time of their stage.\n"
+         the worker threads (thread-seconds), so they can exceed the wall time of their stage; \
+         on a loaded machine they include time the threads waited for a core.\n"
     );
 
     if !report.notes.is_empty() {

@@ -125,8 +125,9 @@ pub const TREE_MIN_WORDS: usize = 128;
 pub const TREE_MAX_DIM: usize = 8;
 
 /// Nearest-word search over a fixed set of words: a kiddo k-d tree for the low dimensions
-/// it supports here (1..=12: kiddo's dimension is a const generic, so the runtime
-/// dimension is matched over these sizes), an exact scan otherwise.
+/// it supports here (3, 6 — the default SI-HKS bins —, 8 and 12: kiddo's dimension is a
+/// const generic, so the runtime dimension is matched over these sizes, and each size
+/// costs compile time), an exact scan otherwise.
 pub struct WordSearch {
     inner: Box<dyn Nearest>,
     /// True when a k-d tree answers (false: exact scan).
@@ -148,17 +149,9 @@ impl WordSearch {
     pub fn with_tree(words: &[f32], dim: usize, use_tree: bool) -> Self {
         let t = if use_tree && !words.is_empty() {
             match dim {
-                1 => tree::<1>(words),
-                2 => tree::<2>(words),
                 3 => tree::<3>(words),
-                4 => tree::<4>(words),
-                5 => tree::<5>(words),
                 6 => tree::<6>(words),
-                7 => tree::<7>(words),
                 8 => tree::<8>(words),
-                9 => tree::<9>(words),
-                10 => tree::<10>(words),
-                11 => tree::<11>(words),
                 12 => tree::<12>(words),
                 _ => None,
             }

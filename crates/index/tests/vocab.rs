@@ -93,11 +93,11 @@ fn deterministic_for_seed_and_thread_count() {
 
 #[test]
 fn tree_agrees_with_exact_scan() {
-    for dim in [2usize, 3, 6, 12, 20] {
+    for dim in [2usize, 3, 6, 8, 12, 20] {
         let mut rng = ChaCha8Rng::seed_from_u64(dim as u64);
         let words: Vec<f32> = (0..48 * dim).map(|_| rng.random::<f32>()).collect();
         let tree = WordSearch::with_tree(&words, dim, true);
-        assert_eq!(tree.is_tree, dim <= 12, "dim {dim}");
+        assert_eq!(tree.is_tree, [3, 6, 8, 12].contains(&dim), "dim {dim}");
         assert!(
             !WordSearch::new(&words, dim).is_tree,
             "48 words: the scan is faster"

@@ -33,10 +33,11 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import igl, scipy" 2>
   "$VENV/bin/pip" install -q -r "$REFPY/requirements.txt"
 fi
 cd "$ROOT"
-# The same code as benches/spectral.rs, built as heatseek-spectral's `stages` example so the
-# comparison only needs the mesh and spectral crates to compile.
-cargo build -q --release -p heatseek-spectral --example stages
-bench() { "$ROOT/target/release/examples/stages" "$@"; }
+# The root benchmark benches/spectral.rs, built once; its path is the one cargo reports.
+BENCH_BIN=$(cargo bench -q --bench spectral --no-run --message-format=json 2>/dev/null |
+  sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
+[ -x "$BENCH_BIN" ] || { echo "could not build benches/spectral.rs" >&2; exit 1; }
+bench() { "$BENCH_BIN" "$@"; }
 # shellcheck disable=SC2086
 bench --write-meshes "$OUT/meshes" $(for m in $MESHES; do printf -- '--only %s ' "$m"; done) >/dev/null
 for m in $MESHES; do

@@ -9,17 +9,7 @@ fn bin() -> Command {
 }
 
 fn shared() -> PathBuf {
-    let dir = std::env::var_os("HEATSEEK_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        });
-    assert!(
-        dir.join("poses").is_dir(),
-        "shared data missing at {}",
-        dir.display()
-    );
-    dir
+    heatseek_suite::shared_data()
 }
 
 /// An ellipsoid with semi-axes `axes`, bumped by a phase (a "pose"), as OBJ.

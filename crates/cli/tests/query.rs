@@ -11,17 +11,7 @@ use std::sync::OnceLock;
 use heatseek_ingest::{ingest_dir, IngestOptions};
 
 fn shared() -> PathBuf {
-    let dir = std::env::var_os("HEATSEEK_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        });
-    assert!(
-        dir.join("poses").is_dir(),
-        "shared data missing at {}",
-        dir.display()
-    );
-    dir
+    heatseek_suite::shared_data()
 }
 
 struct Lib {

@@ -4,11 +4,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn shared() -> PathBuf {
-    std::env::var_os("HEATSEEK_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
+    heatseek_suite::shared_data()
 }
 
 fn read_npy(path: &std::path::Path) -> (String, Vec<f64>) {

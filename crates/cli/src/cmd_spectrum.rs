@@ -2,8 +2,7 @@
 //! per-stage timings and quality; `--npy DIR` writes `evals.npy` (k) and `evecs.npy` (n × k,
 //! A-orthonormal columns) for numpy.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -30,6 +29,7 @@ pub struct Args {
 }
 
 /// `--mass` values.
+/// `--mass` values (shared with `heatseek describe`).
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum Mass {
     /// One third of incident triangle areas.
@@ -38,15 +38,21 @@ pub enum Mass {
     Voronoi,
 }
 
+impl From<Mass> for MassKind {
+    fn from(m: Mass) -> MassKind {
+        match m {
+            Mass::Barycentric => MassKind::Barycentric,
+            Mass::Voronoi => MassKind::Voronoi,
+        }
+    }
+}
+
 /// Runs `heatseek spectrum`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     let (mesh, report) = heatseek_mesh::load(&args.file)?;
     let t_load = t0.elapsed().as_secs_f64();
-    let kind = match args.mass {
-        Mass::Barycentric => MassKind::Barycentric,
-        Mass::Voronoi => MassKind::Voronoi,
-    };
+    let kind = MassKind::from(args.mass);
     let t1 = Instant::now();
     let lap = laplacian(&mesh, kind);
     let t_lap = t1.elapsed().as_secs_f64();
@@ -55,7 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let q = quality(&lap, &ep);
     if let Some(dir) = &args.npy {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_npy(&dir.join("evals.npy"), &[ep.values.len()], &ep.values)?;
+        crate::npy::write_f64(&dir.join("evals.npy"), &[ep.values.len()], &ep.values)?;
         let (n, k) = (ep.vectors.nrows(), ep.vectors.ncols());
         // C order (row-major n × k).
         let mut data = Vec::with_capacity(n * k);
@@ -64,7 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 data.push(ep.vectors[(i, j)]);
             }
         }
-        write_npy(&dir.join("evecs.npy"), &[n, k], &data)?;
+        crate::npy::write_f64(&dir.join("evecs.npy"), &[n, k], &data)?;
     }
     let total = t0.elapsed().as_secs_f64();
     if args.json {
@@ -121,37 +127,4 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Writes a little-endian float64 `.npy` (format version 1.0), C order.
-fn write_npy(path: &Path, shape: &[usize], data: &[f64]) -> anyhow::Result<()> {
-    let shape_s = match shape {
-        [n] => format!("({n},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    };
-    let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape_s}, }}");
-    // magic(6) + version(2) + len(2) + header + '\n' must be a multiple of 64.
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut buf = Vec::with_capacity(10 + header.len() + 8 * data.len());
-    buf.extend_from_slice(b"\x93NUMPY\x01\x00");
-    buf.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    buf.extend_from_slice(header.as_bytes());
-    for x in data {
-        buf.extend_from_slice(&x.to_le_bytes());
-    }
-    let mut f =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    f.write_all(&buf)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }

@@ -12,6 +12,7 @@ mod cmd_index;
 mod cmd_inspect;
 mod cmd_query;
 mod cmd_spectrum;
+mod npy;
 
 /// heatseek: a search engine for 3D shapes (scale-invariant heat kernel signatures).
 #[derive(Parser)]

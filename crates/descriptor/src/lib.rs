@@ -13,6 +13,8 @@
 //! * [`window`] chooses the τ window for a library ([`choose_window`]) from the
 //!   spectra's informative bands ([`band`], or the cheap [`weyl_band`] estimate) and says
 //!   whether a query fits it ([`window_fit`]).
+//! * [`pictures`] turns descriptors into things a person can check: per-vertex colours and
+//!   the SVG signature plot (`heatseek describe`).
 //!
 //! ```no_run
 //! use heatseek_descriptor::{describe, Params};
@@ -25,6 +27,7 @@
 //! ingest parallelises across meshes, and the same mesh must give bit-identical descriptors
 //! at ingest and at query time.
 
+pub mod pictures;
 pub mod signature;
 pub mod spectrum;
 pub mod window;

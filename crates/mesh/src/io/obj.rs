@@ -11,7 +11,7 @@
 
 use std::borrow::Cow;
 
-use super::text::{bits, parse_f64, parse_i64, show, tokens, BitsMap, Lines};
+use super::text::{bits, parse_i64, parse_xyz, show, tokens, BitsMap, Lines};
 use super::RawRead;
 use crate::error::{Location, MeshError, Problem};
 use crate::TriMesh;
@@ -28,18 +28,7 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         match line {
             [b'v', w, rest @ ..] if w.is_ascii_whitespace() => {
                 let mut t = tokens(rest);
-                let mut p = [0.0; 3];
-                for x in p.iter_mut() {
-                    let tok = t.next().ok_or_else(|| {
-                        MeshError::syntax_line(n, "'v' line has fewer than 3 coordinates")
-                    })?;
-                    *x = parse_f64(tok).ok_or_else(|| {
-                        MeshError::syntax_line(n, format!("bad coordinate '{}'", show(tok)))
-                    })?;
-                    if !x.is_finite() {
-                        return Err(MeshError::line(n, Problem::NonFinite));
-                    }
-                }
+                let p = parse_xyz(&mut t, n, "'v' line")?;
                 positions.push(p);
             }
             [b'f', w, ..] if w.is_ascii_whitespace() => face_lines += 1,

@@ -6,7 +6,7 @@
 //! three numbers are the position; colours, normals or texture coordinates after them are
 //! ignored); each face is one line `n i_1 .. i_n [colour]`, fan-triangulated.
 
-use super::text::{parse_f64, parse_i64, parse_usize, show, strip_comment, tokens, Lines};
+use super::text::{parse_i64, parse_usize, parse_xyz, show, strip_comment, tokens, Lines};
 use super::RawRead;
 use crate::error::{Location, MeshError, Problem};
 use crate::TriMesh;
@@ -77,18 +77,7 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         };
         last_line = n;
         let mut t = tokens(l);
-        let mut p = [0.0; 3];
-        for x in p.iter_mut() {
-            let tok = t.next().ok_or_else(|| {
-                MeshError::syntax_line(n, "vertex line has fewer than 3 coordinates")
-            })?;
-            *x = parse_f64(tok).ok_or_else(|| {
-                MeshError::syntax_line(n, format!("bad coordinate '{}'", show(tok)))
-            })?;
-            if !x.is_finite() {
-                return Err(MeshError::line(n, Problem::NonFinite));
-            }
-        }
+        let p = parse_xyz(&mut t, n, "vertex line")?;
         positions.push(p);
     }
     let mut faces = Vec::with_capacity(nf.min(data.len() / 4) * 2);

@@ -2,7 +2,7 @@
 //! exactly-equal positions are welded into shared vertices (by bit pattern, `-0.0` = `0.0`),
 //! in order of first appearance.
 
-use super::text::{parse_f64, show, tokens, weld, Lines};
+use super::text::{parse_xyz, show, tokens, weld, Lines};
 use super::RawRead;
 use crate::error::{Location, MeshError, Problem};
 use crate::TriMesh;
@@ -110,18 +110,7 @@ fn read_ascii(data: &[u8]) -> Result<RawRead, MeshError> {
                 if !in_facet {
                     return Err(MeshError::syntax_line(n, "'vertex' outside a facet"));
                 }
-                let mut p = [0.0; 3];
-                for x in p.iter_mut() {
-                    let tok = t.next().ok_or_else(|| {
-                        MeshError::syntax_line(n, "vertex has fewer than 3 coordinates")
-                    })?;
-                    *x = parse_f64(tok).ok_or_else(|| {
-                        MeshError::syntax_line(n, format!("bad coordinate '{}'", show(tok)))
-                    })?;
-                    if !x.is_finite() {
-                        return Err(MeshError::line(n, Problem::NonFinite));
-                    }
-                }
+                let p = parse_xyz(&mut t, n, "vertex")?;
                 facet.push(p);
             }
             b"endfacet" => {

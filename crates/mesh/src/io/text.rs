@@ -69,6 +69,28 @@ pub(crate) fn parse_f64(tok: &[u8]) -> Option<f64> {
     std::str::from_utf8(tok).ok()?.parse().ok()
 }
 
+/// Three finite coordinates from `t` (the next three tokens of line `n`); `what` names
+/// the record in the "fewer than 3 coordinates" error (e.g. "'v' line").
+pub(crate) fn parse_xyz<'a>(
+    t: &mut impl Iterator<Item = &'a [u8]>,
+    n: usize,
+    what: &str,
+) -> Result<[f64; 3], crate::error::MeshError> {
+    use crate::error::{MeshError, Problem};
+    let mut p = [0.0; 3];
+    for x in p.iter_mut() {
+        let tok = t.next().ok_or_else(|| {
+            MeshError::syntax_line(n, format!("{what} has fewer than 3 coordinates"))
+        })?;
+        *x = parse_f64(tok)
+            .ok_or_else(|| MeshError::syntax_line(n, format!("bad coordinate '{}'", show(tok))))?;
+        if !x.is_finite() {
+            return Err(MeshError::line(n, Problem::NonFinite));
+        }
+    }
+    Ok(p)
+}
+
 /// A signed integer from a token.
 pub(crate) fn parse_i64(tok: &[u8]) -> Option<i64> {
     std::str::from_utf8(tok).ok()?.parse().ok()

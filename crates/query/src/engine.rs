@@ -490,21 +490,7 @@ impl Quantised {
                 codes[i * dim + j] = c;
                 deq[j] = c as f32 * scale;
             }
-            // f64 error, then inflated to absorb the f32 arithmetic of the bound.
-            let e = match metric {
-                Metric::L1 => row
-                    .iter()
-                    .zip(&deq)
-                    .map(|(&a, &b)| (a as f64 - b as f64).abs())
-                    .sum::<f64>(),
-                Metric::L2 => row
-                    .iter()
-                    .zip(&deq)
-                    .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
-                    .sum::<f64>()
-                    .sqrt(),
-            };
-            err[i] = (e * (1.0 + 1e-4) + 1e-6) as f32;
+            err[i] = rounding_error(metric, row, &deq);
         }
         let err_max = err.iter().fold(0f32, |m, &e| m.max(e));
         Quantised {
@@ -792,20 +778,7 @@ impl Engine {
             .map(|&v| (v / qz.scale).round().clamp(0.0, 255.0) as u8)
             .collect();
         let qdeq: Vec<f32> = qc.iter().map(|&c| c as f32 * qz.scale).collect();
-        let qerr = match self.metric {
-            Metric::L1 => q
-                .iter()
-                .zip(&qdeq)
-                .map(|(&a, &b)| (a as f64 - b as f64).abs())
-                .sum::<f64>(),
-            Metric::L2 => q
-                .iter()
-                .zip(&qdeq)
-                .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
-                .sum::<f64>()
-                .sqrt(),
-        };
-        let qerr = (qerr * (1.0 + 1e-4) + 1e-6) as f32;
+        let qerr = rounding_error(self.metric, q, &qdeq);
         let scale = qz.scale;
         // Approximate distance in real units: L1 = s·Σ|Δc|, L2 = s·√ΣΔc². The bounds:
         // exact ∈ [approx − e_x − e_q, approx + e_x + e_q]; a small relative slack covers the
@@ -888,6 +861,17 @@ impl Engine {
         }
         (top.items, stats)
     }
+}
+
+/// Distance between a bag and its dequantised codes, in f64, inflated to absorb the f32
+/// arithmetic of the bound: the same bound for stored rows and for the query.
+fn rounding_error(metric: Metric, row: &[f32], deq: &[f32]) -> f32 {
+    let diffs = row.iter().zip(deq).map(|(&a, &b)| a as f64 - b as f64);
+    let e = match metric {
+        Metric::L1 => diffs.map(f64::abs).sum::<f64>(),
+        Metric::L2 => diffs.map(|d| d * d).sum::<f64>().sqrt(),
+    };
+    (e * (1.0 + 1e-4) + 1e-6) as f32
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 //! ```
 //! Flags: `--repeat N` (default 3), `--only NAME` (repeatable), `--k K`,
 //! `--mass barycentric|voronoi`, `--json FILE` (timings, eigenvalues, peak RSS),
-//! `--block B`, `--basis M` (solver experiments), `--write-meshes DIR` (write the four meshes as OBJ and exit). Threads: `RAYON_NUM_THREADS`.
+//! `--block B`, `--basis M`, `--tol T` (solver experiments), `--write-meshes DIR` (write the four meshes as OBJ and exit). Threads: `RAYON_NUM_THREADS`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -91,6 +91,7 @@ fn main() {
             }
             "--block" => opts.block_size = args.next().unwrap().parse().unwrap(),
             "--basis" => opts.basis_size = args.next().unwrap().parse().unwrap(),
+            "--tol" => opts.tol = args.next().unwrap().parse().unwrap(),
             "--json" => json = Some(args.next().unwrap().into()),
             "--write-meshes" => write = Some(args.next().unwrap().into()),
             _ => {} // `cargo bench` passes --bench
@@ -150,8 +151,8 @@ fn main() {
         let (lap, ep, st) = last.unwrap();
         let q = quality(&lap, &ep);
         eprintln!(
-            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s, {} full passes for {} blocks, factor nnz {}",
-            st.solve_s, st.orthogonalization_s, st.ritz_s, st.full_passes,
+            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s ({} checks), {} full passes for {} blocks, factor nnz {}",
+            st.solve_s, st.orthogonalization_s, st.ritz_s, st.ritz_checks, st.full_passes,
             st.operator_applications / st.block_size.max(1), st.factor_nnz
         );
         let rss = peak_rss_mib();

@@ -94,6 +94,8 @@ pub struct EigStats {
     pub full_passes: usize,
     /// Thick restarts done.
     pub restarts: usize,
+    /// Rayleigh–Ritz convergence tests (at full basis, and at predicted points mid-fill).
+    pub ritz_checks: usize,
     /// Columns to which `(C − σI)^-1` was applied.
     pub operator_applications: usize,
     /// Stored entries of the Cholesky factor.
@@ -164,7 +166,11 @@ pub fn eigs_with_stats(
         stats.dense = true;
         dense_path(lap, &sqrt_a, &null, wanted)?
     } else {
-        lanczos::solve(lap, &sqrt_a, &null, wanted, opts, &mut stats)?
+        // Run inside the pool: called from a thread outside it, every parallel kernel of the
+        // solve would otherwise be injected from outside and waited for (a futex round trip
+        // per call, measured ≈ 6% of the solve with one thread).
+        let stats = &mut stats;
+        rayon::scope(|_| lanczos::solve(lap, &sqrt_a, &null, wanted, opts, stats))?
     };
     stats.lanczos_s = t0.elapsed().as_secs_f64() - stats.factorization_s;
 

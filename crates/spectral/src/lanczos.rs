@@ -32,18 +32,12 @@
 
 use std::time::Instant;
 
-use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
-};
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 use rayon::prelude::*;
 
+use crate::factor::CholeskyFactor;
 use crate::{dense, EigOptions, EigStats, Laplacian, SpectralError};
 
 /// Rows per chunk of the dense orthogonalization kernels (fixed: part of the arithmetic).
@@ -52,14 +46,11 @@ pub(crate) const ROW_CHUNK: usize = 4096;
 /// (relative to its norm; measured 4e-13..5e-12 on the shared meshes) skips the full update
 /// pass. 3e-12 halves the orthogonalization traffic at a cost in residual (issue's measure:
 /// ~1e-11 instead of ~3e-13 on the reference poses; the limit is 1e-10).
-const SKIP_UPDATE: f64 = 3e-12;
-/// Right-hand sides per triangular-solve task (fixed: part of the arithmetic).
-const SOLVE_CHUNK: usize = 4;
+const DROP: f64 = 1e-14;
 
 /// The factored shifted operator.
 struct ShiftInvert {
-    symbolic: SymbolicCholesky<usize>,
-    values: Vec<f64>,
+    factor: CholeskyFactor,
 }
 
 impl ShiftInvert {
@@ -92,50 +83,13 @@ impl ShiftInvert {
             }
             col_ptr.push(row_idx.len());
         }
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        // Supernodal always: its multi-right-hand-side solves run as dense blocks, several
-        // times faster than the simplicial kernel for a block of b columns.
-        let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-            ..Default::default()
-        };
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, params)
-                .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
-        let mut values = vec![0.0f64; symbolic.len_val()];
-        let req = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
-        let mut buf =
-            MemBuffer::try_new(req).map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
-        let mat = SparseColMatRef::new(sym, &vals);
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                mat,
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut buf),
-                Default::default(),
-            )
-            .map_err(|e| SpectralError::Factorization(format!("{e:?}")))?;
-        Ok(Self { symbolic, values })
+        let factor = CholeskyFactor::new(n, &col_ptr, &row_idx, &vals)?;
+        Ok(Self { factor })
     }
 
-    /// `X ← (C − σI)^-1 X`, in fixed chunks of [`SOLVE_CHUNK`] columns, chunks in parallel.
+    /// `X ← (C − σI)^-1 X`.
     fn solve_in_place(&self, x: MatMut<'_, f64>) {
-        let llt = LltRef::new(&self.symbolic, &self.values);
-        x.par_col_chunks_mut(SOLVE_CHUNK).for_each(|mut chunk| {
-            let req = self
-                .symbolic
-                .solve_in_place_scratch::<f64>(chunk.ncols(), Par::Seq);
-            let mut buf = MemBuffer::new(req);
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                chunk.as_mut(),
-                Par::Seq,
-                MemStack::new(&mut buf),
-            );
-        });
+        self.factor.solve_in_place(x);
     }
 }
 
@@ -169,14 +123,80 @@ fn gram(v: MatRef<'_, f64>, z: MatRef<'_, f64>) -> Mat<f64> {
 }
 
 /// `Z ← Z − V H`, rows in fixed chunks.
-fn sub_mul(z: MatMut<'_, f64>, v: MatRef<'_, f64>, h: MatRef<'_, f64>) {
-    z.par_row_chunks_mut(ROW_CHUNK)
-        .enumerate()
-        .for_each(|(ci, zc)| {
-            let r0 = ci * ROW_CHUNK;
-            let rn = zc.nrows();
-            matmul(zc, Accum::Add, v.subrows(r0, rn), h, -1.0, Par::Seq);
-        });
+///
+/// Hand-written rather than a faer matmul: with a few columns in Z, faer packs V (a copy of
+/// the whole basis per call, measured ≈ 1.7× the time of the Gram product that reads V once).
+/// Here each row chunk of Z stays in L1 while V streams through once; every entry of Z
+/// sees the same operations in the same order whatever the chunking or thread count.
+fn sub_mul(z: MatMut<'_, f64>, v: MatRef<'_, f64>, cols: &[usize], h: MatRef<'_, f64>) {
+    const RC: usize = 256;
+    debug_assert_eq!(h.nrows(), v.ncols());
+    z.par_row_chunks_mut(RC).enumerate().for_each(|(ci, zc)| {
+        let vc = v.subrows(ci * RC, zc.nrows());
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has the feature.
+                return unsafe { sub_mul_avx512(zc, vc, cols, h) };
+            } else if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has the feature.
+                return unsafe { sub_mul_avx2(zc, vc, cols, h) };
+            }
+        }
+        sub_mul_chunk(zc, vc, cols, h)
+    });
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn sub_mul_avx512(
+    zc: MatMut<'_, f64>,
+    vc: MatRef<'_, f64>,
+    cols: &[usize],
+    h: MatRef<'_, f64>,
+) {
+    sub_mul_chunk(zc, vc, cols, h)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sub_mul_avx2(
+    zc: MatMut<'_, f64>,
+    vc: MatRef<'_, f64>,
+    cols: &[usize],
+    h: MatRef<'_, f64>,
+) {
+    sub_mul_chunk(zc, vc, cols, h)
+}
+
+#[inline(always)]
+fn sub_mul_chunk(mut zc: MatMut<'_, f64>, vc: MatRef<'_, f64>, cols: &[usize], h: MatRef<'_, f64>) {
+    let mut quads = cols.chunks_exact(4);
+    for q in quads.by_ref() {
+        let (v0, v1, v2, v3) = (col(vc, q[0]), col(vc, q[1]), col(vc, q[2]), col(vc, q[3]));
+        for l in 0..zc.ncols() {
+            let (h0, h1, h2, h3) = (h[(q[0], l)], h[(q[1], l)], h[(q[2], l)], h[(q[3], l)]);
+            let zl = col_mut(zc.rb_mut(), l);
+            for ((((x, a), b), c), d) in zl.iter_mut().zip(v0).zip(v1).zip(v2).zip(v3) {
+                *x -= (a * h0 + b * h1) + (c * h2 + d * h3);
+            }
+        }
+    }
+    for &j in quads.remainder() {
+        let v0 = col(vc, j);
+        for l in 0..zc.ncols() {
+            let h0 = h[(j, l)];
+            for (x, a) in col_mut(zc.rb_mut(), l).iter_mut().zip(v0) {
+                *x -= a * h0;
+            }
+        }
+    }
+}
+
+/// `Z ← Z − V H` over all columns of V.
+fn sub_mul_all(z: MatMut<'_, f64>, v: MatRef<'_, f64>, h: MatRef<'_, f64>) {
+    let cols: Vec<usize> = (0..v.ncols()).collect();
+    sub_mul(z, v, &cols, h);
 }
 
 /// `V[:, 0..l] ← V[:, 0..m] Y` in place (Y is m × l, l ≤ m), one row chunk at a time.
@@ -278,7 +298,7 @@ fn block_qr(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>, rng: &mut Rng) -> Ma
             }
             for _pass in 0..2 {
                 let h = gram(basis, fresh.as_ref());
-                sub_mul(fresh.as_mut(), basis, h.as_ref());
+                sub_mul_all(fresh.as_mut(), basis, h.as_ref());
                 for i in 0..j {
                     let d = col_dot(col(z.rb(), i), col(fresh.as_ref(), 0));
                     let qi = col(z.rb(), i).to_vec();
@@ -317,35 +337,38 @@ fn orthogonalize(
     if local < nb && local > 0 {
         let vl = basis.subcols(local, nb - local);
         let hl = gram(vl, z.rb());
-        sub_mul(z.rb_mut(), vl, hl.as_ref());
+        sub_mul_all(z.rb_mut(), vl, hl.as_ref());
         h.as_mut().subrows_mut(local, nb - local).copy_from(&hl);
     }
     let mut passes = 0;
     for _pass in 0..3 {
         passes += 1;
-        let before: Vec<f64> = (0..z.ncols())
-            .map(|j| col_dot(col(z.rb(), j), col(z.rb(), j)))
+        let norms: Vec<f64> = (0..z.ncols())
+            .map(|j| col_dot(col(z.rb(), j), col(z.rb(), j)).sqrt())
             .collect();
-        let h1 = gram(basis, z.rb());
-        // Components this small are left in place (the update pass would read all of V
-        // again for nothing): they stay in the residual block, so B V = V T + Z holds as
-        // computed, and V stays orthonormal to about SKIP_UPDATE.
-        let rel = (0..z.ncols())
-            .map(|j| {
-                let hn = (0..h1.nrows())
-                    .map(|i| h1[(i, j)] * h1[(i, j)])
-                    .sum::<f64>();
-                (hn / before[j].max(f64::MIN_POSITIVE)).sqrt()
-            })
-            .fold(0.0f64, f64::max);
-        if rel <= SKIP_UPDATE {
+        let mut h1 = gram(basis, z.rb());
+        // Only the basis columns along which some column of Z has a component above
+        // DROP·‖z‖ take part in the update (measured: 0–40 of ~200, mostly converged Ritz
+        // vectors), so the update reads a small part of V. What is left stays in the
+        // residual block and is not recorded in H, so B V = V T + Z holds as computed.
+        let mut cols = Vec::new();
+        for i in 0..h1.nrows() {
+            if (0..h1.ncols()).any(|j| h1[(i, j)].abs() > DROP * norms[j]) {
+                cols.push(i);
+            } else {
+                for j in 0..h1.ncols() {
+                    h1[(i, j)] = 0.0;
+                }
+            }
+        }
+        if cols.is_empty() {
             break;
         }
-        sub_mul(z.rb_mut(), basis, h1.as_ref());
+        sub_mul(z.rb_mut(), basis, &cols, h1.as_ref());
         h += &h1;
         let lost = (0..z.ncols()).any(|j| {
-            let after = col_dot(col(z.rb(), j), col(z.rb(), j));
-            after < 0.49 * before[j] // ‖after‖ < 0.7 ‖before‖
+            let after = col_dot(col(z.rb(), j), col(z.rb(), j)).sqrt();
+            after < 0.7 * norms[j]
         });
         if !lost {
             break;
@@ -357,9 +380,9 @@ fn orthogonalize(
 /// Full CGS2 of block `z` against `basis`; returns the accumulated coefficients `basisᵀ z`.
 fn project_out(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>) -> Mat<f64> {
     let mut h = gram(basis, z.rb());
-    sub_mul(z.rb_mut(), basis, h.as_ref());
+    sub_mul_all(z.rb_mut(), basis, h.as_ref());
     let h2 = gram(basis, z.rb());
-    sub_mul(z.rb_mut(), basis, h2.as_ref());
+    sub_mul_all(z.rb_mut(), basis, h2.as_ref());
     h += &h2;
     h
 }
@@ -408,7 +431,7 @@ pub(crate) fn solve(
     let t0 = Instant::now();
     let op = ShiftInvert::new(lap, sqrt_a, sigma)?;
     stats.factorization_s = t0.elapsed().as_secs_f64();
-    stats.factor_nnz = op.symbolic.len_val();
+    stats.factor_nnz = op.factor.nnz();
 
     let mut rng = Rng(opts.seed);
     // V = [null | Krylov basis (m) | pending block (b)].
@@ -432,6 +455,10 @@ pub(crate) fn solve(
     let mut kept = 0usize; // Krylov columns kept at the last restart
     let mut z = Mat::<f64>::zeros(n, b);
     let mut restarts = 0usize;
+    // Convergence is tested when the basis is full, and also at `next_check` (a multiple of
+    // b past the last restart) predicted from how fast the residuals fell in the last fill.
+    let mut next_check = usize::MAX;
+    let mut prev_worst: Option<f64> = None;
     loop {
         // Expand to m columns (plus the pending block).
         while p <= m - b + b {
@@ -468,36 +495,46 @@ pub(crate) fn solve(
             let r = block_qr(basis, z.as_mut(), &mut rng);
             stats.orthogonalization_s += ts.elapsed().as_secs_f64();
             v.subcols_mut(c + p, b).copy_from(&z);
-            if p == m {
-                // Rayleigh–Ritz with the pending block's coupling r.
+            if p == m || p == next_check {
+                // Rayleigh–Ritz on T (p × p) with the pending block's coupling r.
                 let ts = Instant::now();
-                let (theta, y) = dense::sym_eig(t.as_ref())?;
+                let ritz = ritz_pairs(
+                    t.as_ref().submatrix(0, 0, p, p),
+                    r.as_ref(),
+                    wanted,
+                    opts.tol,
+                )?;
                 stats.ritz_s += ts.elapsed().as_secs_f64();
-                let mut converged = 0usize;
-                for idx in (m - wanted..m).rev() {
-                    let mut rn = 0.0;
-                    for a in 0..b {
-                        let mut s = 0.0;
-                        for bb in 0..b {
-                            s += r[(a, bb)] * y[(m - b + bb, idx)];
-                        }
-                        rn += s * s;
-                    }
-                    if rn.sqrt() <= opts.tol * theta[idx].abs() {
-                        converged += 1;
-                    }
-                }
-                if converged == wanted {
+                stats.ritz_checks += 1;
+                if ritz.converged == wanted {
                     stats.restarts = restarts;
                     return finish(
                         lap,
                         sqrt_a,
                         null.as_ref(),
-                        v.as_ref().subcols(c, m),
-                        y.as_ref(),
+                        v.as_ref().subcols(c, p),
+                        ritz.y.as_ref(),
                         wanted,
                     );
                 }
+                if p < m {
+                    // Not yet: look again two blocks later (or at the end of the fill).
+                    next_check = p + 2 * b;
+                    for a in 0..b {
+                        for bb in 0..b {
+                            t[(p + a, p - b + bb)] = r[(a, bb)];
+                            t[(p - b + bb, p + a)] = r[(a, bb)];
+                        }
+                    }
+                    p += b;
+                    continue;
+                }
+                let RitzPairs {
+                    theta,
+                    y,
+                    converged,
+                    worst,
+                } = ritz;
                 if restarts >= opts.max_restarts {
                     return Err(SpectralError::NoConvergence {
                         converged,
@@ -530,6 +567,20 @@ pub(crate) fn solve(
                         t[(i, l + a)] = s;
                     }
                 }
+                // The worst wanted residual shrinks by a roughly constant factor per block
+                // within a fill (measured: ×0.3–0.4 on the shared meshes in the last fills),
+                // so from the last two restarts predict the block at which it passes tol and
+                // look there instead of only at the end of the fill.
+                next_check = usize::MAX;
+                if let Some(prev) = prev_worst {
+                    let steps = ((m - l) / b) as f64;
+                    let rate = (worst / prev).powf(1.0 / steps);
+                    if rate < 1.0 && worst > opts.tol {
+                        let need = ((worst / opts.tol).ln() / -rate.ln()).ceil() as usize;
+                        next_check = l + b * need.max(1);
+                    }
+                }
+                prev_worst = Some(worst);
                 p = l + b;
                 kept = l;
                 break;
@@ -543,6 +594,50 @@ pub(crate) fn solve(
             p += b;
         }
     }
+}
+
+/// Eigenpairs of the projected matrix T (p × p) and how many of the `wanted` largest are
+/// converged: residual `‖R · y[p−b..p]‖ ≤ tol · θ` (see the module doc).
+struct RitzPairs {
+    theta: Vec<f64>,
+    y: Mat<f64>,
+    converged: usize,
+    /// Largest `residual / θ` over the wanted pairs.
+    worst: f64,
+}
+
+fn ritz_pairs(
+    t: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    wanted: usize,
+    tol: f64,
+) -> Result<RitzPairs, SpectralError> {
+    let p = t.nrows();
+    let b = r.nrows();
+    let (theta, y) = dense::sym_eig(t)?;
+    let mut converged = 0usize;
+    let mut worst = 0.0f64;
+    for idx in p - wanted..p {
+        let mut rn = 0.0;
+        for a in 0..b {
+            let mut s = 0.0;
+            for bb in 0..b {
+                s += r[(a, bb)] * y[(p - b + bb, idx)];
+            }
+            rn += s * s;
+        }
+        let rel = rn.sqrt() / theta[idx].abs();
+        if rel <= tol {
+            converged += 1;
+        }
+        worst = worst.max(rel);
+    }
+    Ok(RitzPairs {
+        theta,
+        y,
+        converged,
+        worst,
+    })
 }
 
 /// Ritz vectors of the `wanted` largest θ, eigenvalues as Rayleigh quotients of C, ascending.

@@ -18,6 +18,7 @@
 
 mod dense;
 mod eigs;
+mod factor;
 mod lanczos;
 pub mod laplacian;
 

@@ -151,8 +151,8 @@ fn main() {
         let (lap, ep, st) = last.unwrap();
         let q = quality(&lap, &ep);
         eprintln!(
-            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s ({} checks), {} full passes for {} blocks, factor nnz {}",
-            st.solve_s, st.orthogonalization_s, st.ritz_s, st.ritz_checks, st.full_passes,
+            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s ({} checks) finish {:.3}s, {} full passes for {} blocks, factor nnz {}",
+            st.solve_s, st.orthogonalization_s, st.ritz_s, st.ritz_checks, st.finish_s, st.full_passes,
             st.operator_applications / st.block_size.max(1), st.factor_nnz
         );
         let rss = peak_rss_mib();

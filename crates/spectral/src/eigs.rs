@@ -90,10 +90,14 @@ pub struct EigStats {
     pub orthogonalization_s: f64,
     /// Seconds of `lanczos_s` in Rayleigh–Ritz (dense eigensolves of T, basis rotations).
     pub ritz_s: f64,
+    /// Seconds of `lanczos_s` in the final Rayleigh–Ritz with C and assembling the result.
+    pub finish_s: f64,
     /// Full Gram–Schmidt passes over the basis (one per block when the local pass suffices).
     pub full_passes: usize,
     /// Thick restarts done.
     pub restarts: usize,
+    /// Ritz pairs locked (converged at a restart, then kept out of T).
+    pub locked: usize,
     /// Rayleigh–Ritz convergence tests (at full basis, and at predicted points mid-fill).
     pub ritz_checks: usize,
     /// Columns to which `(C − σI)^-1` was applied.
@@ -176,17 +180,13 @@ pub fn eigs_with_stats(
 
     // Assemble: zero modes first, then the rest ascending; φ = A^-½ ψ.
     let mut values = Vec::with_capacity(k);
+    values.extend(std::iter::repeat_n(0.0, nc));
+    values.extend_from_slice(&vals);
     let mut vectors = Mat::<f64>::zeros(n, k);
-    for c in 0..nc {
-        values.push(0.0);
-        for i in 0..n {
-            vectors[(i, c)] = null[(i, c)] / sqrt_a[i];
-        }
-    }
-    for (j, &v) in vals.iter().enumerate() {
-        values.push(v);
-        for i in 0..n {
-            vectors[(i, nc + j)] = psi[(i, j)] / sqrt_a[i];
+    for (j, out) in vectors.col_iter_mut().enumerate() {
+        let src = if j < nc { null.col(j) } else { psi.col(j - nc) };
+        for ((o, &x), &s) in out.iter_mut().zip(src.iter()).zip(&sqrt_a) {
+            *o = x / s;
         }
     }
     Ok((Eigenpairs { values, vectors }, stats))

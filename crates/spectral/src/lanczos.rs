@@ -1,15 +1,17 @@
 //! Shift-invert thick-restart block Lanczos on `B = (C − σI)^-1`, C = A^-½ W A^-½.
 //!
-//! * One sparse Cholesky `C − σI = L Lᵀ` (faer, AMD fill-reducing ordering, supernodal).
-//! * Block Lanczos with block size b: each step applies B to b vectors at once (one
-//!   multi-right-hand-side triangular solve per column chunk) and orthogonalizes the new block
-//!   against the whole basis with block classical Gram–Schmidt as matrix-matrix products
-//!   `H = Vᵀ Z; Z −= V H`: a cheap local pass against the blocks the recurrence couples it
-//!   to, then full passes, repeated while a column loses > 30% of its norm (CGS2 is the
-//!   worst case), and skipped when `H` is already below [`SKIP_UPDATE`]. The final Ritz
-//!   vectors are re-orthonormalized and refined by Rayleigh–Ritz with C itself. Within the block, a small Gram–Schmidt QR
-//!   (also twice) gives `Z = Q R`; a column that vanishes (an invariant subspace, e.g. a small
-//!   connected component exhausted) is replaced by a fresh random direction with `R = 0`.
+//! * One sparse Cholesky `C − σI = L Lᵀ` (faer, AMD fill-reducing ordering, supernodal),
+//!   solved by our own block kernel ([`crate::factor`]).
+//! * Block Lanczos with block size b: each step applies B to b vectors at once and
+//!   orthogonalizes the new block against the whole basis with block classical Gram–Schmidt
+//!   as matrix-matrix products `H = Vᵀ Z; Z −= V H`: a cheap local pass against the blocks
+//!   the recurrence couples it to, then full passes, repeated while a column loses > 30% of
+//!   its norm (CGS2 is the worst case). A full pass updates only along the basis columns
+//!   where `H` is above [`DROP`] (a few dozen of ~200: the converged Ritz vectors, along
+//!   which rounding grows fastest). Within the block, a small Gram–Schmidt QR (also twice)
+//!   gives `Z = Q R`; a column that vanishes (an invariant subspace, e.g. a small connected
+//!   component exhausted) is replaced by a fresh random direction with `R = 0`. The final
+//!   Ritz vectors are refined by a Rayleigh–Ritz with C itself.
 //! * The known null space of C (one A^½·indicator per connected component) sits in front of
 //!   the basis as locked columns, so every Krylov vector stays orthogonal to it: the zero
 //!   eigenvalues are exact and never have to converge.
@@ -23,9 +25,12 @@
 //! this is `≤ tol · θ_i`; the solve stops when all wanted pairs (the largest θ) are. Since
 //! `(C − λI)ψ = −(C − σI) r / θ`, the backward error of the eigenpair of C is then
 //! `≲ tol · ‖C − σI‖`. Final eigenvalues are Rayleigh quotients `ψᵀ C ψ`, not `σ + 1/θ`.
+//! The test runs when the basis is full and also mid-fill, at the block where the decay of
+//! the worst residual over the last fill predicts it passes `tol`: stopping there saves up
+//! to a fill of operator applications.
 //!
-//! **Determinism.** The factorization and every triangular solve run with `Par::Seq` on
-//! fixed column chunks of the block; the dense kernels split rows into fixed chunks of
+//! **Determinism.** The factorization runs with `Par::Seq`; in the triangular solves each
+//! column's arithmetic does not depend on how columns are grouped; the dense kernels split rows into fixed chunks of
 //! [`ROW_CHUNK`] rows (each a sequential faer matmul) and reduce the per-chunk partial Gram
 //! matrices in chunk order. Rayon only decides *who* computes a chunk, never how, so results
 //! are bit-identical for any number of threads.
@@ -42,10 +47,9 @@ use crate::{dense, EigOptions, EigStats, Laplacian, SpectralError};
 
 /// Rows per chunk of the dense orthogonalization kernels (fixed: part of the arithmetic).
 pub(crate) const ROW_CHUNK: usize = 4096;
-/// After the local pass, a block whose remaining components along the basis are below this
-/// (relative to its norm; measured 4e-13..5e-12 on the shared meshes) skips the full update
-/// pass. 3e-12 halves the orthogonalization traffic at a cost in residual (issue's measure:
-/// ~1e-11 instead of ~3e-13 on the reference poses; the limit is 1e-10).
+/// In a full Gram–Schmidt pass, basis columns along which every column of the block has a
+/// component below this (relative to that column's norm) are left out of the update: such
+/// components are at the level of the Gram product's own rounding.
 const DROP: f64 = 1e-14;
 
 /// The factored shifted operator.
@@ -451,8 +455,12 @@ pub(crate) fn solve(
         block_qr(basis, z.as_mut(), &mut rng);
         v.subcols_mut(c, b).copy_from(&z);
     }
-    let mut p = b; // Krylov columns in the basis
-    let mut kept = 0usize; // Krylov columns kept at the last restart
+    // Converged Ritz vectors are locked at restarts: moved to v[c..c + q], out of T and out
+    // of later rotations and Rayleigh–Ritz steps (their coupling to the rest is at the
+    // convergence tolerance). New Krylov vectors are still orthogonalized against them.
+    let mut q = 0usize;
+    let mut p = b; // active Krylov columns, v[c + q..c + q + p]; the last block is expanded next
+    let mut kept = 0usize; // active columns kept at the last restart
     let mut z = Mat::<f64>::zeros(n, b);
     let mut restarts = 0usize;
     // Convergence is tested when the basis is full, and also at `next_check` (a multiple of
@@ -460,24 +468,27 @@ pub(crate) fn solve(
     let mut next_check = usize::MAX;
     let mut prev_worst: Option<f64> = None;
     loop {
-        // Expand to m columns (plus the pending block).
-        while p <= m - b + b {
+        let off = c + q; // first active column
+        let ma = m - q; // active capacity
+        let wa = wanted - q; // wanted pairs not locked yet
+                             // Expand to ma active columns (plus the pending block).
+        while p <= ma {
             // Apply B to the last block.
-            z.copy_from(v.as_ref().subcols(c + p - b, b));
+            z.copy_from(v.as_ref().subcols(off + p - b, b));
             let ts = Instant::now();
             op.solve_in_place(z.as_mut());
             stats.solve_s += ts.elapsed().as_secs_f64();
             let ts = Instant::now();
             stats.operator_applications += b;
             // Local pass against the columns the recurrence couples the last block to (its
-            // predecessor block; after a restart, all kept Ritz vectors), then full passes.
-            let lo = if p - b == kept { 0 } else { p - 2 * b };
-            let (h, passes) = orthogonalize(v.as_ref().subcols(0, c + p), c + lo, z.as_mut());
+            // predecessor block; after a restart, everything), then full passes.
+            let lo = if p - b == kept { 0 } else { off + p - 2 * b };
+            let (h, passes) = orthogonalize(v.as_ref().subcols(0, off + p), lo, z.as_mut());
             stats.full_passes += passes;
             for jj in 0..b {
                 let colj = p - b + jj;
                 for i in 0..p {
-                    let x = h[(c + i, jj)];
+                    let x = h[(off + i, jj)];
                     t[(i, colj)] = x;
                     t[(colj, i)] = x;
                 }
@@ -491,81 +502,74 @@ pub(crate) fn solve(
                     t[(j, i)] = avg;
                 }
             }
-            let basis = v.as_ref().subcols(0, c + p);
+            let basis = v.as_ref().subcols(0, off + p);
             let r = block_qr(basis, z.as_mut(), &mut rng);
             stats.orthogonalization_s += ts.elapsed().as_secs_f64();
-            v.subcols_mut(c + p, b).copy_from(&z);
-            if p == m || p == next_check {
+            v.subcols_mut(off + p, b).copy_from(&z);
+            if p == ma || p == next_check {
                 // Rayleigh–Ritz on T (p × p) with the pending block's coupling r.
                 let ts = Instant::now();
-                let ritz = ritz_pairs(
-                    t.as_ref().submatrix(0, 0, p, p),
-                    r.as_ref(),
-                    wanted,
-                    opts.tol,
-                )?;
+                let ritz = ritz_pairs(t.as_ref().submatrix(0, 0, p, p), r.as_ref(), wa, opts.tol)?;
                 stats.ritz_s += ts.elapsed().as_secs_f64();
                 stats.ritz_checks += 1;
-                if ritz.converged == wanted {
+                if ritz.converged == wa {
                     stats.restarts = restarts;
-                    return finish(
+                    stats.locked = q;
+                    let ts = Instant::now();
+                    let out = finish(
                         lap,
                         sqrt_a,
                         null.as_ref(),
-                        v.as_ref().subcols(c, p),
-                        ritz.y.as_ref(),
-                        wanted,
+                        v.as_ref().subcols(c, q),
+                        v.as_ref().subcols(off, p),
+                        ritz.y.as_ref().subcols(p - wa, wa),
                     );
+                    stats.finish_s = ts.elapsed().as_secs_f64();
+                    return out;
                 }
-                if p < m {
+                if p < ma {
                     // Not yet: look again two blocks later (or at the end of the fill).
                     next_check = p + 2 * b;
-                    for a in 0..b {
-                        for bb in 0..b {
-                            t[(p + a, p - b + bb)] = r[(a, bb)];
-                            t[(p - b + bb, p + a)] = r[(a, bb)];
-                        }
-                    }
+                    set_coupling(t.as_mut(), p, r.as_ref());
                     p += b;
                     continue;
                 }
-                let RitzPairs {
-                    theta,
-                    y,
-                    converged,
-                    worst,
-                } = ritz;
                 if restarts >= opts.max_restarts {
                     return Err(SpectralError::NoConvergence {
-                        converged,
+                        converged: q + ritz.converged,
                         wanted,
                         restarts,
                     });
                 }
                 restarts += 1;
-                // Thick restart: keep the l largest Ritz pairs.
-                // l is a multiple of b so that the expansion lands exactly on m again.
-                let l = ((wanted + (m - wanted - 2 * b) / 2).div_ceil(b) * b)
-                    .clamp(wanted.div_ceil(b) * b, m - 2 * b);
-                let yl = y.as_ref().subcols(m - l, l);
                 let ts = Instant::now();
-                rotate_in_place(v.as_mut().subcols_mut(c, m), yl);
+                let (l, worst) = restart(
+                    &mut v,
+                    &mut t,
+                    off,
+                    ma,
+                    wa,
+                    &ritz,
+                    r.as_ref(),
+                    opts.tol,
+                    &mut q,
+                );
                 stats.ritz_s += ts.elapsed().as_secs_f64();
-                let pending = v.as_ref().subcols(c + m, b).to_owned();
-                v.subcols_mut(c + l, b).copy_from(&pending);
-                t.fill(0.0);
-                for i in 0..l {
-                    t[(i, i)] = theta[m - l + i];
-                }
-                for a in 0..b {
-                    for i in 0..l {
-                        let mut s = 0.0;
-                        for bb in 0..b {
-                            s += r[(a, bb)] * yl[(m - b + bb, i)];
-                        }
-                        t[(l + a, i)] = s;
-                        t[(i, l + a)] = s;
-                    }
+                if q == wanted {
+                    stats.restarts = restarts;
+                    stats.locked = q;
+                    let ts = Instant::now();
+                    let empty = Mat::<f64>::zeros(n, 0);
+                    let out = finish(
+                        lap,
+                        sqrt_a,
+                        null.as_ref(),
+                        v.as_ref().subcols(c, q),
+                        empty.as_ref(),
+                        Mat::<f64>::zeros(0, 0).as_ref(),
+                    );
+                    stats.finish_s = ts.elapsed().as_secs_f64();
+                    return out;
                 }
                 // The worst wanted residual shrinks by a roughly constant factor per block
                 // within a fill (measured: ×0.3–0.4 on the shared meshes in the last fills),
@@ -573,7 +577,7 @@ pub(crate) fn solve(
                 // look there instead of only at the end of the fill.
                 next_check = usize::MAX;
                 if let Some(prev) = prev_worst {
-                    let steps = ((m - l) / b) as f64;
+                    let steps = ((m - q - l) / b) as f64;
                     let rate = (worst / prev).powf(1.0 / steps);
                     if rate < 1.0 && worst > opts.tol {
                         let need = ((worst / opts.tol).ln() / -rate.ln()).ceil() as usize;
@@ -585,15 +589,76 @@ pub(crate) fn solve(
                 kept = l;
                 break;
             }
-            for a in 0..b {
-                for bb in 0..b {
-                    t[(p + a, p - b + bb)] = r[(a, bb)];
-                    t[(p - b + bb, p + a)] = r[(a, bb)];
-                }
-            }
+            set_coupling(t.as_mut(), p, r.as_ref());
             p += b;
         }
     }
+}
+
+/// `T[p..p+b, p−b..p] = R` and its transpose: the coupling of the last block to the next.
+fn set_coupling(mut t: MatMut<'_, f64>, p: usize, r: MatRef<'_, f64>) {
+    let b = r.nrows();
+    for a in 0..b {
+        for bb in 0..b {
+            t[(p + a, p - b + bb)] = r[(a, bb)];
+            t[(p - b + bb, p + a)] = r[(a, bb)];
+        }
+    }
+}
+
+/// Thick restart with locking, on the full active basis `v[off..off + ma]` (pending block at
+/// `off + ma`): the converged pairs among the `wa` wanted are locked (rotated into
+/// `v[off..off + q_new]`, `q += q_new`), and the `l` largest of the others are kept as the
+/// new active basis, `T ← diag(θ)` bordered by the coupling `R · Y[last block]` to the
+/// pending block, which moves behind them. `l` is chosen so that the next expansion lands
+/// exactly on the new capacity `m − q`. Returns `l` and the worst relative residual.
+#[allow(clippy::too_many_arguments)]
+fn restart(
+    v: &mut Mat<f64>,
+    t: &mut Mat<f64>,
+    off: usize,
+    ma: usize,
+    wa: usize,
+    ritz: &RitzPairs,
+    r: MatRef<'_, f64>,
+    tol: f64,
+    q: &mut usize,
+) -> (usize, f64) {
+    let b = r.nrows();
+    let y = ritz.y.as_ref();
+    let lock: Vec<usize> = (ma - wa..ma)
+        .filter(|&i| ritz.rel[i - (ma - wa)] <= tol)
+        .collect();
+    let (wa_new, ma_new) = (wa - lock.len(), ma - lock.len());
+    let mut l = (wa_new + (ma_new - wa_new).saturating_sub(2 * b) / 2)
+        .clamp(wa_new, ma_new.saturating_sub(2 * b).max(wa_new));
+    l += (ma_new - l) % b;
+    let mut keep: Vec<usize> = (0..ma)
+        .rev()
+        .filter(|i| !lock.contains(i))
+        .take(l)
+        .collect();
+    keep.reverse();
+    let sel: Vec<usize> = lock.iter().chain(&keep).copied().collect();
+    let ysel = Mat::<f64>::from_fn(ma, sel.len(), |i, j| y[(i, sel[j])]);
+    rotate_in_place(v.as_mut().subcols_mut(off, ma), ysel.as_ref());
+    let off_new = off + lock.len();
+    let pending = v.as_ref().subcols(off + ma, b).to_owned();
+    v.subcols_mut(off_new + l, b).copy_from(&pending);
+    t.fill(0.0);
+    for (i, &k) in keep.iter().enumerate() {
+        t[(i, i)] = ritz.theta[k];
+        for a in 0..b {
+            let mut s = 0.0;
+            for bb in 0..b {
+                s += r[(a, bb)] * y[(ma - b + bb, k)];
+            }
+            t[(l + a, i)] = s;
+            t[(i, l + a)] = s;
+        }
+    }
+    *q += lock.len();
+    (l, ritz.worst)
 }
 
 /// Eigenpairs of the projected matrix T (p × p) and how many of the `wanted` largest are
@@ -602,7 +667,9 @@ struct RitzPairs {
     theta: Vec<f64>,
     y: Mat<f64>,
     converged: usize,
-    /// Largest `residual / θ` over the wanted pairs.
+    /// `residual / θ` of the wanted pairs, for θ indices `p − wanted..p`.
+    rel: Vec<f64>,
+    /// Largest of `rel`.
     worst: f64,
 }
 
@@ -617,6 +684,7 @@ fn ritz_pairs(
     let (theta, y) = dense::sym_eig(t)?;
     let mut converged = 0usize;
     let mut worst = 0.0f64;
+    let mut rels = Vec::with_capacity(wanted);
     for idx in p - wanted..p {
         let mut rn = 0.0;
         for a in 0..b {
@@ -631,90 +699,47 @@ fn ritz_pairs(
             converged += 1;
         }
         worst = worst.max(rel);
+        rels.push(rel);
     }
     Ok(RitzPairs {
         theta,
         y,
         converged,
+        rel: rels,
         worst,
     })
 }
 
-/// Ritz vectors of the `wanted` largest θ, eigenvalues as Rayleigh quotients of C, ascending.
+/// The locked vectors and the active Ritz vectors `V Y`, refined; eigenvalues as Rayleigh
+/// quotients of C, ascending.
+///
+/// Ψ = V Y is orthonormal only to about the level the Gram–Schmidt updates leave (DROP), so
+/// the final step is a Rayleigh–Ritz with C on span(Ψ) as a generalized problem:
+/// G = ΨᵀΨ = L Lᵀ, K = ΨᵀCΨ, eig(L⁻¹ K L⁻ᵀ) = X Λ Xᵀ, result Ψ L⁻ᵀ X — orthonormal to
+/// rounding, eigenvalues Ritz values of C (not σ + 1/θ), mixing inside clusters undone,
+/// and only one more n × k × k product.
 fn finish(
     lap: &Laplacian,
     sqrt_a: &[f64],
     null: MatRef<'_, f64>,
+    locked: MatRef<'_, f64>,
     v: MatRef<'_, f64>,
     y: MatRef<'_, f64>,
-    wanted: usize,
 ) -> Result<(Vec<f64>, Mat<f64>), SpectralError> {
     let n = v.nrows();
-    let m = y.nrows();
+    let (q, wanted) = (locked.ncols(), locked.ncols() + y.ncols());
     let mut psi = Mat::<f64>::zeros(n, wanted);
-    psi.as_mut()
-        .par_row_chunks_mut(ROW_CHUNK)
-        .enumerate()
-        .for_each(|(ci, pc)| {
-            let r0 = ci * ROW_CHUNK;
-            let rn = pc.nrows();
-            matmul(
-                pc,
-                Accum::Replace,
-                v.subrows(r0, rn),
-                y.subcols(m - wanted, wanted),
-                1.0,
-                Par::Seq,
-            );
-        });
-    // Remove what the skipped updates left along the null space, then re-orthonormalize Ψ
-    // (Cholesky QR, order-preserving): the basis is orthonormal only to
-    // about SKIP_UPDATE, the result should be to rounding.
+    psi.as_mut().subcols_mut(0, q).copy_from(locked);
+    if y.ncols() > 0 {
+        let active = rotated(v, y);
+        psi.as_mut().subcols_mut(q, y.ncols()).copy_from(&active);
+    }
+    // What the dropped updates left along the null space goes (it is not in the Krylov
+    // relation, and C would keep it at 0).
     if null.ncols() > 0 {
         project_out(null, psi.as_mut());
     }
-    {
-        let g = gram(psi.as_ref(), psi.as_ref());
-        let mut err = 0.0f64;
-        for i in 0..wanted {
-            for j in 0..wanted {
-                err = err.max((g[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs());
-            }
-        }
-        if err > 1e-14 {
-            let llt = g
-                .as_ref()
-                .llt(Side::Lower)
-                .map_err(|e| SpectralError::Dense(format!("Ritz vectors rank-deficient: {e:?}")))?;
-            // Ψ ← Ψ L^-T: form L^-1 (k × k, small), then one row-chunked matmul.
-            let l = llt.L().to_owned();
-            let mut linv = Mat::<f64>::identity(wanted, wanted);
-            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-                l.as_ref(),
-                linv.as_mut(),
-                Par::Seq,
-            );
-            let src = psi.clone();
-            psi.as_mut()
-                .par_row_chunks_mut(ROW_CHUNK)
-                .enumerate()
-                .for_each(|(ci, pc)| {
-                    let r0 = ci * ROW_CHUNK;
-                    let rn = pc.nrows();
-                    matmul(
-                        pc,
-                        Accum::Replace,
-                        src.as_ref().subrows(r0, rn),
-                        linv.as_ref().transpose(),
-                        1.0,
-                        Par::Seq,
-                    );
-                });
-        }
-    }
-    // Final Rayleigh–Ritz with C itself on span(Ψ): Ψ ← Ψ Y, λ = eig(Ψᵀ C Ψ). It undoes
-    // mixing inside clusters left by the ~SKIP_UPDATE non-orthogonality of the basis and
-    // returns eigenvalues as Ritz values of C (not σ + 1/θ).
+    let g = symmetric(gram(psi.as_ref(), psi.as_ref()));
     let mut cpsi = Mat::<f64>::zeros(n, wanted);
     cpsi.as_mut()
         .par_col_chunks_mut(1)
@@ -732,31 +757,58 @@ fn finish(
                 *v /= sqrt_a[i];
             }
         });
-    let mut g = gram(psi.as_ref(), cpsi.as_ref());
-    for i in 0..wanted {
+    let k = symmetric(gram(psi.as_ref(), cpsi.as_ref()));
+    drop(cpsi);
+    let l = g
+        .as_ref()
+        .llt(Side::Lower)
+        .map_err(|e| SpectralError::Dense(format!("Ritz vectors rank-deficient: {e:?}")))?
+        .L()
+        .to_owned();
+    // M = L⁻¹ K L⁻ᵀ.
+    let mut linv = Mat::<f64>::identity(wanted, wanted);
+    faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+        l.as_ref(),
+        linv.as_mut(),
+        Par::Seq,
+    );
+    let small = |a: MatRef<'_, f64>, b: MatRef<'_, f64>| {
+        let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+        matmul(out.as_mut(), Accum::Replace, a, b, 1.0, Par::Seq);
+        out
+    };
+    let lk = small(linv.as_ref(), k.as_ref());
+    let mk = small(lk.as_ref(), linv.as_ref().transpose());
+    let (lam, x) = dense::sym_eig(symmetric(mk).as_ref())?;
+    let rot = small(linv.as_ref().transpose(), x.as_ref());
+    let out = rotated(psi.as_ref(), rot.as_ref());
+    let vals = lam.iter().map(|&x| x.max(0.0)).collect();
+    Ok((vals, out))
+}
+
+/// `A` with its two triangles averaged (products of the form XᵀY are symmetric only up to
+/// rounding; the dense eigensolver wants one exactly).
+fn symmetric(mut a: Mat<f64>) -> Mat<f64> {
+    for i in 0..a.nrows() {
         for j in 0..i {
-            let avg = 0.5 * (g[(i, j)] + g[(j, i)]);
-            g[(i, j)] = avg;
-            g[(j, i)] = avg;
+            let avg = 0.5 * (a[(i, j)] + a[(j, i)]);
+            a[(i, j)] = avg;
+            a[(j, i)] = avg;
         }
     }
-    let (lam, yy) = dense::sym_eig(g.as_ref())?;
-    let mut out = Mat::<f64>::zeros(n, wanted);
+    a
+}
+
+/// `V Y` (n × l), rows in fixed chunks.
+fn rotated(v: MatRef<'_, f64>, y: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(v.nrows(), y.ncols());
     out.as_mut()
         .par_row_chunks_mut(ROW_CHUNK)
         .enumerate()
         .for_each(|(ci, oc)| {
             let r0 = ci * ROW_CHUNK;
             let rn = oc.nrows();
-            matmul(
-                oc,
-                Accum::Replace,
-                psi.as_ref().subrows(r0, rn),
-                yy.as_ref(),
-                1.0,
-                Par::Seq,
-            );
+            matmul(oc, Accum::Replace, v.subrows(r0, rn), y, 1.0, Par::Seq);
         });
-    let vals = lam.iter().map(|&x| x.max(0.0)).collect();
-    Ok((vals, out))
+    out
 }

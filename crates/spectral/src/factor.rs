@@ -260,16 +260,44 @@ impl CholeskyFactor {
             let top: &[[f64; B]] = top;
             let pat = &self.pattern[s.pat..s.pat + s.rows];
             let off = &self.off[s.off..s.off + s.rows * s.width];
-            for (r, &p) in pat.iter().enumerate() {
-                let row = &off[r * s.width..(r + 1) * s.width];
+            // Four rows at a time: four independent sums (each still in column order, so
+            // the same bits as one row at a time) hide the latency of the additions.
+            let w = s.width;
+            let base = s.start + s.width;
+            let mut quads = pat.chunks_exact(4);
+            let mut r = 0;
+            for quad in quads.by_ref() {
+                let rows = &off[r * w..(r + 4) * w];
+                let (r0, rest) = rows.split_at(w);
+                let (r1, rest) = rest.split_at(w);
+                let (r2, r3) = rest.split_at(w);
+                let mut acc = [[0.0f64; B]; 4];
+                for j in 0..w {
+                    let tj = &top[j];
+                    add_scaled(&mut acc[0], r0[j], tj);
+                    add_scaled(&mut acc[1], r1[j], tj);
+                    add_scaled(&mut acc[2], r2[j], tj);
+                    add_scaled(&mut acc[3], r3[j], tj);
+                }
+                for (a, &p) in acc.iter().zip(quad) {
+                    let target = &mut below[p as usize - base];
+                    for l in 0..B {
+                        target[l] -= a[l];
+                    }
+                }
+                r += 4;
+            }
+            for &p in quads.remainder() {
+                let row = &off[r * w..(r + 1) * w];
                 let mut acc = [0.0f64; B];
                 for (&lij, tj) in row.iter().zip(top.iter()) {
                     add_scaled(&mut acc, lij, tj);
                 }
-                let target = &mut below[p as usize - s.start - s.width];
+                let target = &mut below[p as usize - base];
                 for l in 0..B {
                     target[l] -= acc[l];
                 }
+                r += 1;
             }
         }
         // Backward: Lᵀ x = y.
@@ -380,6 +408,48 @@ mod tests {
             for i in 0..n {
                 assert_eq!(one[(i, 0)].to_bits(), x[(i, c)].to_bits());
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod speed {
+    use super::*;
+    use faer::Mat;
+    #[test]
+    #[ignore]
+    fn lanes_speed() {
+        let nx = 190;
+        let n = nx * nx;
+        let (mut cp, mut ri, mut v) = (vec![0], vec![], vec![]);
+        for j in 0..n {
+            let (x, y) = (j % nx, j / nx);
+            ri.push(j);
+            v.push(8.1);
+            for (dx, dy) in [(1, 0), (0, 1), (1, 1)] {
+                if x + dx < nx && y + dy < nx {
+                    ri.push(j + dx + dy * nx);
+                    v.push(-1.0);
+                }
+            }
+            cp.push(ri.len());
+        }
+        let f = CholeskyFactor::new(n, &cp, &ri, &v).unwrap();
+        eprintln!("n {n} nnz {}", f.nnz());
+        for b in [1usize, 2, 4, 8] {
+            let mut x = Mat::<f64>::from_fn(n, b, |i, j| (i + j) as f64);
+            let mut best = f64::MAX;
+            for _ in 0..15 {
+                let t = std::time::Instant::now();
+                f.solve_group(b, x.as_mut());
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            eprintln!(
+                "b {b}: {:.3} ms per solve, {:.3} ms per rhs, {:.2} ns per entry-rhs",
+                best * 1e3,
+                best * 1e3 / b as f64,
+                best * 1e9 / (b * 2 * f.nnz()) as f64
+            );
         }
     }
 }

@@ -737,27 +737,13 @@ fn finish(
     // What the dropped updates left along the null space goes (it is not in the Krylov
     // relation, and C would keep it at 0).
     if null.ncols() > 0 {
-        project_out(null, psi.as_mut());
+        // One pass: every Krylov vector was kept orthogonal to the null space at each step.
+        let h = gram(null, psi.as_ref());
+        sub_mul_all(psi.as_mut(), null, h.as_ref());
     }
-    let g = symmetric(gram(psi.as_ref(), psi.as_ref()));
-    let mut cpsi = Mat::<f64>::zeros(n, wanted);
-    cpsi.as_mut()
-        .par_col_chunks_mut(1)
-        .enumerate()
-        .for_each(|(j, mut out)| {
-            let pj = col(psi.as_ref(), j);
-            let o = col_mut(out.rb_mut(), 0);
-            for (cidx, colw) in lap.stiffness.outer_iterator().enumerate() {
-                let x = pj[cidx] / sqrt_a[cidx];
-                for (i, &w) in colw.iter() {
-                    o[i] += w * x;
-                }
-            }
-            for (i, v) in o.iter_mut().enumerate() {
-                *v /= sqrt_a[i];
-            }
-        });
-    let k = symmetric(gram(psi.as_ref(), cpsi.as_ref()));
+    let g = gram_lower(psi.as_ref(), psi.as_ref());
+    let cpsi = apply_c(lap, sqrt_a, psi.as_ref());
+    let k = gram_lower(psi.as_ref(), cpsi.as_ref());
     drop(cpsi);
     let l = g
         .as_ref()
@@ -784,6 +770,88 @@ fn finish(
     let out = rotated(psi.as_ref(), rot.as_ref());
     let vals = lam.iter().map(|&x| x.max(0.0)).collect();
     Ok((vals, out))
+}
+
+/// `AᵀB` for a product known to be symmetric: the lower triangle only (half the work),
+/// mirrored. Rows in fixed chunks, partial products summed in chunk order.
+fn gram_lower(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    use faer::linalg::matmul::triangular::{matmul as tri_matmul, BlockStructure};
+    let (n, w) = (a.nrows(), a.ncols());
+    let parts: Vec<Mat<f64>> = (0..n.div_ceil(ROW_CHUNK))
+        .into_par_iter()
+        .map(|ci| {
+            let r0 = ci * ROW_CHUNK;
+            let rn = ROW_CHUNK.min(n - r0);
+            let mut g = Mat::<f64>::zeros(w, w);
+            tri_matmul(
+                g.as_mut(),
+                BlockStructure::TriangularLower,
+                Accum::Replace,
+                a.subrows(r0, rn).transpose(),
+                BlockStructure::Rectangular,
+                b.subrows(r0, rn),
+                BlockStructure::Rectangular,
+                1.0,
+                Par::Seq,
+            );
+            g
+        })
+        .collect();
+    let mut g = Mat::<f64>::zeros(w, w);
+    for part in &parts {
+        for j in 0..w {
+            for i in j..w {
+                g[(i, j)] += part[(i, j)];
+            }
+        }
+    }
+    for j in 0..w {
+        for i in 0..j {
+            g[(i, j)] = g[(j, i)];
+        }
+    }
+    g
+}
+
+/// `C Ψ` with C = A^-½ W A^-½, eight columns at a time: Ψ's rows are interleaved so that
+/// each stored entry of W (symmetric, so column i is row i) is one multiply-add on a
+/// vector of eight lanes. Each entry's sum runs in W's stored order whatever the grouping.
+fn apply_c(lap: &Laplacian, sqrt_a: &[f64], psi: MatRef<'_, f64>) -> Mat<f64> {
+    const L: usize = 8;
+    let (n, w) = (psi.nrows(), psi.ncols());
+    let mut out = Mat::<f64>::zeros(n, w);
+    out.as_mut()
+        .par_col_chunks_mut(L)
+        .enumerate()
+        .for_each(|(gi, mut oc)| {
+            let c0 = gi * L;
+            let lanes = oc.ncols();
+            let mut x = vec![[0.0f64; L]; n];
+            for l in 0..lanes {
+                for (xi, (&p, &s)) in x.iter_mut().zip(col(psi, c0 + l).iter().zip(sqrt_a)) {
+                    xi[l] = p / s;
+                }
+            }
+            let mut y = vec![[0.0f64; L]; n];
+            for ((yi, colw), &s) in y.iter_mut().zip(lap.stiffness.outer_iterator()).zip(sqrt_a) {
+                let mut acc = [0.0f64; L];
+                for (j, &wij) in colw.iter() {
+                    let xj = &x[j];
+                    for t in 0..L {
+                        acc[t] += wij * xj[t];
+                    }
+                }
+                for t in 0..L {
+                    yi[t] = acc[t] / s;
+                }
+            }
+            for l in 0..lanes {
+                for (o, yi) in col_mut(oc.rb_mut(), l).iter_mut().zip(&y) {
+                    *o = yi[l];
+                }
+            }
+        });
+    out
 }
 
 /// `A` with its two triangles averaged (products of the form XᵀY are symmetric only up to

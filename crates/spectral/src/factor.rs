@@ -194,7 +194,20 @@ impl CholeskyFactor {
     /// Packs B columns (permuted, interleaved), solves, unpacks.
     fn solve_lanes<const B: usize>(&self, mut x: MatMut<'_, f64>) {
         debug_assert_eq!(x.ncols(), B);
-        let mut buf = vec![[0.0f64; B]; self.n];
+        // One buffer per thread, reused: an n·B allocation per solve is above malloc's mmap
+        // threshold on large meshes and cost a page fault per 4 KiB every time.
+        thread_local! {
+            static BUF: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        BUF.with_borrow_mut(|flat| {
+            flat.clear();
+            flat.resize(self.n * B, 0.0);
+            let (buf, _) = flat.as_chunks_mut::<B>();
+            self.solve_packed(buf, x.rb_mut());
+        });
+    }
+
+    fn solve_packed<const B: usize>(&self, buf: &mut [[f64; B]], mut x: MatMut<'_, f64>) {
         for (i, row) in buf.iter_mut().enumerate() {
             let src = self.perm[i];
             for (l, v) in row.iter_mut().enumerate() {
@@ -205,16 +218,16 @@ impl CholeskyFactor {
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU has the feature.
-                unsafe { self.kernel_avx512::<B>(&mut buf) };
+                unsafe { self.kernel_avx512::<B>(buf) };
             } else if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has the feature.
-                unsafe { self.kernel_avx2::<B>(&mut buf) };
+                unsafe { self.kernel_avx2::<B>(buf) };
             } else {
-                self.kernel::<B>(&mut buf);
+                self.kernel::<B>(buf);
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        self.kernel::<B>(&mut buf);
+        self.kernel::<B>(buf);
         for (i, row) in buf.iter().enumerate() {
             let dst = self.perm[i];
             for (l, v) in row.iter().enumerate() {

@@ -175,6 +175,46 @@ unsafe fn sub_mul_avx2(
 
 #[inline(always)]
 fn sub_mul_chunk(mut zc: MatMut<'_, f64>, vc: MatRef<'_, f64>, cols: &[usize], h: MatRef<'_, f64>) {
+    if zc.ncols() == 4 {
+        // The Lanczos block: each row of V's selected columns is loaded once for all four
+        // columns of Z (same operations per entry as the general loop below).
+        let (z01, z23) = zc.rb_mut().split_at_col_mut(2);
+        let (z0, z1) = z01.split_at_col_mut(1);
+        let (z2, z3) = z23.split_at_col_mut(1);
+        let (z0, z1, z2, z3) = (
+            col_mut(z0, 0),
+            col_mut(z1, 0),
+            col_mut(z2, 0),
+            col_mut(z3, 0),
+        );
+        let mut quads = cols.chunks_exact(4);
+        for q in quads.by_ref() {
+            let (v0, v1, v2, v3) = (col(vc, q[0]), col(vc, q[1]), col(vc, q[2]), col(vc, q[3]));
+            let hh = |l: usize| [h[(q[0], l)], h[(q[1], l)], h[(q[2], l)], h[(q[3], l)]];
+            let (h0, h1, h2, h3) = (hh(0), hh(1), hh(2), hh(3));
+            let rn = v0.len();
+            let (z0, z1, z2, z3) = (&mut z0[..rn], &mut z1[..rn], &mut z2[..rn], &mut z3[..rn]);
+            let (v1, v2, v3) = (&v1[..rn], &v2[..rn], &v3[..rn]);
+            for i in 0..rn {
+                let (a, b, c, d) = (v0[i], v1[i], v2[i], v3[i]);
+                z0[i] -= (a * h0[0] + b * h0[1]) + (c * h0[2] + d * h0[3]);
+                z1[i] -= (a * h1[0] + b * h1[1]) + (c * h1[2] + d * h1[3]);
+                z2[i] -= (a * h2[0] + b * h2[1]) + (c * h2[2] + d * h2[3]);
+                z3[i] -= (a * h3[0] + b * h3[1]) + (c * h3[2] + d * h3[3]);
+            }
+        }
+        for &j in quads.remainder() {
+            let v0 = col(vc, j);
+            let hj = [h[(j, 0)], h[(j, 1)], h[(j, 2)], h[(j, 3)]];
+            for (i, &a) in v0.iter().enumerate() {
+                z0[i] -= a * hj[0];
+                z1[i] -= a * hj[1];
+                z2[i] -= a * hj[2];
+                z3[i] -= a * hj[3];
+            }
+        }
+        return;
+    }
     let mut quads = cols.chunks_exact(4);
     for q in quads.by_ref() {
         let (v0, v1, v2, v3) = (col(vc, q[0]), col(vc, q[1]), col(vc, q[2]), col(vc, q[3]));
@@ -203,22 +243,30 @@ fn sub_mul_all(z: MatMut<'_, f64>, v: MatRef<'_, f64>, h: MatRef<'_, f64>) {
     sub_mul(z, v, &cols, h);
 }
 
-/// `V[:, 0..l] ← V[:, 0..m] Y` in place (Y is m × l, l ≤ m), one row chunk at a time.
+/// `V[:, 0..l] ← V[:, 0..m] Y` in place (Y is m × l, l ≤ m), in row chunks of
+/// [`ROTATE_CHUNK`] rows with one reused temporary per worker.
 fn rotate_in_place(v: MatMut<'_, f64>, y: MatRef<'_, f64>) {
     let (m, l) = (y.nrows(), y.ncols());
-    v.par_row_chunks_mut(ROW_CHUNK).for_each(|vc| {
-        let mut tmp = Mat::<f64>::zeros(vc.nrows(), l);
-        matmul(
-            tmp.as_mut(),
-            Accum::Replace,
-            vc.rb().subcols(0, m),
-            y,
-            1.0,
-            Par::Seq,
-        );
-        vc.subcols_mut(0, l).copy_from(&tmp);
-    });
+    v.par_row_chunks_mut(ROTATE_CHUNK).for_each_init(
+        || Mat::<f64>::zeros(ROTATE_CHUNK, l),
+        |tmp, vc| {
+            let rn = vc.nrows();
+            let mut t = tmp.as_mut().subrows_mut(0, rn);
+            matmul(
+                t.rb_mut(),
+                Accum::Replace,
+                vc.rb().subcols(0, m),
+                y,
+                1.0,
+                Par::Seq,
+            );
+            vc.subcols_mut(0, l).copy_from(t.rb());
+        },
+    );
 }
+
+/// Rows per chunk of the restart rotation: the temporary stays in L2.
+const ROTATE_CHUNK: usize = 512;
 
 /// Deterministic pseudo-random numbers in [-1, 1) (splitmix64).
 struct Rng(u64);
@@ -263,10 +311,88 @@ fn col_mut(m: MatMut<'_, f64>, j: usize) -> &mut [f64] {
         .as_slice_mut()
 }
 
-/// Orthonormalizes block `z` (n × b) against `basis` (already done once by the caller for
-/// the bulk; here the block is QR-factored with Gram–Schmidt twice inside the block).
-/// Returns R (b × b, upper triangular; a zero column marks a replaced, breakdown column).
+/// QR of block `z` (n × b), already orthogonalized against `basis` by the caller: `Z = Q R`,
+/// Q written over Z. Returns R (b × b, upper triangular; a zero column marks a replaced,
+/// breakdown column).
+///
+/// Cholesky QR twice (two b × b Gram products and two small triangular rotations, all
+/// vectorized) when the block is well conditioned — its Gram matrix's Cholesky diagonal
+/// spans less than [`CHOLQR_RANGE`] —, else Gram–Schmidt twice column by column, which
+/// also handles breakdown.
 fn block_qr(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>, rng: &mut Rng) -> Mat<f64> {
+    if let Some(r1) = cholesky_r(z.rb()) {
+        apply_r_inv(z.rb_mut(), r1.as_ref());
+        if let Some(r2) = cholesky_r(z.rb()) {
+            apply_r_inv(z.rb_mut(), r2.as_ref());
+            let mut r = Mat::<f64>::zeros(r1.nrows(), r1.ncols());
+            matmul(
+                r.as_mut(),
+                Accum::Replace,
+                r2.as_ref(),
+                r1.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            return r;
+        }
+        // Not reached for a block that passed the first test; recover anyway.
+        let r2 = block_qr_gs(basis, z.rb_mut(), rng);
+        let mut r = Mat::<f64>::zeros(r1.nrows(), r1.ncols());
+        matmul(
+            r.as_mut(),
+            Accum::Replace,
+            r2.as_ref(),
+            r1.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        return r;
+    }
+    block_qr_gs(basis, z, rng)
+}
+
+/// Smallest over largest diagonal of the Cholesky factor of ZᵀZ (= the spread of Z's
+/// column scales after orthogonalization) below which Cholesky QR is not used: with
+/// cond(Z) ≲ 1e5 two passes give orthonormality to rounding.
+const CHOLQR_RANGE: f64 = 1e-5;
+
+/// Upper triangular R with ZᵀZ = RᵀR, or None when Z is too ill-conditioned.
+fn cholesky_r(z: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    let g = symmetric(gram(z, z));
+    let llt = g.as_ref().llt(Side::Lower).ok()?;
+    let l = llt.L();
+    let d: Vec<f64> = (0..l.nrows()).map(|i| l[(i, i)]).collect();
+    let (lo, hi) = d
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    if !(lo > CHOLQR_RANGE * hi && lo.is_finite() && hi.is_finite()) {
+        return None;
+    }
+    Some(l.transpose().to_owned())
+}
+
+/// `Z ← Z R⁻¹` for upper triangular R, in place: column j of the result mixes columns
+/// `..=j` only, so going from the last column down each is overwritten after its last use.
+fn apply_r_inv(mut z: MatMut<'_, f64>, r: MatRef<'_, f64>) {
+    let b = r.nrows();
+    let mut rinv = Mat::<f64>::identity(b, b);
+    faer::linalg::triangular_solve::solve_upper_triangular_in_place(r, rinv.as_mut(), Par::Seq);
+    for j in (0..b).rev() {
+        let (left, right) = z.rb_mut().split_at_col_mut(j);
+        let zj = col_mut(right, 0);
+        let d = rinv[(j, j)];
+        zj.iter_mut().for_each(|x| *x *= d);
+        for k in 0..j {
+            let a = rinv[(k, j)];
+            for (x, &y) in zj.iter_mut().zip(col(left.rb(), k)) {
+                *x += a * y;
+            }
+        }
+    }
+}
+
+/// Gram–Schmidt twice inside the block, column by column, with breakdown handling.
+fn block_qr_gs(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>, rng: &mut Rng) -> Mat<f64> {
     let b = z.ncols();
     let n = z.nrows();
     let mut r = Mat::<f64>::zeros(b, b);

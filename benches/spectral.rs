@@ -151,9 +151,10 @@ fn main() {
         let (lap, ep, st) = last.unwrap();
         let q = quality(&lap, &ep);
         eprintln!(
-            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s ({} checks) finish {:.3}s, {} full passes for {} blocks, factor nnz {}",
+            "  {name}: solve {:.3}s orth {:.3}s ritz {:.3}s ({} checks) finish {:.3}s, {} full passes for {} blocks (update columns {:.0}% of gram columns), factor nnz {}",
             st.solve_s, st.orthogonalization_s, st.ritz_s, st.ritz_checks, st.finish_s, st.full_passes,
-            st.operator_applications / st.block_size.max(1), st.factor_nnz
+            st.operator_applications / st.block_size.max(1),
+            100.0 * st.update_columns as f64 / st.gram_columns.max(1) as f64, st.factor_nnz
         );
         let rss = peak_rss_mib();
         let (ml, mf, mz, me) = (

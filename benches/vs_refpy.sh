@@ -11,14 +11,14 @@
 # mesh, vertices, scipy eigensolve s, heatseek eigensolve s (1 and 2 threads), ratios,
 # max relative eigenvalue difference (over λ ≥ 1e-6·λ_max), heatseek peak RSS.
 # "eigensolve" is factorization + Lanczos on both sides (Laplacian assembly excluded).
-# Times are medians of --repeat runs.
+# Times are medians of --repeat runs (default 5), the three sides' runs interleaved.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 SHARED=${HEATSEEK_SHARED_DATA:-$ROOT/../shared/data}
 REFPY=$(cd "$SHARED/../tools/refpy" && pwd)
 VENV=$ROOT/.venv-refpy
 OUT=$ROOT/benches/out/vs_refpy
-REPEAT=3
+REPEAT=5
 MESHES="cat-reference horse-reference horse-sub1 horse-sub2"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -42,27 +42,35 @@ bench() { "$BENCH_BIN" "$@"; }
 bench --write-meshes "$OUT/meshes" $(for m in $MESHES; do printf -- '--only %s ' "$m"; done) >/dev/null
 for m in $MESHES; do
   echo "== $m" >&2
-  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 \
-    "$VENV/bin/python" "$REFPY/sihks_ref.py" "$OUT/meshes/$m.obj" --out "$OUT/$m.refpy.json" \
-    --backends igl-bary --repeat "$REPEAT" --tau-min -19 --tau-max 5 >&2
-  RAYON_NUM_THREADS=1 bench --only "$m" --repeat "$REPEAT" --json "$OUT/$m.hs1.json" >&2
-  RAYON_NUM_THREADS=2 bench --only "$m" --repeat "$REPEAT" --json "$OUT/$m.hs2.json" >&2
+  # Repeats interleaved (scipy, heatseek 1 thread, heatseek 2 threads, then again) so that
+  # a burst of load on this shared machine hits both sides alike; medians are reported.
+  for r in $(seq 1 "$REPEAT"); do
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 \
+      "$VENV/bin/python" "$REFPY/sihks_ref.py" "$OUT/meshes/$m.obj" --out "$OUT/$m.refpy.$r.json" \
+      --backends igl-bary --repeat 1 --tau-min -19 --tau-max 5 >&2
+    RAYON_NUM_THREADS=1 bench --only "$m" --repeat 1 --json "$OUT/$m.hs1.$r.json" >&2
+    RAYON_NUM_THREADS=2 bench --only "$m" --repeat 1 --json "$OUT/$m.hs2.$r.json" >&2
+  done
 done
-python3 - "$OUT" $MESHES <<'EOF'
-import json, sys
-out, meshes = sys.argv[1], sys.argv[2:]
+python3 - "$OUT" "$REPEAT" $MESHES <<'EOF'
+import json, statistics, sys
+out, repeat, meshes = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 hdr = ("mesh", "vertices", "scipy s", "heatseek 1t s", "ratio 1t", "heatseek 2t s", "ratio 2t",
        "max rel dλ", "RSS MiB")
 print("| " + " | ".join(hdr) + " |")
 print("|" + "---|" * len(hdr))
 for m in meshes:
-    r = json.load(open(f"{out}/{m}.refpy.json"))["backends"]["igl-bary"]
-    h1 = json.load(open(f"{out}/{m}.hs1.json"))[0]
-    h2 = json.load(open(f"{out}/{m}.hs2.json"))[0]
-    ref, ours = r["eigenvalues"], h1["eigenvalues"]
+    reps = range(1, repeat + 1)
+    refs = [json.load(open(f"{out}/{m}.refpy.{r}.json"))["backends"]["igl-bary"] for r in reps]
+    h1s = [json.load(open(f"{out}/{m}.hs1.{r}.json"))[0] for r in reps]
+    h2s = [json.load(open(f"{out}/{m}.hs2.{r}.json"))[0] for r in reps]
+    ref, ours = refs[0]["eigenvalues"], h1s[0]["eigenvalues"]
     floor = 1e-6 * max(ref)
     d = max(abs(a - b) / b for a, b in zip(ours, ref) if b >= floor)
-    s = r["timings_s"]["eigensolve"]
-    print(f"| {m} | {h1['vertices']} | {s:.3f} | {h1['eigensolve_s']:.3f} | {s / h1['eigensolve_s']:.1f}x "
-          f"| {h2['eigensolve_s']:.3f} | {s / h2['eigensolve_s']:.1f}x | {d:.1e} | {h1['peak_rss_mib']:.0f} |")
+    s = statistics.median(x["timings_s"]["eigensolve"] for x in refs)
+    t1 = statistics.median(x["eigensolve_s"] for x in h1s)
+    t2 = statistics.median(x["eigensolve_s"] for x in h2s)
+    rss = max(x["peak_rss_mib"] for x in h1s)
+    print(f"| {m} | {h1s[0]['vertices']} | {s:.3f} | {t1:.3f} | {s / t1:.1f}x "
+          f"| {t2:.3f} | {s / t2:.1f}x | {d:.1e} | {rss:.0f} |")
 EOF

@@ -18,7 +18,8 @@ pub struct EigOptions {
     /// Convergence tolerance: a Ritz pair (θ, y) of `(C − σI)^-1` is accepted when its
     /// residual norm `‖(C − σI)^-1 ψ − θ ψ‖ ≤ tol · θ`. This bounds the backward error of
     /// the eigenpair of C by about `tol · ‖C − σI‖ / λ`-relative terms; 1e-12 gives
-    /// residuals near 1e-13 on the shared meshes. Default 1e-12.
+    /// residuals (the measure, [`Quality::residual`]) of 6e-12–2e-11 on the shared
+    /// meshes, against a limit of 1e-10 (3e-11 gave 5e-10 on the horse). Default 1e-12.
     pub tol: f64,
     /// Restarts before giving up with [`SpectralError::NoConvergence`]. Default 300.
     pub max_restarts: usize,
@@ -94,6 +95,10 @@ pub struct EigStats {
     pub finish_s: f64,
     /// Full Gram–Schmidt passes over the basis (one per block when the local pass suffices).
     pub full_passes: usize,
+    /// Basis columns read by the first full Gram product of each block, summed.
+    pub gram_columns: usize,
+    /// Basis columns the full passes' updates used (those with a component above DROP).
+    pub update_columns: usize,
     /// Thick restarts done.
     pub restarts: usize,
     /// Ritz pairs locked (converged at a restart, then kept out of T).

@@ -135,7 +135,7 @@ fn gram(v: MatRef<'_, f64>, z: MatRef<'_, f64>) -> Mat<f64> {
 /// Here each row chunk of Z stays in L1 while V streams through once; every entry of Z
 /// sees the same operations in the same order whatever the chunking or thread count.
 fn sub_mul(z: MatMut<'_, f64>, v: MatRef<'_, f64>, cols: &[usize], h: MatRef<'_, f64>) {
-    const RC: usize = 256;
+    const RC: usize = 4096;
     debug_assert_eq!(h.nrows(), v.ncols());
     z.par_row_chunks_mut(RC).enumerate().for_each(|(ci, zc)| {
         let vc = v.subrows(ci * RC, zc.nrows());
@@ -463,6 +463,7 @@ fn orthogonalize(
     basis: MatRef<'_, f64>,
     local: usize,
     mut z: MatMut<'_, f64>,
+    updated: &mut usize,
 ) -> (Mat<f64>, usize) {
     let nb = basis.ncols();
     let mut h = Mat::<f64>::zeros(nb, z.ncols());
@@ -497,6 +498,7 @@ fn orthogonalize(
             break;
         }
         sub_mul(z.rb_mut(), basis, &cols, h1.as_ref());
+        *updated += cols.len();
         h += &h1;
         let lost = (0..z.ncols()).any(|j| {
             let after = col_dot(col(z.rb(), j), col(z.rb(), j)).sqrt();
@@ -612,7 +614,13 @@ pub(crate) fn solve(
             // Local pass against the columns the recurrence couples the last block to (its
             // predecessor block; after a restart, everything), then full passes.
             let lo = if p - b == kept { 0 } else { off + p - 2 * b };
-            let (h, passes) = orthogonalize(v.as_ref().subcols(0, off + p), lo, z.as_mut());
+            let (h, passes) = orthogonalize(
+                v.as_ref().subcols(0, off + p),
+                lo,
+                z.as_mut(),
+                &mut stats.update_columns,
+            );
+            stats.gram_columns += off + p;
             stats.full_passes += passes;
             for jj in 0..b {
                 let colj = p - b + jj;

@@ -14,7 +14,7 @@
 //! not depend on how columns are grouped or on the number of threads.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::reborrow::ReborrowMut;
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
 };
@@ -45,6 +45,8 @@ pub(crate) struct CholeskyFactor {
     /// `perm[i]` = the original index of permuted row i.
     perm: Vec<usize>,
     supernodes: Vec<Supernode>,
+    /// Most rows below any supernode's diagonal block.
+    max_rows: usize,
     pattern: Vec<u32>,
     diag: Vec<f64>,
     off: Vec<f64>,
@@ -123,10 +125,12 @@ impl CholeskyFactor {
                 off.extend((0..width).map(|j| v[j * nrows + width + r]));
             }
         }
+        let max_rows = supernodes.iter().map(|s| s.rows).max().unwrap_or(0);
         Ok(Self {
             n,
             perm,
             supernodes,
+            max_rows,
             pattern,
             diag,
             off,
@@ -138,8 +142,15 @@ impl CholeskyFactor {
         self.diag.len() + self.off.len()
     }
 
-    /// `X ← M^-1 X`. Columns are solved in lane groups of 8, 4, 2 or 1, split into two
-    /// halves on two or more threads; each column's arithmetic is the same either way.
+    /// The factor's row order: row i of L is row `perm()[i]` of M.
+    pub(crate) fn perm(&self) -> &[usize] {
+        &self.perm
+    }
+
+    /// `X ← (P M Pᵀ)^-1 X`: X's rows are in the factor's order ([`Self::perm`]), so that a
+    /// caller working in that order (the Lanczos basis) pays no permutation per solve.
+    /// Columns are solved in lane groups of 8, 4, 2 or 1, split into two halves on two or
+    /// more threads; each column's arithmetic is the same either way.
     pub(crate) fn solve_in_place(&self, mut x: MatMut<'_, f64>) {
         let b = x.ncols();
         if b == 0 {
@@ -191,7 +202,7 @@ impl CholeskyFactor {
         }
     }
 
-    /// Packs B columns (permuted, interleaved), solves, unpacks.
+    /// Packs B columns (interleaved), solves, unpacks.
     fn solve_lanes<const B: usize>(&self, mut x: MatMut<'_, f64>) {
         debug_assert_eq!(x.ncols(), B);
         // One buffer per thread, reused: an n·B allocation per solve is above malloc's mmap
@@ -208,10 +219,15 @@ impl CholeskyFactor {
     }
 
     fn solve_packed<const B: usize>(&self, buf: &mut [[f64; B]], mut x: MatMut<'_, f64>) {
-        for (i, row) in buf.iter_mut().enumerate() {
-            let src = self.perm[i];
-            for (l, v) in row.iter_mut().enumerate() {
-                *v = x[(src, l)];
+        for l in 0..B {
+            let xl = x
+                .rb()
+                .col(l)
+                .try_as_col_major()
+                .expect("contiguous column")
+                .as_slice();
+            for (row, &v) in buf.iter_mut().zip(xl) {
+                row[l] = v;
             }
         }
         #[cfg(target_arch = "x86_64")]
@@ -228,10 +244,15 @@ impl CholeskyFactor {
         }
         #[cfg(not(target_arch = "x86_64"))]
         self.kernel::<B>(buf);
-        for (i, row) in buf.iter().enumerate() {
-            let dst = self.perm[i];
-            for (l, v) in row.iter().enumerate() {
-                x[(dst, l)] = *v;
+        for l in 0..B {
+            let xl = x
+                .rb_mut()
+                .col_mut(l)
+                .try_as_col_major_mut()
+                .expect("contiguous column")
+                .as_slice_mut();
+            for (row, v) in buf.iter().zip(xl.iter_mut()) {
+                *v = row[l];
             }
         }
     }
@@ -251,7 +272,13 @@ impl CholeskyFactor {
     /// `x ← L^-T L^-1 x` on permuted, interleaved right-hand sides.
     #[inline(always)]
     fn kernel<const B: usize>(&self, x: &mut [[f64; B]]) {
-        // Forward: L y = x.
+        self.forward::<B>(x);
+        self.backward::<B>(x);
+    }
+
+    /// `x ← L^-1 x`.
+    #[inline(always)]
+    fn forward<const B: usize>(&self, x: &mut [[f64; B]]) {
         for s in &self.supernodes {
             let (top, below) = x.split_at_mut(s.start + s.width);
             let top = &mut top[s.start..];
@@ -313,18 +340,47 @@ impl CholeskyFactor {
                 r += 1;
             }
         }
-        // Backward: Lᵀ x = y.
+    }
+
+    /// `x ← L^-T x`.
+    #[inline(always)]
+    fn backward<const B: usize>(&self, x: &mut [[f64; B]]) {
+        let mut gathered = vec![[0.0f64; B]; self.max_rows];
         for s in self.supernodes.iter().rev() {
             let (top, below) = x.split_at_mut(s.start + s.width);
             let top = &mut top[s.start..];
             let pat = &self.pattern[s.pat..s.pat + s.rows];
             let off = &self.off[s.off..s.off + s.rows * s.width];
-            for (r, &p) in pat.iter().enumerate() {
-                let row = &off[r * s.width..(r + 1) * s.width];
-                let g = below[p as usize - s.start - s.width];
-                for (&lij, tj) in row.iter().zip(top.iter_mut()) {
-                    sub_scaled(tj, lij, &g);
+            // Gather the rows below once, then four columns at a time with their sums in
+            // registers across all rows: each entry of top sees the same subtractions in
+            // the same (row) order as a row-by-row sweep, without a store and reload per row.
+            let w = s.width;
+            let base = s.start + s.width;
+            let g = &mut gathered[..s.rows];
+            for (gr, &p) in g.iter_mut().zip(pat) {
+                *gr = below[p as usize - base];
+            }
+            let g: &[[f64; B]] = g;
+            let mut j = 0;
+            while j + 4 <= w {
+                let mut acc = [top[j], top[j + 1], top[j + 2], top[j + 3]];
+                for (r, gr) in g.iter().enumerate() {
+                    let l = &off[r * w + j..r * w + j + 4];
+                    sub_scaled(&mut acc[0], l[0], gr);
+                    sub_scaled(&mut acc[1], l[1], gr);
+                    sub_scaled(&mut acc[2], l[2], gr);
+                    sub_scaled(&mut acc[3], l[3], gr);
                 }
+                top[j..j + 4].copy_from_slice(&acc);
+                j += 4;
+            }
+            while j < w {
+                let mut acc = top[j];
+                for (r, gr) in g.iter().enumerate() {
+                    sub_scaled(&mut acc, off[r * w + j], gr);
+                }
+                top[j] = acc;
+                j += 1;
             }
             let diag = &self.diag[s.diag..];
             for j in (0..s.width).rev() {
@@ -409,20 +465,41 @@ mod tests {
         );
         let b = 15; // 8 + 4 + 2 + 1 lane groups
         let x0 = Mat::<f64>::from_fn(n, b, |i, j| ((i * 31 + j * 17) % 23) as f64 - 11.0);
-        let mut x = x0.clone();
-        f.solve_in_place(x.as_mut());
+        // Solve in the factor's order, then bring the result back.
+        let perm = f.perm().to_vec();
+        let xp0 = Mat::<f64>::from_fn(n, b, |i, j| x0[(perm[i], j)]);
+        let mut xp = xp0.clone();
+        f.solve_in_place(xp.as_mut());
+        let mut x = Mat::<f64>::zeros(n, b);
+        for i in 0..n {
+            for j in 0..b {
+                x[(perm[i], j)] = xp[(i, j)];
+            }
+        }
         let back = apply(n, &cp, &ri, &v, &x);
         let err = (&back - &x0).norm_max() / x0.norm_max();
         assert!(err < 1e-13, "relative residual {err}");
         // One column alone gives the same bits as the same column inside the block.
         for c in [0, 7, 8, 14] {
-            let mut one = x0.subcols(c, 1).to_owned();
+            let mut one = xp0.subcols(c, 1).to_owned();
             f.solve_in_place(one.as_mut());
             for i in 0..n {
-                assert_eq!(one[(i, 0)].to_bits(), x[(i, c)].to_bits());
+                assert_eq!(one[(i, 0)].to_bits(), xp[(i, c)].to_bits());
             }
         }
     }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f")]
+unsafe fn forward_only(f: &CholeskyFactor, x: &mut [[f64; 4]]) {
+    f.forward::<4>(x)
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f")]
+unsafe fn backward_only(f: &CholeskyFactor, x: &mut [[f64; 4]]) {
+    f.backward::<4>(x)
 }
 
 #[cfg(test)]
@@ -432,7 +509,10 @@ mod speed {
     #[test]
     #[ignore]
     fn lanes_speed() {
-        let nx = 190;
+        let nx: usize = std::env::var("HS_NX")
+            .ok()
+            .and_then(|x| x.parse().ok())
+            .unwrap_or(190);
         let n = nx * nx;
         let (mut cp, mut ri, mut v) = (vec![0], vec![], vec![]);
         for j in 0..n {
@@ -456,6 +536,23 @@ mod speed {
                 let t = std::time::Instant::now();
                 f.solve_group(b, x.as_mut());
                 best = best.min(t.elapsed().as_secs_f64());
+            }
+            if b == 4 {
+                let mut buf = vec![[1.0f64; 4]; n];
+                let (mut tf, mut tb) = (f64::MAX, f64::MAX);
+                for _ in 0..15 {
+                    let t = std::time::Instant::now();
+                    unsafe { forward_only(&f, &mut buf) };
+                    tf = tf.min(t.elapsed().as_secs_f64());
+                    let t = std::time::Instant::now();
+                    unsafe { backward_only(&f, &mut buf) };
+                    tb = tb.min(t.elapsed().as_secs_f64());
+                }
+                eprintln!(
+                    "b 4: forward {:.3} ms, backward {:.3} ms",
+                    tf * 1e3,
+                    tb * 1e3
+                );
             }
             eprintln!(
                 "b {b}: {:.3} ms per solve, {:.3} ms per rhs, {:.2} ns per entry-rhs",

@@ -93,7 +93,7 @@ impl ShiftInvert {
         Ok(Self { factor })
     }
 
-    /// `X ← (C − σI)^-1 X`.
+    /// `X ← (C − σI)^-1 X`, X's rows in the factor's order.
     fn solve_in_place(&self, x: MatMut<'_, f64>) {
         self.factor.solve_in_place(x);
     }
@@ -570,7 +570,15 @@ pub(crate) fn solve(
     let mut rng = Rng(opts.seed);
     // V = [null | Krylov basis (m) | pending block (b)].
     let mut v = Mat::<f64>::zeros(n, c + m + b);
-    v.subcols_mut(0, c).copy_from(null);
+    // The basis lives in the factor's row order (no permutation per solve); Ritz vectors
+    // are put back in mesh order once, in finish.
+    let perm = op.factor.perm();
+    for j in 0..c {
+        let src = col(null.as_ref(), j);
+        for (x, &pi) in col_mut(v.as_mut(), j).iter_mut().zip(perm) {
+            *x = src[pi];
+        }
+    }
     let mut t = Mat::<f64>::zeros(m, m);
     // Start block: random, orthogonal to the null space.
     {
@@ -660,7 +668,7 @@ pub(crate) fn solve(
                         y: ritz.y.as_ref().subcols(p - wa, wa),
                         theta: &ritz.theta[p - wa..],
                     };
-                    let out = finish(lap, sqrt_a, null.as_ref(), sigma, ritz_vectors);
+                    let out = finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors);
                     stats.finish_s = ts.elapsed().as_secs_f64();
                     return out;
                 }
@@ -706,7 +714,7 @@ pub(crate) fn solve(
                         y: none.as_ref(),
                         theta: &[],
                     };
-                    let out = finish(lap, sqrt_a, null.as_ref(), sigma, ritz_vectors);
+                    let out = finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors);
                     stats.finish_s = ts.elapsed().as_secs_f64();
                     return out;
                 }
@@ -870,6 +878,7 @@ fn finish(
     lap: &Laplacian,
     sqrt_a: &[f64],
     null: MatRef<'_, f64>,
+    perm: &[usize],
     sigma: f64,
     ritz: Ritz<'_>,
 ) -> Result<(Vec<f64>, Mat<f64>), SpectralError> {
@@ -897,7 +906,14 @@ fn finish(
         } else {
             active.col(src - q)
         };
-        psi.as_mut().col_mut(k).copy_from(from);
+        let from = from
+            .try_as_col_major()
+            .expect("contiguous column")
+            .as_slice();
+        let dst = col_mut(psi.as_mut(), k);
+        for (&x, &pi) in from.iter().zip(perm) {
+            dst[pi] = x;
+        }
     }
     drop(active);
     // What the dropped updates left along the null space goes (it is not in the Krylov

@@ -1096,6 +1096,53 @@ mod tests {
     use super::*;
     use crate::{eigs, laplacian, EigOptions, MassKind};
 
+    /// A rank-deficient block (breakdown: one column is a combination of the others) goes
+    /// to the Gram–Schmidt path: Q orthonormal and orthogonal to the basis, Z = Q R on the
+    /// independent columns, and a zero R column for the replaced one.
+    #[test]
+    fn block_qr_handles_a_dependent_column() {
+        let n = 500;
+        let mut rng = Rng(7);
+        let mut basis = Mat::<f64>::from_fn(n, 3, |_, _| rng.next());
+        let h = gram(basis.as_ref(), basis.as_ref());
+        let l = h.as_ref().llt(Side::Lower).unwrap().L().to_owned();
+        apply_r_inv(basis.as_mut(), l.transpose());
+        let mut z = Mat::<f64>::from_fn(n, 4, |_, _| rng.next());
+        let hz = gram(basis.as_ref(), z.as_ref());
+        sub_mul_all(z.as_mut(), basis.as_ref(), hz.as_ref());
+        for i in 0..n {
+            z[(i, 2)] = 2.0 * z[(i, 0)] - z[(i, 1)];
+        }
+        let z0 = z.clone();
+        assert!(
+            cholesky_r(z.as_ref()).is_none(),
+            "Cholesky QR must refuse this block"
+        );
+        let r = block_qr(basis.as_ref(), z.as_mut(), &mut rng);
+        assert_eq!(r[(2, 2)], 0.0, "the dependent column is marked");
+        let q = z.as_ref();
+        let g = gram(q, q);
+        let gb = gram(basis.as_ref(), q);
+        for i in 0..4 {
+            for j in 0..4 {
+                let e = g[(i, j)] - if i == j { 1.0 } else { 0.0 };
+                assert!(e.abs() < 1e-13, "QᵀQ − I = {e}");
+            }
+            for j in 0..3 {
+                assert!(gb[(j, i)].abs() < 1e-13, "basisᵀQ = {}", gb[(j, i)]);
+            }
+        }
+        let qr = q * &r;
+        for j in [0, 1, 3] {
+            for i in 0..n {
+                assert!(
+                    (qr[(i, j)] - z0[(i, j)]).abs() < 1e-12,
+                    "Z ≠ QR in column {j}"
+                );
+            }
+        }
+    }
+
     /// The fallback for a Ritz basis that is not orthonormal: mixing the exact eigenvectors
     /// by a non-orthogonal transform must come back orthonormal with the same eigenvalues.
     #[test]

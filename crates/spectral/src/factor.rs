@@ -211,39 +211,32 @@ impl CholeskyFactor {
             static BUF: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
         }
         BUF.with_borrow_mut(|flat| {
-            flat.clear();
-            flat.resize(self.n * B, 0.0);
-            let (buf, _) = flat.as_chunks_mut::<B>();
+            if flat.len() < self.n * B {
+                flat.resize(self.n * B, 0.0);
+            }
+            let (buf, _) = flat[..self.n * B].as_chunks_mut::<B>();
             self.solve_packed(buf, x.rb_mut());
         });
     }
 
     fn solve_packed<const B: usize>(&self, buf: &mut [[f64; B]], mut x: MatMut<'_, f64>) {
-        for l in 0..B {
-            let xl = x
-                .rb()
-                .col(l)
-                .try_as_col_major()
-                .expect("contiguous column")
-                .as_slice();
-            for (row, &v) in buf.iter_mut().zip(xl) {
-                row[l] = v;
-            }
-        }
-        #[cfg(target_arch = "x86_64")]
+        // Every entry of buf is written here: the reused buffer needs no clearing.
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has the feature.
-                unsafe { self.kernel_avx512::<B>(buf) };
-            } else if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has the feature.
-                unsafe { self.kernel_avx2::<B>(buf) };
-            } else {
-                self.kernel::<B>(buf);
+            let x = x.rb();
+            let cols: [&[f64]; B] = std::array::from_fn(|l| {
+                let c = x.col(l).try_as_col_major().expect("contiguous column");
+                &c.as_slice()[..self.n]
+            });
+            for (i, row) in buf.iter_mut().enumerate() {
+                for l in 0..B {
+                    row[l] = cols[l][i];
+                }
             }
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        self.kernel::<B>(buf);
+        crate::simd::dispatch(
+            #[inline(always)]
+            || self.kernel::<B>(buf),
+        );
         for l in 0..B {
             let xl = x
                 .rb_mut()
@@ -255,18 +248,6 @@ impl CholeskyFactor {
                 *v = row[l];
             }
         }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn kernel_avx512<const B: usize>(&self, x: &mut [[f64; B]]) {
-        self.kernel::<B>(x)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn kernel_avx2<const B: usize>(&self, x: &mut [[f64; B]]) {
-        self.kernel::<B>(x)
     }
 
     /// `x ← L^-T L^-1 x` on permuted, interleaved right-hand sides.

@@ -139,40 +139,11 @@ fn sub_mul(z: MatMut<'_, f64>, v: MatRef<'_, f64>, cols: &[usize], h: MatRef<'_,
     debug_assert_eq!(h.nrows(), v.ncols());
     z.par_row_chunks_mut(RC).enumerate().for_each(|(ci, zc)| {
         let vc = v.subrows(ci * RC, zc.nrows());
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has the feature.
-                return unsafe { sub_mul_avx512(zc, vc, cols, h) };
-            } else if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has the feature.
-                return unsafe { sub_mul_avx2(zc, vc, cols, h) };
-            }
-        }
-        sub_mul_chunk(zc, vc, cols, h)
+        crate::simd::dispatch(
+            #[inline(always)]
+            || sub_mul_chunk(zc, vc, cols, h),
+        )
     });
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn sub_mul_avx512(
-    zc: MatMut<'_, f64>,
-    vc: MatRef<'_, f64>,
-    cols: &[usize],
-    h: MatRef<'_, f64>,
-) {
-    sub_mul_chunk(zc, vc, cols, h)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn sub_mul_avx2(
-    zc: MatMut<'_, f64>,
-    vc: MatRef<'_, f64>,
-    cols: &[usize],
-    h: MatRef<'_, f64>,
-) {
-    sub_mul_chunk(zc, vc, cols, h)
 }
 
 #[inline(always)]
@@ -322,35 +293,28 @@ fn col_mut(m: MatMut<'_, f64>, j: usize) -> &mut [f64] {
 /// spans less than [`CHOLQR_RANGE`] —, else Gram–Schmidt twice column by column, which
 /// also handles breakdown.
 fn block_qr(basis: MatRef<'_, f64>, mut z: MatMut<'_, f64>, rng: &mut Rng) -> Mat<f64> {
-    if let Some(r1) = cholesky_r(z.rb()) {
-        apply_r_inv(z.rb_mut(), r1.as_ref());
-        if let Some(r2) = cholesky_r(z.rb()) {
+    let Some(r1) = cholesky_r(z.rb()) else {
+        return block_qr_gs(basis, z, rng);
+    };
+    apply_r_inv(z.rb_mut(), r1.as_ref());
+    let r2 = match cholesky_r(z.rb()) {
+        Some(r2) => {
             apply_r_inv(z.rb_mut(), r2.as_ref());
-            let mut r = Mat::<f64>::zeros(r1.nrows(), r1.ncols());
-            matmul(
-                r.as_mut(),
-                Accum::Replace,
-                r2.as_ref(),
-                r1.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            return r;
+            r2
         }
         // Not reached for a block that passed the first test; recover anyway.
-        let r2 = block_qr_gs(basis, z.rb_mut(), rng);
-        let mut r = Mat::<f64>::zeros(r1.nrows(), r1.ncols());
-        matmul(
-            r.as_mut(),
-            Accum::Replace,
-            r2.as_ref(),
-            r1.as_ref(),
-            1.0,
-            Par::Seq,
-        );
-        return r;
-    }
-    block_qr_gs(basis, z, rng)
+        None => block_qr_gs(basis, z.rb_mut(), rng),
+    };
+    let mut r = Mat::<f64>::zeros(r1.nrows(), r1.ncols());
+    matmul(
+        r.as_mut(),
+        Accum::Replace,
+        r2.as_ref(),
+        r1.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    r
 }
 
 /// Smallest over largest diagonal of the Cholesky factor of ZᵀZ (= the spread of Z's

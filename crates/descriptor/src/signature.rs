@@ -276,9 +276,9 @@ struct Block {
     /// Taylor block: series terms (moments 0..=terms used); else live modes.
     rows: usize,
     taylor: bool,
-    /// Weights for h (rows × width) and for Σ Δλ e φ².
-    den: Mat<f64>,
-    num: Mat<f64>,
+    /// Weights, rows × width for h, then (analytic mode) rows × width for Σ Δλ e φ²: one
+    /// product gives both, as columns `2·c0..` of [`Work::sums`] (h, then the numerator).
+    rhs: Mat<f64>,
 }
 
 /// Precomputed per-component pieces of the SI-HKS products.
@@ -297,6 +297,8 @@ struct Kernel {
     /// k × (max terms + 1): μ_i^p (empty without Taylor columns).
     powers: Mat<f64>,
     blocks: Vec<Block>,
+    /// Block of each computed column.
+    block_of: Vec<usize>,
     /// Signal length L × 2B DFT weights (cos | −sin).
     w: Mat<f64>,
     /// Also compute the numerator (analytic mode).
@@ -353,6 +355,7 @@ impl Kernel {
         } else {
             n_tau
         };
+        let rhs_cols = if analytic { 2 } else { 1 };
         let mut blocks = Vec::new();
         let mut max_terms = 0;
         let mut c0 = 0;
@@ -363,15 +366,15 @@ impl Kernel {
             let block = if taylor {
                 let terms = taylor_terms(top * t[c0 + width - 1]);
                 max_terms = max_terms.max(terms);
-                let den = Mat::from_fn(terms + 1, width, |q, j| {
-                    if q < terms {
-                        coef(q, top * t[c0 + j])
-                    } else {
-                        0.0
-                    }
-                });
-                let num = Mat::from_fn(terms + 1, width, |q, j| {
-                    if q >= 1 {
+                let rhs = Mat::from_fn(terms + 1, rhs_cols * width, |q, jj| {
+                    let j = jj % width;
+                    if jj < width {
+                        if q < terms {
+                            coef(q, top * t[c0 + j])
+                        } else {
+                            0.0
+                        }
+                    } else if q >= 1 {
                         scale * coef(q - 1, top * t[c0 + j])
                     } else {
                         0.0
@@ -382,8 +385,7 @@ impl Kernel {
                     width,
                     rows: terms + 1,
                     taylor,
-                    den,
-                    num,
+                    rhs,
                 }
             } else {
                 let live = d
@@ -392,14 +394,19 @@ impl Kernel {
                     .count()
                     .max(1);
                 let den = Mat::from_fn(live, width, |i, j| (-d[i] * t[c0 + j]).exp());
-                let num = Mat::from_fn(live, width, |i, j| d[i] * den[(i, j)]);
+                let rhs = Mat::from_fn(live, rhs_cols * width, |i, jj| {
+                    if jj < width {
+                        den[(i, jj)]
+                    } else {
+                        d[i] * den[(i, jj - width)]
+                    }
+                });
                 Block {
                     c0,
                     width,
                     rows: live,
                     taylor,
-                    den,
-                    num,
+                    rhs,
                 }
             };
             blocks.push(block);
@@ -436,11 +443,17 @@ impl Kernel {
                     .sum()
             })
             .collect();
+        let block_of = blocks
+            .iter()
+            .enumerate()
+            .flat_map(|(i, b)| std::iter::repeat_n(i, b.width))
+            .collect();
         Self {
             t,
             lam_min,
             powers,
             blocks,
+            block_of,
             w,
             need_num: analytic,
             n_cols,
@@ -448,49 +461,82 @@ impl Kernel {
         }
     }
 
-    /// `(h, num)` for rows `r0..r1`: h = Σ e^{−Δλ t} φ² and num = Σ Δλ e^{−Δλ t} φ²
-    /// (Δλ = λ − λ_min), each b × N; `num` is empty unless the analytic mode needs it.
-    fn sums(&self, phi: MatRef<'_, f64>, r0: usize, r1: usize) -> (Mat<f64>, Mat<f64>) {
-        let b = r1 - r0;
-        let n = self.n_cols;
-        let pm = squared_rows(phi, r0, r1);
-        let mut den = Mat::<f64>::zeros(b, n);
-        let mut num = Mat::<f64>::zeros(b, if self.need_num { n } else { 0 });
-        let mut mom = Mat::<f64>::zeros(b, self.powers.ncols());
-        if self.powers.ncols() > 0 {
-            matmul(&mut mom, Accum::Replace, &pm, &self.powers, 1.0, Par::Seq);
+    /// Buffers for [`Kernel::sums`] and [`Kernel::signal`] on up to `rows` rows.
+    fn work(&self, k: usize, rows: usize) -> Work {
+        let sums_cols = self.blocks.iter().map(|b| b.rhs.ncols()).sum();
+        let len = if self.need_num {
+            self.n_cols
+        } else {
+            self.n_cols.saturating_sub(1)
+        };
+        Work {
+            pm: Mat::zeros(rows, k),
+            mom: Mat::zeros(rows, self.powers.ncols()),
+            sums: Mat::zeros(rows, sums_cols),
+            s: Mat::zeros(rows, len),
         }
-        for blk in &self.blocks {
-            let lhs = if blk.taylor {
-                mom.as_ref().subcols(0, blk.rows)
-            } else {
-                pm.as_ref().subcols(0, blk.rows)
-            };
+    }
+
+    /// Column of h(·, t_j) in [`Work::sums`] (the numerator, when computed, is `width`
+    /// columns further).
+    fn h_col(&self, blk: &Block) -> usize {
+        if self.need_num {
+            2 * blk.c0
+        } else {
+            blk.c0
+        }
+    }
+
+    /// Fills `work.sums` for rows `r0..r1` (its first b = r1 − r0 rows): per block, h = Σ
+    /// e^{−Δλ t} φ² and (analytic mode) num = Σ Δλ e^{−Δλ t} φ² (Δλ = λ − λ_min), one
+    /// product for both.
+    fn sums(&self, phi: MatRef<'_, f64>, r0: usize, r1: usize, work: &mut Work) {
+        let b = r1 - r0;
+        let k = phi.ncols();
+        for j in 0..k {
+            let src = &phi
+                .col(j)
+                .try_as_col_major()
+                .expect("column-major Φ")
+                .as_slice()[r0..r1];
+            for (o, &x) in work.pm.col_as_slice_mut(j)[..b].iter_mut().zip(src) {
+                *o = x * x;
+            }
+        }
+        let pm = work.pm.as_ref().subrows(0, b);
+        if self.powers.ncols() > 0 {
             matmul(
-                den.as_mut().submatrix_mut(0, blk.c0, b, blk.width),
+                work.mom.as_mut().subrows_mut(0, b),
                 Accum::Replace,
-                lhs,
-                &blk.den,
+                pm,
+                &self.powers,
                 1.0,
                 Par::Seq,
             );
-            if self.need_num {
-                matmul(
-                    num.as_mut().submatrix_mut(0, blk.c0, b, blk.width),
-                    Accum::Replace,
-                    lhs,
-                    &blk.num,
-                    1.0,
-                    Par::Seq,
-                );
-            }
         }
-        (den, num)
+        let mom = work.mom.as_ref().subrows(0, b);
+        for blk in &self.blocks {
+            let lhs = if blk.taylor {
+                mom.subcols(0, blk.rows)
+            } else {
+                pm.subcols(0, blk.rows)
+            };
+            matmul(
+                work.sums
+                    .as_mut()
+                    .submatrix_mut(0, self.h_col(blk), b, blk.rhs.ncols()),
+                Accum::Replace,
+                lhs,
+                &blk.rhs,
+                1.0,
+                Par::Seq,
+            );
+        }
     }
 
-    /// The signal whose |DFT| is SI-HKS, for rows `r0..r1` of the component: the analytic
-    /// log-derivative s (b × N) or refpy's diff(log h) (b × N−1). Also returns log h
-    /// (b × N) when `want_logh`.
+    /// The signal whose |DFT| is SI-HKS, for rows `r0..r1` of the component, into the
+    /// first b = r1 − r0 rows of `work.s`: the analytic log-derivative s (b × N) or refpy's
+    /// diff(log h) (b × N−1). Also returns log h (b × N) when `want_logh`.
     fn signal(
         &self,
         phi: MatRef<'_, f64>,
@@ -498,41 +544,66 @@ impl Kernel {
         r1: usize,
         p: &SiHksParams,
         want_logh: bool,
-    ) -> (Mat<f64>, Option<Mat<f64>>) {
+        work: &mut Work,
+    ) -> Option<Mat<f64>> {
         let b = r1 - r0;
         let n = self.n_cols;
-        let (h, num) = self.sums(phi, r0, r1);
+        self.sums(phi, r0, r1, work);
+        let Work { sums, s, .. } = work;
+        let h_of = |j: usize| {
+            let blk = &self.blocks[self.block_of[j]];
+            self.h_col(blk) + (j - blk.c0)
+        };
         let logh = |i: usize, j: usize| {
-            let x = h[(i, j)];
+            let x = sums[(i, h_of(j))];
             let x = if x > 0.0 { x } else { f64::MIN_POSITIVE };
             x.ln() - self.lam_min * self.t[j]
         };
         let ln_a = p.alpha.ln();
-        let s = match p.derivative {
+        match p.derivative {
             Derivative::Analytic => {
-                let mut s = Mat::<f64>::zeros(b, n);
-                for j in 0..n {
-                    let f = -ln_a * self.t[j];
-                    let (hc, nc) = (h.col_as_slice(j), num.col_as_slice(j));
-                    for (o, (&hv, &nv)) in s.col_as_slice_mut(j).iter_mut().zip(hc.iter().zip(nc)) {
-                        let v = f * (self.lam_min + nv / hv);
-                        *o = if v.is_finite() { v } else { 0.0 };
+                for blk in &self.blocks {
+                    let hc = self.h_col(blk);
+                    for jj in 0..blk.width {
+                        let j = blk.c0 + jj;
+                        let f = -ln_a * self.t[j];
+                        let (hv, nv) = (
+                            sums.col_as_slice(hc + jj),
+                            sums.col_as_slice(hc + blk.width + jj),
+                        );
+                        for (o, (&hv, &nv)) in
+                            s.col_as_slice_mut(j)[..b].iter_mut().zip(hv.iter().zip(nv))
+                        {
+                            let v = f * (self.lam_min + nv / hv);
+                            *o = if v.is_finite() { v } else { 0.0 };
+                        }
                     }
                 }
-                s
             }
-            Derivative::FiniteDifference => Mat::from_fn(b, n.saturating_sub(1), |i, j| {
-                let v = logh(i, j + 1) - logh(i, j);
-                if v.is_finite() {
-                    v
-                } else {
-                    0.0
+            Derivative::FiniteDifference => {
+                for j in 0..n.saturating_sub(1) {
+                    for i in 0..b {
+                        let v = logh(i, j + 1) - logh(i, j);
+                        s[(i, j)] = if v.is_finite() { v } else { 0.0 };
+                    }
                 }
-            }),
-        };
-        let lh = want_logh.then(|| Mat::from_fn(b, n, logh));
-        (s, lh)
+            }
+        }
+        want_logh.then(|| Mat::from_fn(b, n, logh))
     }
+}
+
+/// Per-row-block buffers of [`Kernel::signal`], allocated once per component and reused
+/// for every row block (only their first b rows are used on a short last block).
+struct Work {
+    /// b × k: P = Φ∘Φ.
+    pm: Mat<f64>,
+    /// b × (max terms + 1): the spectral moments.
+    mom: Mat<f64>,
+    /// b × (N or 2N): per column block, h then (analytic mode) the numerator.
+    sums: Mat<f64>,
+    /// b × signal length.
+    s: Mat<f64>,
 }
 
 /// SI-HKS of every vertex: per component, the log-derivative of its HKS along τ, then the
@@ -550,18 +621,28 @@ pub fn sihks(s: &ShapeSpectrum, params: &SiHksParams) -> Descriptors {
             continue;
         }
         let kernel = Kernel::new(c, params, params.first_bin, dim, true);
-        let w = kernel
-            .w
-            .as_ref()
-            .subrows(0, kernel.w.nrows().min(kernel.n_cols));
+        let len = kernel.w.nrows().min(kernel.n_cols);
+        let w = kernel.w.as_ref().subrows(0, len);
         let phi = phi(c);
         let nc = c.vertices.len();
+        let mut work = kernel.work(c.k(), ROW_BLOCK.min(nc));
+        let mut f = Mat::<f64>::zeros(ROW_BLOCK.min(nc), 2 * dim);
         for r0 in (0..nc).step_by(ROW_BLOCK) {
             let r1 = (r0 + ROW_BLOCK).min(nc);
-            let (sig, _) = kernel.signal(phi, r0, r1, params, false);
-            let mut f = Mat::from_fn(r1 - r0, 2 * dim, |_, b| kernel.tail_dft[b]);
-            matmul(&mut f, Accum::Add, &sig, w, 1.0, Par::Seq);
-            for i in 0..r1 - r0 {
+            let b = r1 - r0;
+            kernel.signal(phi, r0, r1, params, false, &mut work);
+            for (col, &x) in kernel.tail_dft.iter().enumerate() {
+                f.col_as_slice_mut(col)[..b].fill(x);
+            }
+            matmul(
+                f.as_mut().subrows_mut(0, b),
+                Accum::Add,
+                work.s.as_ref().submatrix(0, 0, b, len),
+                w,
+                1.0,
+                Par::Seq,
+            );
+            for i in 0..b {
                 let v = c.vertices[r0 + i] as usize;
                 for j in 0..dim {
                     let m = f[(i, j)].hypot(f[(i, dim + j)]);
@@ -627,8 +708,11 @@ pub fn hks_curves(
             }
             let row = c.vertices.binary_search(&v).unwrap_or(0);
             let kernel = Kernel::new(c, params, 0, n_bins, false);
-            let (sig, logh) = kernel.signal(phi(c), row, row + 1, params, true);
-            let logh = logh.expect("requested");
+            let mut work = kernel.work(c.k(), 1);
+            let logh = kernel
+                .signal(phi(c), row, row + 1, params, true, &mut work)
+                .expect("requested");
+            let sig = &work.s;
             let mut f = Mat::<f64>::zeros(1, 2 * n_bins);
             matmul(&mut f, Accum::Replace, &sig, &kernel.w, 1.0, Par::Seq);
             let len = sig.ncols();

@@ -29,6 +29,7 @@
 
 pub mod pictures;
 pub mod signature;
+mod simd;
 pub mod spectrum;
 pub mod window;
 

@@ -561,25 +561,24 @@ impl Kernel {
         };
         let ln_a = p.alpha.ln();
         match p.derivative {
-            Derivative::Analytic => {
-                for blk in &self.blocks {
-                    let hc = self.h_col(blk);
-                    for jj in 0..blk.width {
-                        let j = blk.c0 + jj;
-                        let f = -ln_a * self.t[j];
-                        let (hv, nv) = (
-                            sums.col_as_slice(hc + jj),
-                            sums.col_as_slice(hc + blk.width + jj),
-                        );
-                        for (o, (&hv, &nv)) in
-                            s.col_as_slice_mut(j)[..b].iter_mut().zip(hv.iter().zip(nv))
-                        {
-                            let v = f * (self.lam_min + nv / hv);
-                            *o = if v.is_finite() { v } else { 0.0 };
+            Derivative::Analytic => crate::simd::dispatch(
+                #[inline(always)]
+                || {
+                    for blk in &self.blocks {
+                        let hc = self.h_col(blk);
+                        for jj in 0..blk.width {
+                            let j = blk.c0 + jj;
+                            analytic_col(
+                                &mut s.col_as_slice_mut(j)[..b],
+                                &sums.col_as_slice(hc + jj)[..b],
+                                &sums.col_as_slice(hc + blk.width + jj)[..b],
+                                -ln_a * self.t[j],
+                                self.lam_min,
+                            );
                         }
                     }
-                }
-            }
+                },
+            ),
             Derivative::FiniteDifference => {
                 for j in 0..n.saturating_sub(1) {
                     for i in 0..b {
@@ -590,6 +589,17 @@ impl Kernel {
             }
         }
         want_logh.then(|| Mat::from_fn(b, n, logh))
+    }
+}
+
+/// One column of the analytic signal: s = f · (λ_min + num / h), non-finite → 0.
+#[inline(always)]
+fn analytic_col(s: &mut [f64], h: &[f64], num: &[f64], f: f64, lam_min: f64) {
+    let n = s.len();
+    let (h, num) = (&h[..n], &num[..n]);
+    for i in 0..n {
+        let v = f * (lam_min + num[i] / h[i]);
+        s[i] = if v.is_finite() { v } else { 0.0 };
     }
 }
 

@@ -1,0 +1,36 @@
+//! Runtime choice of the widest vector instructions for the elementwise SI-HKS loops.
+//!
+//! The crate is compiled for baseline x86-64 (SSE2); a kernel run through [`dispatch`] is
+//! compiled again inside functions that enable AVX-512 or AVX2 and the best one the CPU has
+//! is called. Kernels use plain multiplies, adds and divides (no fused multiply-add), so
+//! every variant gives the same bits. (The same helper as `heatseek_spectral`'s.)
+
+/// Runs `kernel` compiled for the best instruction set available. `kernel` should be a
+/// closure marked `#[inline(always)]` calling `#[inline(always)]` code, so that it is
+/// compiled inside the feature-enabled wrapper.
+#[inline(always)]
+pub(crate) fn dispatch<R>(kernel: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the feature.
+            return unsafe { avx512(kernel) };
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the feature.
+            return unsafe { avx2(kernel) };
+        }
+    }
+    kernel()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn avx512<R>(kernel: impl FnOnce() -> R) -> R {
+    kernel()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn avx2<R>(kernel: impl FnOnce() -> R) -> R {
+    kernel()
+}

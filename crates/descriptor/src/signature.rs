@@ -421,18 +421,25 @@ impl Kernel {
         } else {
             (n_tau.saturating_sub(1), 1.0)
         };
+        // The angle 2π·m/L only takes L values (m = bin·n mod L): one sin and cos each.
+        let period = len.max(1);
+        let (cos, sin): (Vec<f64>, Vec<f64>) = (0..period)
+            .map(|m| {
+                let ang = 2.0 * std::f64::consts::PI * m as f64 / period as f64;
+                (ang.cos(), ang.sin())
+            })
+            .unzip();
         let w = Mat::from_fn(len, 2 * bins, |n, b| {
             let (bin, im) = if b < bins {
                 (b, false)
             } else {
                 (b - bins, true)
             };
-            let ang = 2.0 * std::f64::consts::PI * ((first_bin + bin) * n % len.max(1)) as f64
-                / len.max(1) as f64;
+            let m = (first_bin + bin) * n % period;
             if im {
-                -dft_scale * ang.sin()
+                -dft_scale * sin[m]
             } else {
-                dft_scale * ang.cos()
+                dft_scale * cos[m]
             }
         });
         let ln_a = p.alpha.ln();

@@ -16,7 +16,7 @@
 //! underflow at large t even for a spectrum without an exact zero mode; with the usual
 //! zero mode λ_min = 0 and nothing changes. Zero modes are exactly 0 before exp
 //! ([`crate::ComponentSpectrum::clamped_values`]). Rows are processed in blocks of
-//! [`ROW_BLOCK`] so the temporaries stay small (≈ 0.8 MB each for 400 τ samples).
+//! [`ROW_BLOCK`] so the temporaries stay small (≈ 0.4 MB per 400 τ samples).
 //!
 //! **Why the DC bin is skipped (default bins 1..=6).** The DC bin is Σ s Δτ =
 //! log h(τ_max) − log h(τ_min), the total fall of log h across the window: the ratio of
@@ -43,9 +43,11 @@ use serde::{Deserialize, Serialize};
 use crate::spectrum::{ComponentSpectrum, ShapeSpectrum};
 use crate::window::TauWindow;
 
-/// Rows per block: the h, Σλh and s temporaries (3 × 256 × ~400 doubles ≈ 2.4 MB) stay in
-/// L2; measured on the cat, 512 rows was ~30% slower (memory-bound, not flop-bound).
-pub const ROW_BLOCK: usize = 256;
+/// Rows per block: the h, Σλh and s buffers (3 × 128 × ~400 doubles ≈ 1.2 MB) stay in
+/// L2 (2 MB per core on the bench machine). Measured (SI-HKS alone, cat, horse, lion): 128
+/// rows ~8% faster than 256 or 192, 96 and 144 the same as 128 within noise; 512 was ~30%
+/// slower than 256 (memory-bound, not flop-bound).
+pub const ROW_BLOCK: usize = 128;
 
 /// How the τ-derivative of log h is taken.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -541,6 +541,7 @@ impl Kernel {
                 Par::Seq,
             );
         }
+        crate::simd::zero_upper();
     }
 
     /// The signal whose |DFT| is SI-HKS, for rows `r0..r1` of the component, into the
@@ -661,6 +662,7 @@ pub fn sihks(s: &ShapeSpectrum, params: &SiHksParams) -> Descriptors {
                 1.0,
                 Par::Seq,
             );
+            crate::simd::zero_upper();
             for i in 0..b {
                 let v = c.vertices[r0 + i] as usize;
                 for j in 0..dim {

@@ -34,3 +34,25 @@ unsafe fn avx512<R>(kernel: impl FnOnce() -> R) -> R {
 unsafe fn avx2<R>(kernel: impl FnOnce() -> R) -> R {
     kernel()
 }
+
+/// `vzeroupper` when the CPU has AVX: call after a faer product. Its AVX-512 kernels can
+/// return with the upper halves of the vector registers dirty, and then every SSE
+/// instruction compiled for baseline x86-64 (and glibc's `exp`, `hypot`) pays a state
+/// transition: measured on the cat's SI-HKS, `Kernel::new` (a few thousand `exp`) took
+/// 0.97 ms without it and 0.14 ms with it.
+#[inline(always)]
+pub(crate) fn zero_upper() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has the feature.
+            unsafe { vzeroupper() }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn vzeroupper() {
+    std::arch::x86_64::_mm256_zeroupper();
+}

@@ -292,7 +292,13 @@ struct Block {
 /// modes are alive). Only the informative band in between needs all k modes. On the cat
 /// (k = 100, 399 τ samples) SI-HKS went from 84 ms with the full product to 15–20 ms
 /// (`benches/descriptor.rs`), with the same values to ~1e-14 (tests compare against the
-/// plain sums).
+/// plain sums). Then, with the same values bit for bit: buffers reused across row blocks
+/// ([`Work`]), h and its numerator from one product per column block, the DFT weights
+/// from one sine/cosine table, the division loop vectorised, 128-row blocks, `vzeroupper`
+/// after faer's products and equal-count column blocks merged took it from 12–16 ms to
+/// 7.1–7.2 ms (min of 40, single-threaded); SI-HKS / eigensolve over the 31 shared meshes
+/// (`--repeat 3`, single-threaded) went from median 11.3–12.2% (worst 16.8–17.8%) to median
+/// 6.6–7.2% (worst 9.2–11.4%, one noisy mesh; 8.7% with `--repeat 5`).
 struct Kernel {
     /// t_j = α^τ_j.
     t: Vec<f64>,

@@ -29,7 +29,6 @@
 
 pub mod pictures;
 pub mod signature;
-mod simd;
 pub mod spectrum;
 pub mod window;
 

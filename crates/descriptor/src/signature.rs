@@ -564,7 +564,7 @@ impl Kernel {
                 Par::Seq,
             );
         }
-        crate::simd::zero_upper();
+        heatseek_spectral::simd::zero_upper();
     }
 
     /// The signal whose |DFT| is SI-HKS, for rows `r0..r1` of the component, into the
@@ -594,7 +594,7 @@ impl Kernel {
         };
         let ln_a = p.alpha.ln();
         match p.derivative {
-            Derivative::Analytic => crate::simd::dispatch(
+            Derivative::Analytic => heatseek_spectral::simd::dispatch(
                 #[inline(always)]
                 || {
                     for blk in &self.blocks {
@@ -685,7 +685,7 @@ pub fn sihks(s: &ShapeSpectrum, params: &SiHksParams) -> Descriptors {
                 1.0,
                 Par::Seq,
             );
-            crate::simd::zero_upper();
+            heatseek_spectral::simd::zero_upper();
             for i in 0..b {
                 let v = c.vertices[r0 + i] as usize;
                 for j in 0..dim {

@@ -21,7 +21,7 @@ mod eigs;
 mod factor;
 mod lanczos;
 pub mod laplacian;
-mod simd;
+pub mod simd;
 
 pub use eigs::{eigs, eigs_with_stats, quality, EigOptions, EigStats, Eigenpairs, Quality};
 pub use laplacian::{laplacian, Laplacian, MassKind};

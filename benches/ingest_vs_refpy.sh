@@ -13,18 +13,12 @@
 # τ window heatseek chose for the library. heatseek runs with an empty cache (the cache
 # writes are included in its time). Sets up .venv-refpy (git-ignored) on first use.
 set -euo pipefail
-ROOT=$(cd "$(dirname "$0")/.." && pwd)
-SHARED=${HEATSEEK_SHARED_DATA:-$ROOT/../shared/data}
-REFPY=$(cd "$SHARED/../tools/refpy" && pwd)
-VENV=$ROOT/.venv-refpy
+# shellcheck source=benches/refpy_env.sh
+source "$(dirname "$0")/refpy_env.sh"
 OUT=$ROOT/benches/out/ingest
 SKIP310=0
 [ "${1:-}" = "--skip-310" ] && SKIP310=1
 mkdir -p "$OUT"
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import igl, scipy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q -r "$REFPY/requirements.txt"
-fi
 cd "$ROOT"
 cargo build -q --release -p heatseek-ingest --example ingest
 HS=$ROOT/target/release/examples/ingest

@@ -13,10 +13,8 @@
 # "eigensolve" is factorization + Lanczos on both sides (Laplacian assembly excluded).
 # Times are medians of --repeat runs (default 5), the three sides' runs interleaved.
 set -euo pipefail
-ROOT=$(cd "$(dirname "$0")/.." && pwd)
-SHARED=${HEATSEEK_SHARED_DATA:-$ROOT/../shared/data}
-REFPY=$(cd "$SHARED/../tools/refpy" && pwd)
-VENV=$ROOT/.venv-refpy
+# shellcheck source=benches/refpy_env.sh
+source "$(dirname "$0")/refpy_env.sh"
 OUT=$ROOT/benches/out/vs_refpy
 REPEAT=5
 MESHES="cat-reference horse-reference horse-sub1 horse-sub2"
@@ -28,10 +26,6 @@ while [ $# -gt 0 ]; do
   esac
 done
 mkdir -p "$OUT/meshes"
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import igl, scipy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q -r "$REFPY/requirements.txt"
-fi
 cd "$ROOT"
 # The root benchmark benches/spectral.rs, built once; its path is the one cargo reports.
 BENCH_BIN=$(cargo bench -q --bench spectral --no-run --message-format=json 2>/dev/null |

@@ -91,7 +91,8 @@ pub struct EigStats {
     pub orthogonalization_s: f64,
     /// Seconds of `lanczos_s` in Rayleigh–Ritz (dense eigensolves of T, basis rotations).
     pub ritz_s: f64,
-    /// Seconds of `lanczos_s` in the final Rayleigh–Ritz with C and assembling the result.
+    /// Seconds of `lanczos_s` in the last step: Ritz vectors in mesh order, their
+    /// orthonormality check (and the Rayleigh–Ritz with C when it fails).
     pub finish_s: f64,
     /// Full Gram–Schmidt passes over the basis (one per block when the local pass suffices).
     pub full_passes: usize,

@@ -471,18 +471,6 @@ mod tests {
     }
 }
 
-#[cfg(all(test, target_arch = "x86_64"))]
-#[target_feature(enable = "avx512f")]
-unsafe fn forward_only(f: &CholeskyFactor, x: &mut [[f64; 4]]) {
-    f.forward::<4>(x)
-}
-
-#[cfg(all(test, target_arch = "x86_64"))]
-#[target_feature(enable = "avx512f")]
-unsafe fn backward_only(f: &CholeskyFactor, x: &mut [[f64; 4]]) {
-    f.backward::<4>(x)
-}
-
 #[cfg(test)]
 mod speed {
     use super::*;
@@ -523,10 +511,16 @@ mod speed {
                 let (mut tf, mut tb) = (f64::MAX, f64::MAX);
                 for _ in 0..15 {
                     let t = std::time::Instant::now();
-                    unsafe { forward_only(&f, &mut buf) };
+                    crate::simd::dispatch(
+                        #[inline(always)]
+                        || f.forward::<4>(&mut buf),
+                    );
                     tf = tf.min(t.elapsed().as_secs_f64());
                     let t = std::time::Instant::now();
-                    unsafe { backward_only(&f, &mut buf) };
+                    crate::simd::dispatch(
+                        #[inline(always)]
+                        || f.backward::<4>(&mut buf),
+                    );
                     tb = tb.min(t.elapsed().as_secs_f64());
                 }
                 eprintln!(

@@ -7,8 +7,7 @@
 //!   as matrix-matrix products `H = Vᵀ Z; Z −= V H`: a cheap local pass against the blocks
 //!   the recurrence couples it to, then full passes, repeated while a column loses > 30% of
 //!   its norm (CGS2 is the worst case). A full pass updates only along the basis columns
-//!   where `H` is above [`DROP`] (a few dozen of ~200: the converged Ritz vectors, along
-//!   which rounding grows fastest). Within the block, a small Gram–Schmidt QR (also twice)
+//!   where `H` is above [`DROP`] (measured ≈ 59% of them on the shared meshes). Within the block, a small Gram–Schmidt QR (also twice)
 //!   gives `Z = Q R`; a column that vanishes (an invariant subspace, e.g. a small connected
 //!   component exhausted) is replaced by a fresh random direction with `R = 0`.
 //! * Locking: at a restart, converged pairs leave T and the rotations but stay in the basis.
@@ -32,8 +31,8 @@
 //! to a fill of operator applications.
 //!
 //! **Determinism.** The factorization runs with `Par::Seq`; in the triangular solves each
-//! column's arithmetic does not depend on how columns are grouped; the dense kernels split rows into fixed chunks of
-//! [`ROW_CHUNK`] rows (each a sequential faer matmul) and reduce the per-chunk partial Gram
+//! column's arithmetic does not depend on how columns are grouped; the dense kernels split
+//! rows into fixed chunks of [`ROW_CHUNK`] rows (each a sequential faer matmul) and reduce the per-chunk partial Gram
 //! matrices in chunk order. Rayon only decides *who* computes a chunk, never how, so results
 //! are bit-identical for any number of threads.
 
@@ -132,7 +131,7 @@ fn gram(v: MatRef<'_, f64>, z: MatRef<'_, f64>) -> Mat<f64> {
 ///
 /// Hand-written rather than a faer matmul: with a few columns in Z, faer packs V (a copy of
 /// the whole basis per call, measured ≈ 1.7× the time of the Gram product that reads V once).
-/// Here each row chunk of Z stays in L1 while V streams through once; every entry of Z
+/// Here each row chunk of Z stays in L2 while V streams through once; every entry of Z
 /// sees the same operations in the same order whatever the chunking or thread count.
 fn sub_mul(z: MatMut<'_, f64>, v: MatRef<'_, f64>, cols: &[usize], h: MatRef<'_, f64>) {
     const RC: usize = 4096;
@@ -445,9 +444,9 @@ fn orthogonalize(
             .collect();
         let mut h1 = gram(basis, z.rb());
         // Only the basis columns along which some column of Z has a component above
-        // DROP·‖z‖ take part in the update (measured: 0–40 of ~200, mostly converged Ritz
-        // vectors), so the update reads a small part of V. What is left stays in the
-        // residual block and is not recorded in H, so B V = V T + Z holds as computed.
+        // DROP·‖z‖ take part in the update (measured ≈ 59% of them). What is left stays
+        // in the residual block and is not recorded in H, so B V = V T + Z holds as
+        // computed.
         let mut cols = Vec::new();
         for i in 0..h1.nrows() {
             if (0..h1.ncols()).any(|j| h1[(i, j)].abs() > DROP * norms[j]) {
@@ -624,7 +623,6 @@ pub(crate) fn solve(
                 if ritz.converged == wa {
                     stats.restarts = restarts;
                     stats.locked = q;
-                    let ts = Instant::now();
                     let ritz_vectors = Ritz {
                         locked: v.as_ref().subcols(c, q),
                         locked_theta: &locked_theta,
@@ -632,9 +630,7 @@ pub(crate) fn solve(
                         y: ritz.y.as_ref().subcols(p - wa, wa),
                         theta: &ritz.theta[p - wa..],
                     };
-                    let out = finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors);
-                    stats.finish_s = ts.elapsed().as_secs_f64();
-                    return out;
+                    return finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors, stats);
                 }
                 if p < ma {
                     // Not yet: look again two blocks later (or at the end of the fill).
@@ -666,21 +662,17 @@ pub(crate) fn solve(
                 );
                 stats.ritz_s += ts.elapsed().as_secs_f64();
                 if q == wanted {
+                    // Everything wanted was locked: no active Ritz vectors are left.
                     stats.restarts = restarts;
                     stats.locked = q;
-                    let ts = Instant::now();
-                    let empty = Mat::<f64>::zeros(n, 0);
-                    let none = Mat::<f64>::zeros(0, 0);
                     let ritz_vectors = Ritz {
                         locked: v.as_ref().subcols(c, q),
                         locked_theta: &locked_theta,
-                        basis: empty.as_ref(),
-                        y: none.as_ref(),
+                        basis: v.as_ref().subcols(off, 0),
+                        y: t.as_ref().submatrix(0, 0, 0, 0),
                         theta: &[],
                     };
-                    let out = finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors);
-                    stats.finish_s = ts.elapsed().as_secs_f64();
-                    return out;
+                    return finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors, stats);
                 }
                 // The worst wanted residual shrinks by a roughly constant factor per block
                 // within a fill (measured: ×0.3–0.4 on the shared meshes in the last fills),
@@ -839,6 +831,22 @@ struct Ritz<'a> {
 /// checked: when ΨᵀΨ is further than [`ORTHONORMAL`] from I, the pairs go through a
 /// Rayleigh–Ritz with C instead ([`refine`]).
 fn finish(
+    lap: &Laplacian,
+    sqrt_a: &[f64],
+    null: MatRef<'_, f64>,
+    perm: &[usize],
+    sigma: f64,
+    ritz: Ritz<'_>,
+    stats: &mut EigStats,
+) -> Result<(Vec<f64>, Mat<f64>), SpectralError> {
+    let ts = Instant::now();
+    let out = ritz_vectors(lap, sqrt_a, null, perm, sigma, ritz);
+    stats.finish_s = ts.elapsed().as_secs_f64();
+    out
+}
+
+/// [`finish`] without the timing.
+fn ritz_vectors(
     lap: &Laplacian,
     sqrt_a: &[f64],
     null: MatRef<'_, f64>,

@@ -569,6 +569,12 @@ pub(crate) fn solve(
     // b past the last restart) predicted from how fast the residuals fell in the last fill.
     let mut next_check = usize::MAX;
     let mut prev_worst: Option<f64> = None;
+    let timed_finish = |ritz: Ritz<'_>, stats: &mut EigStats| {
+        let ts = Instant::now();
+        let out = finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz);
+        stats.finish_s = ts.elapsed().as_secs_f64();
+        out
+    };
     loop {
         let off = c + q; // first active column
         let ma = m - q; // active capacity
@@ -630,7 +636,7 @@ pub(crate) fn solve(
                         y: ritz.y.as_ref().subcols(p - wa, wa),
                         theta: &ritz.theta[p - wa..],
                     };
-                    return finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors, stats);
+                    return timed_finish(ritz_vectors, stats);
                 }
                 if p < ma {
                     // Not yet: look again two blocks later (or at the end of the fill).
@@ -672,7 +678,7 @@ pub(crate) fn solve(
                         y: t.as_ref().submatrix(0, 0, 0, 0),
                         theta: &[],
                     };
-                    return finish(lap, sqrt_a, null.as_ref(), perm, sigma, ritz_vectors, stats);
+                    return timed_finish(ritz_vectors, stats);
                 }
                 // The worst wanted residual shrinks by a roughly constant factor per block
                 // within a fill (measured: ×0.3–0.4 on the shared meshes in the last fills),
@@ -831,22 +837,6 @@ struct Ritz<'a> {
 /// checked: when ΨᵀΨ is further than [`ORTHONORMAL`] from I, the pairs go through a
 /// Rayleigh–Ritz with C instead ([`refine`]).
 fn finish(
-    lap: &Laplacian,
-    sqrt_a: &[f64],
-    null: MatRef<'_, f64>,
-    perm: &[usize],
-    sigma: f64,
-    ritz: Ritz<'_>,
-    stats: &mut EigStats,
-) -> Result<(Vec<f64>, Mat<f64>), SpectralError> {
-    let ts = Instant::now();
-    let out = ritz_vectors(lap, sqrt_a, null, perm, sigma, ritz);
-    stats.finish_s = ts.elapsed().as_secs_f64();
-    out
-}
-
-/// [`finish`] without the timing.
-fn ritz_vectors(
     lap: &Laplacian,
     sqrt_a: &[f64],
     null: MatRef<'_, f64>,

@@ -106,7 +106,8 @@ pub struct EvalArgs {
     /// `path,class` CSV overriding the folder labels of a collection.
     #[arg(long)]
     pub labels: Option<std::path::PathBuf>,
-    /// Ingest's descriptor cache folder (default: in memory).
+    /// Cache folder: ingest's descriptors and the eigenpairs of every variant, so a rerun
+    /// (say, with another bag or distance) skips generation and eigensolves (default: none).
     #[arg(long)]
     pub cache: Option<std::path::PathBuf>,
     /// Root folder of the meshes when COLLECTION is an index file (default: its folder).

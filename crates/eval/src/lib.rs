@@ -7,6 +7,7 @@
 //!   with the SI-HKS index and a plain-HKS baseline computed from the same eigenpairs.
 //! - [`report`]: `report.md` (tables), `report.json` (everything), and [`plots`] (SVG).
 //! - [`demo`]: the bundled library and queries, ranked and summarised.
+//! - [`spectra_cache`]: eigenpairs of collection shapes and variants kept across runs.
 //!
 //! ```
 //! use heatseek_eval::metrics::query_metrics;
@@ -21,5 +22,6 @@ pub mod metrics;
 pub mod plots;
 pub mod report;
 pub mod runner;
+pub mod spectra_cache;
 pub mod synth;
 pub mod variants;

@@ -48,6 +48,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::metrics::{query_metrics, rank_by_distance};
 use crate::report::{MethodResult, ProtocolReport, QueryRecord, Report, StageTime};
+use crate::spectra_cache::SpectraCache;
 
 /// Mesh file extensions a collection scan picks up.
 pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
@@ -95,7 +96,8 @@ pub struct EvalOptions {
     /// Descriptor, vocabulary and distance settings for ingest (which chooses the τ window
     /// from the collection); ignored when an index is given.
     pub params: IndexParams,
-    /// Ingest's descriptor cache (None: in memory).
+    /// Ingest's descriptor cache and, under `eval-spectra/`, the eigenpairs of the
+    /// collection and of every variant ([`SpectraCache`]); None: in memory.
     pub cache_dir: Option<PathBuf>,
     /// Run protocol 1 (leave-one-out).
     pub leave_one_out: bool,
@@ -347,6 +349,8 @@ pub fn training_sample(descs: &[&Descriptors], cap: usize, seed: u64) -> (Vec<f3
 /// A shape in a protocol database: its bags and what the exclusion rule needs.
 struct Entry {
     path: String,
+    /// The source file's content hash (variants: their source's), for the spectra cache.
+    content_hash: String,
     class: String,
     source: usize,
     kind: Option<String>,
@@ -489,14 +493,17 @@ fn run_in_pool(
     //    variants (ingest keeps SI-HKS descriptors, not eigenpairs).
     let t = Instant::now();
     let done = AtomicUsize::new(0);
+    let cache = SpectraCache::new(opts.cache_dir.as_deref());
     let loaded: Vec<Result<(TriMesh, ShapeSpectrum), String>> = records
         .par_iter()
-        .map(|(_, s)| {
+        .map(|(rec, s)| {
             let r = heatseek_mesh::load(&s.file)
                 .map_err(|e| e.to_string())
                 .and_then(|(m, _)| {
-                    spectrum(&m, &params.descriptor.spectrum)
-                        .map(|sp| (m, sp))
+                    let key = SpectraCache::shape_key(&rec.content_hash, &params.descriptor.spectrum);
+                    cache
+                        .get_or_compute(&key, || spectrum(&m, &params.descriptor.spectrum))
+                        .map(|(sp, _)| (m, sp))
                         .map_err(|e| e.to_string())
                 });
             tick(progress, "eigenpairs (collection)", &done, records.len());
@@ -597,6 +604,7 @@ fn run_in_pool(
                 b.fits_window = rec.fits_window;
                 collection.push(Entry {
                     path: rec.path.clone(),
+                    content_hash: rec.content_hash.clone(),
                     class: rec.class.clone(),
                     source: shapes
                         .iter()
@@ -720,27 +728,38 @@ fn run_in_pool(
                 let shape = &shapes[src.source];
                 let kind = &all_kinds[k];
                 let seed = crate::variants::variant_seed(opts.seed, &shape.path);
-                let t0 = Instant::now();
-                let made = vm.make(&coll_mesh[ci], shape, kind, s, seed).and_then(|m| {
-                    heatseek_mesh::clean(m)
-                        .map(|(m, _)| m)
-                        .map_err(|e| e.to_string())
-                });
-                let t1 = Instant::now();
-                let out = made.and_then(|m| {
+                let key = SpectraCache::variant_key(
+                    &src.content_hash,
+                    kind,
+                    s,
+                    seed,
+                    &params.descriptor.spectrum,
+                );
+                let (mut generate, mut eig) = (0.0, 0.0);
+                let sp = cache.get_or_compute(&key, || {
+                    let t0 = Instant::now();
+                    let m = vm.make(&coll_mesh[ci], shape, kind, s, seed).and_then(|m| {
+                        heatseek_mesh::clean(m)
+                            .map(|(m, _)| m)
+                            .map_err(|e| e.to_string())
+                    })?;
+                    let t1 = Instant::now();
                     let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
-                    let t2 = Instant::now();
-                    {
-                        let mut g = sums.lock().expect("sums");
-                        g.generate += (t1 - t0).as_secs_f64();
-                        g.spectrum += (t2 - t1).as_secs_f64();
-                    }
-                    libs.bag(&sp?, &sums)
+                    generate = (t1 - t0).as_secs_f64();
+                    eig = t1.elapsed().as_secs_f64();
+                    sp
                 });
+                {
+                    let mut g = sums.lock().expect("sums");
+                    g.generate += generate;
+                    g.spectrum += eig;
+                }
+                let out = sp.and_then(|(sp, _)| libs.bag(&sp, &sums));
                 tick(progress, "variants", &done, jobs.len());
                 match out {
                     Ok(b) => Some(Entry {
                         path: format!("{}#{kind}-{s}", src.path),
+                        content_hash: src.content_hash.clone(),
                         class: src.class.clone(),
                         source: src.source,
                         kind: Some(kind.clone()),

@@ -1,0 +1,140 @@
+//! The evaluation's eigenpair cache: protocol 2 eigensolves thousands of variants, and a
+//! change of the bag, the matching or the distance does not change one of them. With a
+//! cache folder (`heatseek eval --cache DIR`) every variant's [`ShapeSpectrum`] is kept on
+//! disk, keyed by what made it — the source file's content hash, the variant's kind,
+//! strength and seed, [`GENERATOR_VERSION`] and the spectrum parameters — so a rerun skips
+//! both the variant's generation and its eigensolve.
+//!
+//! Entries use the index crate's container (magic, version, checksum); a corrupt,
+//! truncated or unreadable entry is a miss and is recomputed, never an error. Writes are
+//! atomic (temporary file + rename), so concurrent runs never see a torn entry.
+
+use std::path::{Path, PathBuf};
+
+use heatseek_descriptor::{ShapeSpectrum, SpectrumParams};
+use heatseek_index::format;
+
+/// Bump whenever any variant generator's output changes for the same inputs (a new
+/// strength table, a fixed bug): cached variant spectra are keyed on it.
+pub const GENERATOR_VERSION: u32 = 1;
+
+const SPECTRUM_FORMAT: format::Kind = format::Kind {
+    magic: *b"HSXEVSPC",
+    version: 1,
+    oldest: 1,
+    what: "heatseek eval spectrum cache entry",
+};
+
+/// A folder of cached spectra, or nothing (every lookup computes).
+#[derive(Clone, Debug, Default)]
+pub struct SpectraCache {
+    dir: Option<PathBuf>,
+}
+
+impl SpectraCache {
+    /// Spectra under `dir/eval-spectra` (created on first write); `None`: no cache.
+    pub fn new(dir: Option<&Path>) -> SpectraCache {
+        SpectraCache {
+            dir: dir.map(|d| d.join("eval-spectra")),
+        }
+    }
+
+    /// The key of a variant's spectrum: source content (hex hash), kind, strength, seed.
+    pub fn variant_key(
+        source_hash: &str,
+        kind: &str,
+        strength: u8,
+        seed: u64,
+        params: &SpectrumParams,
+    ) -> String {
+        let mut h = blake3::Hasher::new();
+        h.update(b"heatseek eval variant spectrum\0");
+        h.update(&GENERATOR_VERSION.to_le_bytes());
+        h.update(source_hash.as_bytes());
+        h.update(b"\0");
+        h.update(kind.as_bytes());
+        h.update(b"\0");
+        h.update(&[strength]);
+        h.update(&seed.to_le_bytes());
+        h.update(params_bytes(params).as_slice());
+        h.finalize().to_hex().to_string()
+    }
+
+    /// The key of a collection shape's spectrum: its content hash and the parameters.
+    pub fn shape_key(source_hash: &str, params: &SpectrumParams) -> String {
+        let mut h = blake3::Hasher::new();
+        h.update(b"heatseek eval shape spectrum\0");
+        h.update(source_hash.as_bytes());
+        h.update(b"\0");
+        h.update(params_bytes(params).as_slice());
+        h.finalize().to_hex().to_string()
+    }
+
+    /// The cached spectrum for `key`, or `compute()`'s (stored when it succeeds). The
+    /// bool says whether it came from the cache.
+    pub fn get_or_compute<E>(
+        &self,
+        key: &str,
+        compute: impl FnOnce() -> Result<ShapeSpectrum, E>,
+    ) -> Result<(ShapeSpectrum, bool), E> {
+        let Some(dir) = &self.dir else {
+            return compute().map(|s| (s, false));
+        };
+        let path = dir.join(format!("{key}.hss"));
+        if let Some(s) = std::fs::read(&path)
+            .ok()
+            .and_then(|b| format::decode::<ShapeSpectrum>(&SPECTRUM_FORMAT, &b).ok())
+            .map(|(s, _)| s)
+        {
+            return Ok((s, true));
+        }
+        let s = compute()?;
+        // A failed write only costs a recomputation next time.
+        if std::fs::create_dir_all(dir).is_ok() {
+            if let Ok(bytes) = format::encode(&SPECTRUM_FORMAT, &s) {
+                let _ = format::write_atomic(&path, &bytes, format::Fault::default());
+            }
+        }
+        Ok((s, false))
+    }
+}
+
+fn params_bytes(p: &SpectrumParams) -> Vec<u8> {
+    serde_json::to_vec(p).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use heatseek_descriptor::spectrum;
+    use heatseek_mesh::subdivide::icosphere;
+
+    #[test]
+    fn second_lookup_is_a_hit_with_the_same_spectrum() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = SpectraCache::new(Some(dir.path()));
+        let p = SpectrumParams {
+            k: 10,
+            ..Default::default()
+        };
+        let m = icosphere(2);
+        let key = SpectraCache::variant_key("abc", "noise", 3, 7, &p);
+        assert_ne!(key, SpectraCache::variant_key("abc", "noise", 4, 7, &p));
+        assert_ne!(key, SpectraCache::shape_key("abc", &p));
+        let (a, hit) = cache.get_or_compute(&key, || spectrum(&m, &p)).unwrap();
+        assert!(!hit);
+        let (b, hit) = cache
+            .get_or_compute(&key, || -> Result<ShapeSpectrum, String> {
+                Err("must not be called".into())
+            })
+            .unwrap();
+        assert!(hit);
+        assert_eq!(a, b);
+        // A corrupt entry is a miss, recomputed.
+        let f = dir.path().join("eval-spectra").join(format!("{key}.hss"));
+        std::fs::write(&f, b"garbage").unwrap();
+        let (c, hit) = cache.get_or_compute(&key, || spectrum(&m, &p)).unwrap();
+        assert!(!hit);
+        assert_eq!(a, c);
+    }
+}

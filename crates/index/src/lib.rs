@@ -8,6 +8,8 @@
 //! * [`Index`]: parameters, vocabulary, one [`ShapeRecord`] per shape, skipped files, idf;
 //!   [`Index::save`] writes it atomically, [`Index::open`] refuses wrong magic, newer
 //!   versions, checksum mismatches and truncation, each with its own message ([`format`]).
+//! * [`lock::LibraryWriter`]: one writer at a time per library file (an advisory lock
+//!   beside it) and a check before the rename that the file is still the one read.
 //! * [`Index::bag_for_mesh`]: THE function that turns a mesh into a bag. Ingest and query
 //!   both call it (through [`describe_mesh`] + [`Index::bag_for_descriptors`]), so a library
 //!   shape given as a query gets a bit-identical bag.
@@ -28,6 +30,7 @@
 
 pub mod distance;
 pub mod format;
+pub mod lock;
 pub mod vocab;
 
 use std::path::{Path, PathBuf};

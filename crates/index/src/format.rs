@@ -18,9 +18,10 @@
 //!
 //! Writing is atomic: [`write_atomic`] writes a temporary file in the destination's folder,
 //! flushes and syncs it, then renames it over the destination, so a crash mid-write leaves
-//! the previous file as it was.
+//! the previous file as it was. Concurrent writers of one path never share a temporary
+//! file (see `temp_suffix`); the last rename wins, whole (`*.hsx.tmp*` is git-ignored).
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -213,6 +214,29 @@ pub struct Fault {
     pub after_bytes: Option<usize>,
 }
 
+/// A temporary-file suffix no other writer uses: pid, a per-process random nonce (pids
+/// repeat across containers sharing a folder) and a counter (threads of one process).
+fn temp_suffix() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::OnceLock;
+    static NONCE: OnceLock<u64> = OnceLock::new();
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let nonce = *NONCE.get_or_init(|| {
+        // RandomState is seeded from the OS's randomness.
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u128(
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos())
+                .unwrap_or(0),
+        );
+        h.finish()
+    });
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!("{}-{nonce:016x}-{n}", std::process::id())
+}
+
 /// Writes `bytes` to `path` atomically: temporary file in the same folder, write, flush,
 /// fsync, rename over `path`, then fsync the folder (best effort). On any error the
 /// temporary file is removed and `path` is untouched.
@@ -226,12 +250,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8], fault: Fault) -> std::io::Result<
         .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "no file name"))?
         .to_string_lossy()
         .into_owned();
-    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    // `*.hsx.tmp*` is git-ignored; the pid and counter keep concurrent writers apart.
-    let tmp = dir.join(format!(".{name}.tmp{}-{n}", std::process::id()));
+    let tmp = dir.join(format!(".{name}.tmp{}", temp_suffix()));
     let result = (|| {
-        let mut f = File::create(&tmp)?;
+        // create_new: a name clash (which the suffix makes vanishingly unlikely) fails
+        // instead of two writers sharing one temporary file.
+        let mut f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         match fault.after_bytes {
             Some(k) if k < bytes.len() => {
                 f.write_all(&bytes[..k])?;

@@ -35,10 +35,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+pub mod cache;
+
+use cache::{cache_path, read_cache, write_cache, CacheEntry};
 use heatseek_descriptor::{choose_window, weyl_band, window_fit, TauWindow};
 use heatseek_index::{
-    describe_mesh, distance, format, Described, Index, IndexError, IndexParams, ShapeRecord,
-    Skipped, Vocabulary,
+    describe_mesh, distance, Described, Index, IndexError, IndexParams, ShapeRecord, Skipped,
+    Vocabulary,
 };
 use heatseek_mesh::TriMesh;
 use rand::{Rng, SeedableRng};
@@ -57,14 +60,6 @@ pub const WEYL_SLACK: f64 = 1.0;
 
 /// File extensions ingest picks up (case-insensitive).
 pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
-
-/// The descriptor cache's container kind.
-const CACHE_FORMAT: format::Kind = format::Kind {
-    magic: *b"HSXDESC\0",
-    version: 1,
-    oldest: 1,
-    what: "heatseek descriptor cache entry",
-};
 
 /// How to ingest.
 #[derive(Clone, Debug)]
@@ -350,14 +345,6 @@ struct Scanned {
     weyl: (f64, f64),
 }
 
-/// Cache entry: descriptors of one file for one parameter set.
-#[derive(Serialize, Deserialize)]
-struct CacheEntry {
-    described: Described,
-    vertices: u32,
-    faces: u32,
-}
-
 fn pool(jobs: usize) -> Result<rayon::ThreadPool, IngestError> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
@@ -430,30 +417,6 @@ pub fn window_from_weyl(bands: &[(f64, f64)], params: &IndexParams) -> TauWindow
         min: (w.min / WINDOW_SNAP).floor() * WINDOW_SNAP,
         max: (w.max / WINDOW_SNAP).ceil() * WINDOW_SNAP,
         step: w.step,
-    }
-}
-
-fn cache_path(dir: &Path, hash: &[u8; 32], params: &IndexParams) -> PathBuf {
-    let mut h = blake3::Hasher::new();
-    h.update(b"heatseek descriptor cache v1\0");
-    h.update(hash);
-    let p = bincode::serde::encode_to_vec(&params.descriptor, bincode::config::standard())
-        .unwrap_or_default();
-    h.update(&p);
-    dir.join(format!("{}.hsd", h.finalize().to_hex()))
-}
-
-fn read_cache(path: &Path) -> Option<CacheEntry> {
-    let bytes = std::fs::read(path).ok()?;
-    format::decode::<CacheEntry>(&CACHE_FORMAT, &bytes)
-        .ok()
-        .map(|(e, _)| e)
-}
-
-fn write_cache(path: &Path, e: &CacheEntry) {
-    // A failed cache write only costs a recomputation next time.
-    if let Ok(bytes) = format::encode(&CACHE_FORMAT, e) {
-        let _ = format::write_atomic(path, &bytes, format::Fault::default());
     }
 }
 

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use heatseek_descriptor::TauWindow;
+use heatseek_index::lock::{LibraryWriter, LockError, Wait};
 use heatseek_index::{Distance, Index, IndexParams, INDEX_FORMAT};
 use heatseek_ingest::{
     add_files, ingest_dir, relative, remove_paths, IngestError, IngestOptions, IngestSummary,
@@ -29,6 +30,10 @@ Descriptors are cached (--cache, default LIBRARY.cache beside the output) by fil
 and parameters, so re-indexing after adding files only computes the new ones.
 
 The same files and parameters give a byte-identical index for any --jobs.
+
+One writer at a time: index, add and remove take a lock (OUTPUT.lock beside the library)
+for their whole run; a second writer says who holds it and waits, or with --no-wait exits
+with status 1. Readers (query, info) never wait.
 
 Exit status: 0 when something was indexed; 1 when nothing was (or on an error);
 2 with --strict when any file was skipped (the index is still written).
@@ -85,6 +90,9 @@ pub struct IndexArgs {
     /// Exit with status 2 when any file was skipped.
     #[arg(long)]
     pub strict: bool,
+    /// If another writer holds the library's lock, exit at once instead of waiting.
+    #[arg(long)]
+    pub no_wait: bool,
 }
 
 /// Arguments of `heatseek add`.
@@ -94,6 +102,9 @@ Adds mesh files to an existing library with its vocabulary and τ window unchang
 whose relative path is already indexed replaces it. The relative path is taken against
 --root (default: the path as given) and the class is --class, or the parent folder of
 the relative path.
+
+Waits while another writer (index, add, remove) holds the library's lock, or with
+--no-wait exits with status 1 naming the holder.
 
 Examples:
   heatseek add poses.hsx --root ../shared/data/poses ../shared/data/poses/cat/cat-01.obj
@@ -126,6 +137,9 @@ pub struct AddArgs {
     /// Exit with status 2 when any file was skipped.
     #[arg(long)]
     pub strict: bool,
+    /// If another writer holds the library's lock, exit at once instead of waiting.
+    #[arg(long)]
+    pub no_wait: bool,
 }
 
 /// Arguments of `heatseek remove`.
@@ -133,6 +147,8 @@ pub struct AddArgs {
 #[command(after_help = "\
 Removes shapes (and skipped-file entries) by their stored relative path, as `heatseek info`
 lists them. The vocabulary and the other shapes' bags are unchanged.
+
+Waits while another writer holds the library's lock (--no-wait: exit with status 1).
 
 Exit status: 1 when a path matched nothing (the others are still removed).")]
 pub struct RemoveArgs {
@@ -145,6 +161,9 @@ pub struct RemoveArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
+    /// If another writer holds the library's lock, exit at once instead of waiting.
+    #[arg(long)]
+    pub no_wait: bool,
 }
 
 /// Arguments of `heatseek info`.
@@ -196,6 +215,23 @@ fn default_cache(index: &Path) -> PathBuf {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "library".into());
     index.with_file_name(format!("{name}.cache"))
+}
+
+/// How a writer meets a held lock: print who holds it once and wait, or fail at once.
+fn wait(no_wait: bool) -> Wait<'static> {
+    if no_wait {
+        Wait::Fail
+    } else {
+        Wait::printing()
+    }
+}
+
+/// A lock error for the user: with --no-wait, say that is why it did not wait.
+fn lock_error(e: LockError) -> anyhow::Error {
+    match e {
+        LockError::Held { .. } => anyhow::anyhow!("{e}; not waiting (--no-wait)"),
+        e => e.into(),
+    }
 }
 
 fn jobs(j: Option<usize>) -> usize {
@@ -328,6 +364,8 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         quiet: a.quiet,
         progress: !a.quiet && !a.json,
     };
+    // Locked before the work: a concurrent add/remove/index waits for this one to finish.
+    let writer = LibraryWriter::create(&a.output, wait(a.no_wait)).map_err(lock_error)?;
     let (index, summary) = match ingest_dir(&a.dir, &opts) {
         Ok(x) => x,
         Err(IngestError::NothingIndexed { skipped }) => {
@@ -349,7 +387,7 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         }
         Err(e) => return Err(e).context(format!("indexing {}", a.dir.display())),
     };
-    index.save(&a.output)?;
+    writer.commit(&index)?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if a.json {
@@ -362,7 +400,8 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
 
 /// Runs `heatseek add`.
 pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
-    let mut index = Index::open(&a.library)?;
+    let (writer, mut index) =
+        LibraryWriter::open(&a.library, wait(a.no_wait)).map_err(lock_error)?;
     let files: Vec<(PathBuf, String, String)> = a
         .files
         .iter()
@@ -390,7 +429,9 @@ pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
     };
     let summary = add_files(&mut index, &files, &opts)?;
     if summary.indexed > 0 || !summary.skipped.is_empty() {
-        index.save(&a.library)?;
+        writer.commit(&index)?;
+    } else {
+        drop(writer);
     }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
@@ -407,11 +448,12 @@ pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
 
 /// Runs `heatseek remove`.
 pub fn run_remove(a: RemoveArgs) -> anyhow::Result<ExitCode> {
-    let mut index = Index::open(&a.library)?;
+    let (writer, mut index) =
+        LibraryWriter::open(&a.library, wait(a.no_wait)).map_err(lock_error)?;
     let before = index.shapes.len();
     let missing = remove_paths(&mut index, &a.paths);
     let removed = before - index.shapes.len();
-    index.save(&a.library)?;
+    writer.commit(&index)?;
     if a.json {
         println!(
             "{}",

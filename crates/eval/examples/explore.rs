@@ -1,0 +1,580 @@
+//! Method exploration on cached eigenpairs: protocol 2 of `heatseek eval` for several
+//! descriptor / bag / distance choices in one pass, from the spectra `heatseek eval
+//! --cache DIR` left behind (missing ones are computed and cached).
+//!
+//! cargo run --release -p heatseek-eval --example explore -- COLLECTION --cache DIR
+//!     [--variant-sources N] [--strengths 1,3,5] [--methods a,b] [--seed 1]
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use heatseek_descriptor::{band, hks, sihks, Descriptors, HksParams, ShapeSpectrum, TauWindow};
+use heatseek_eval::metrics::{query_metrics, rank_by_distance};
+use heatseek_eval::runner::{scan_collection, training_sample, VariantMaker};
+use heatseek_eval::spectra_cache::SpectraCache;
+use heatseek_eval::variants::{variant_seed, Generator};
+use heatseek_index::{IndexParams, Vocabulary};
+use heatseek_ingest::{ingest_files, IngestOptions};
+use rayon::prelude::*;
+
+/// Everything a distance may look at for one shape and one descriptor.
+#[derive(Clone, Default)]
+struct Sig {
+    bag: Vec<f32>,
+    /// (area fraction, bag) per described component.
+    parts: Vec<(f32, Vec<f32>)>,
+    /// log of the first normalised eigenvalues of the largest component.
+    dna: Vec<f32>,
+}
+
+/// A descriptor recipe.
+#[derive(Clone)]
+enum Desc {
+    /// The product: SI-HKS on the library window.
+    Product,
+    /// SI-HKS on the area-normalised spectrum, window = normalised collection band ± margin.
+    NormSihks { per_part: bool, margin: f64, bins: usize, first: usize },
+    /// ln of area-normalised HKS at `times` log-spaced over the normalised collection band.
+    NormHks { per_part: bool, times: usize, lo_frac: f64, hi_frac: f64 },
+    /// ln(h·A) of the area-normalised spectrum at `times` normalised times log-spaced from
+    /// c_lo / (λ_K A) (truncation converged) to c_hi / (λ_1 A) (collection medians). The
+    /// whole bag from the whole-area normalisation, part bags from each part's own.
+    Conv { times: usize, c_lo: f64, c_hi: f64, sihks: bool },
+}
+
+struct Method {
+    name: String,
+    desc: Desc,
+    /// Filled from the collection.
+    window: Option<TauWindow>,
+    hks: Option<HksParams>,
+    vocab: Option<Vocabulary>,
+}
+
+fn normalised(s: &ShapeSpectrum, per_part: bool) -> ShapeSpectrum {
+    let total: f64 = s
+        .components
+        .iter()
+        .filter(|c| !c.too_small)
+        .map(|c| c.area)
+        .sum();
+    let mut out = s.clone();
+    for c in &mut out.components {
+        let a = if per_part { c.area } else { total };
+        if a > 0.0 {
+            c.values.iter_mut().for_each(|l| *l *= a);
+            let r = a.sqrt();
+            c.vectors.iter_mut().for_each(|v| *v *= r);
+        }
+    }
+    out
+}
+
+fn log_rows(mut d: Descriptors) -> Descriptors {
+    let dim = d.dim;
+    for v in 0..d.vertex_area.len() {
+        let row = &mut d.values[v * dim..(v + 1) * dim];
+        if d.valid[v] && row.iter().all(|&x| x > 0.0) {
+            row.iter_mut().for_each(|x| *x = x.ln());
+        } else {
+            row.iter_mut().for_each(|x| *x = 0.0);
+            d.vertex_area[v] = 0.0;
+        }
+    }
+    d
+}
+
+impl Method {
+    fn describe(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Descriptors {
+        match &self.desc {
+            Desc::Product => sihks(s, &lib.descriptor.sihks),
+            Desc::NormSihks {
+                per_part,
+                bins,
+                first,
+                ..
+            } => {
+                let mut p = lib.descriptor.sihks.clone();
+                p.window = self.window.expect("window");
+                p.bins = *bins;
+                p.first_bin = *first;
+                sihks(&normalised(s, *per_part), &p)
+            }
+            Desc::NormHks { per_part, .. } => {
+                log_rows(hks(&normalised(s, *per_part), self.hks.as_ref().expect("hks")))
+            }
+            Desc::Conv { .. } => self.describe_conv(s, false),
+        }
+    }
+
+    fn describe_conv(&self, s: &ShapeSpectrum, per_part: bool) -> Descriptors {
+        let n = normalised(s, per_part);
+        if let Some(w) = self.window {
+            let mut p = heatseek_descriptor::SiHksParams::default();
+            p.window = w;
+            return sihks(&n, &p);
+        }
+        log_rows(hks(&n, self.hks.as_ref().expect("hks")))
+    }
+
+    /// Descriptors for the part bags.
+    fn describe_parts(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Option<Descriptors> {
+        match &self.desc {
+            Desc::Conv { .. } if s.components.iter().filter(|c| !c.too_small).count() > 1 => {
+                Some(self.describe_conv(s, true))
+            }
+            _ => {
+                let _ = lib;
+                None
+            }
+        }
+    }
+
+    /// Window / times from the collection's normalised bands.
+    fn prepare(&mut self, coll: &[ShapeSpectrum]) {
+        if let Desc::Conv { times, c_lo, c_hi, sihks } = &self.desc {
+            let mut top = Vec::new();
+            let mut first = Vec::new();
+            for s in coll {
+                for c in &s.components {
+                    if c.too_small || c.k() < 2 {
+                        continue;
+                    }
+                    let lam = c.clamped_values();
+                    top.push(lam[lam.len() - 1] * c.area);
+                    first.push(c.first_nonzero().unwrap_or(f64::NAN) * c.area);
+                }
+            }
+            let med = |v: &mut Vec<f64>| {
+                v.sort_by(|a, b| a.total_cmp(b));
+                v[v.len() / 2]
+            };
+            let (tk, t1) = (med(&mut top), med(&mut first));
+            let w = TauWindow {
+                min: (c_lo / tk).log2(),
+                max: (c_hi / t1).log2(),
+                step: 0.125,
+            };
+            if *sihks {
+                self.window = Some(TauWindow {
+                    min: (w.min * 8.0).floor() / 8.0,
+                    max: (w.max * 8.0).ceil() / 8.0,
+                    step: 0.125,
+                });
+            } else {
+                self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
+            }
+            return;
+        }
+        let per = match &self.desc {
+            Desc::Product | Desc::Conv { .. } => return,
+            Desc::NormSihks { per_part, .. } | Desc::NormHks { per_part, .. } => *per_part,
+        };
+        let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&normalised(s, per))).collect();
+        let lo = bands.iter().map(|b| b.0).filter(|x| x.is_finite()).fold(f64::INFINITY, f64::min);
+        let hi = bands.iter().map(|b| b.1).filter(|x| x.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        match &self.desc {
+            Desc::NormSihks { margin, .. } => {
+                self.window = Some(TauWindow {
+                    min: ((lo - margin) * 8.0).floor() / 8.0,
+                    max: ((hi + margin) * 8.0).ceil() / 8.0,
+                    step: 0.125,
+                })
+            }
+            Desc::NormHks {
+                times,
+                lo_frac,
+                hi_frac,
+                ..
+            } => {
+                let w = TauWindow {
+                    min: lo + lo_frac * (hi - lo),
+                    max: lo + hi_frac * (hi - lo),
+                    step: 0.125,
+                };
+                self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
+            }
+            Desc::Product | Desc::Conv { .. } => {}
+        }
+    }
+
+    fn sig(&self, d: &Descriptors, dp: Option<&Descriptors>, s: &ShapeSpectrum) -> Option<Sig> {
+        let voc = self.vocab.as_ref().expect("vocab");
+        let valid = Some(d.valid.as_slice());
+        let bag = voc.bag_rows_masked(&d.values, &d.vertex_area, valid).ok()?;
+        let d = dp.unwrap_or(d);
+        let total: f64 = d
+            .vertex_area
+            .iter()
+            .zip(&d.valid)
+            .filter(|x| *x.1)
+            .map(|x| *x.0)
+            .sum();
+        let mut parts = Vec::new();
+        for (ci, c) in s.components.iter().enumerate() {
+            if c.too_small {
+                continue;
+            }
+            let mask: Vec<bool> = d
+                .valid
+                .iter()
+                .zip(&d.component)
+                .map(|(&ok, &k)| ok && k == ci as u32)
+                .collect();
+            let a: f64 = d
+                .vertex_area
+                .iter()
+                .zip(&mask)
+                .filter(|x| *x.1)
+                .map(|x| *x.0)
+                .sum();
+            if let Ok(b) = voc.bag_rows_masked(&d.values, &d.vertex_area, Some(&mask)) {
+                parts.push(((a / total) as f32, b));
+            }
+        }
+        let big = s
+            .components
+            .iter()
+            .filter(|c| !c.too_small)
+            .max_by(|a, b| a.area.total_cmp(&b.area))?;
+        let lam = big.clamped_values();
+        let dna: Vec<f32> = lam
+            .iter()
+            .filter(|&&l| l > 0.0)
+            .take(30)
+            .map(|&l| ((l * big.area) as f32).ln())
+            .collect();
+        Some(Sig { bag, parts, dna })
+    }
+}
+
+fn l1(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+}
+
+fn dna_dist(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len()).max(1);
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>() / n as f32
+}
+
+/// Distance recipes.
+fn distance(name: &str, q: &Sig, l: &Sig) -> f32 {
+    let whole = l1(&q.bag, &l.bag);
+    let part = |pen: f32| {
+        let mut best = whole;
+        for (w, b) in &q.parts {
+            best = best.min(l1(b, &l.bag) + pen * (1.0 - w));
+        }
+        for (w, b) in &l.parts {
+            best = best.min(l1(&q.bag, b) + pen * (1.0 - w));
+        }
+        best
+    };
+    match name {
+        "l1" => whole,
+        "contain" => contain(&q.bag, &l.bag).min(contain(&l.bag, &q.bag)),
+        "part-contain" => {
+            let mut best = contain(&q.bag, &l.bag).min(contain(&l.bag, &q.bag));
+            for (_, b) in &q.parts {
+                best = best.min(contain(b, &l.bag));
+            }
+            for (_, b) in &l.parts {
+                best = best.min(contain(b, &q.bag));
+            }
+            best
+        }
+        "part0" => part(0.0),
+        "part.5" => part(0.5),
+        "part1" => part(1.0),
+        "dna" => dna_dist(&q.dna, &l.dna),
+        "l1+dna" => whole + 1.0 * dna_dist(&q.dna, &l.dna),
+        "l1+.3dna" => whole + 0.3 * dna_dist(&q.dna, &l.dna),
+        "part.5+.3dna" => part(0.5) + 0.3 * dna_dist(&q.dna, &l.dna),
+        _ => panic!("unknown distance {name}"),
+    }
+}
+
+const DISTANCES: [&str; 4] = ["l1", "part0", "contain", "part-contain"];
+
+/// How much of `q`'s mass `l` does not explain when only a share f of the shape is
+/// present: min over f of Σ max(0, f·q − l) + (1 − f)/2 (f = 1: half the L1 distance).
+fn contain(q: &[f32], l: &[f32]) -> f32 {
+    [1.0f32, 0.85, 0.7, 0.55]
+        .iter()
+        .map(|&f| q.iter().zip(l).map(|(x, y)| (f * x - y).max(0.0)).sum::<f32>() + 0.5 * (1.0 - f))
+        .fold(f32::INFINITY, f32::min)
+}
+
+struct Entry {
+    class: String,
+    source: usize,
+    kind: Option<usize>,
+    strength: u8,
+    sigs: Vec<Option<Sig>>,
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut root = None;
+    let mut cache_dir = None;
+    let mut sources: Option<usize> = None;
+    let mut strengths: Vec<u8> = vec![1, 2, 3, 4, 5];
+    let mut only: Option<Vec<String>> = None;
+    let mut seed = 1u64;
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--cache" => {
+                cache_dir = Some(PathBuf::from(&args[i + 1]));
+                i += 1;
+            }
+            "--variant-sources" => {
+                sources = Some(args[i + 1].parse().unwrap());
+                i += 1;
+            }
+            "--strengths" => {
+                strengths = args[i + 1].split(',').map(|x| x.parse().unwrap()).collect();
+                i += 1;
+            }
+            "--methods" => {
+                only = Some(args[i + 1].split(',').map(String::from).collect());
+                i += 1;
+            }
+            "--seed" => {
+                seed = args[i + 1].parse().unwrap();
+                i += 1;
+            }
+            a => root = Some(PathBuf::from(a)),
+        }
+        i += 1;
+    }
+    let root = root.expect("COLLECTION");
+    let cache_dir = cache_dir.expect("--cache DIR");
+    let shapes = scan_collection(&root).unwrap();
+    let params = IndexParams::default();
+    let sp = params.descriptor.spectrum.clone();
+    let cache = SpectraCache::new(Some(&cache_dir));
+    let generator = Generator::new(&root);
+    let kinds = VariantMaker::kinds(&generator);
+
+    // The product index (window, vocabulary), as `heatseek eval` builds it.
+    let files: Vec<_> = shapes
+        .iter()
+        .map(|s| (s.file.clone(), s.path.clone(), s.class.clone()))
+        .collect();
+    let io = IngestOptions {
+        params: params.clone(),
+        cache_dir: Some(cache_dir.clone()),
+        quiet: true,
+        progress: false,
+        ..Default::default()
+    };
+    let (index, _) = ingest_files(&files, &io).unwrap();
+    let lib = index.params.clone();
+    eprintln!("library window {:?}", lib.descriptor.sihks.window);
+
+    let hashes: Vec<String> = shapes
+        .iter()
+        .map(|s| blake3::hash(&std::fs::read(&s.file).unwrap()).to_hex().to_string())
+        .collect();
+    let coll_spec: Vec<ShapeSpectrum> = shapes
+        .par_iter()
+        .zip(&hashes)
+        .map(|(s, h)| {
+            let key = SpectraCache::shape_key(h, &sp);
+            cache
+                .get_or_compute(&key, || {
+                    let (m, _) = heatseek_mesh::load(&s.file).map_err(|e| e.to_string())?;
+                    heatseek_descriptor::spectrum(&m, &sp).map_err(|e| e.to_string())
+                })
+                .unwrap()
+                .0
+        })
+        .collect();
+
+    let mut methods: Vec<Method> = Vec::new();
+    let mut add = |name: &str, desc: Desc| {
+        methods.push(Method {
+            name: name.into(),
+            desc,
+            window: None,
+            hks: None,
+            vocab: None,
+        })
+    };
+    add("product", Desc::Product);
+    add("nsihks-part", Desc::NormSihks { per_part: true, margin: 3.0, bins: 6, first: 1 });
+    for (c_lo, c_hi) in [(16.0, 4.0), (16.0, 0.25), (16.0, 0.05)] {
+        add(&format!("conv-hks-{c_lo}-{c_hi}"), Desc::Conv { times: 6, c_lo, c_hi, sihks: false });
+    }
+    if let Some(o) = &only {
+        methods.retain(|m| o.contains(&m.name));
+    }
+
+    // Vocabularies from the collection.
+    for m in &mut methods {
+        m.prepare(&coll_spec);
+        if let Desc::Product = m.desc {
+            m.vocab = Some(index.vocabulary.clone());
+            continue;
+        }
+        let d: Vec<Descriptors> = coll_spec.par_iter().map(|s| m.describe(s, &lib)).collect();
+        let (x, w) = training_sample(&d.iter().collect::<Vec<_>>(), lib.sample_cap, lib.seed);
+        m.vocab = Some(Vocabulary::train(&x, d[0].dim, &w, lib.vocab_size, lib.seed).unwrap());
+        eprintln!("{}: window {:?} hks {:?}", m.name, m.window, m.hks.as_ref().map(|h| h.times.len()));
+    }
+
+    // Jobs: collection shapes, then variants.
+    let mut jobs: Vec<(usize, Option<usize>, u8)> = (0..shapes.len()).map(|i| (i, None, 0)).collect();
+    let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
+    for (si, s) in shapes.iter().enumerate() {
+        let n = per_class.entry(s.class.as_str()).or_default();
+        *n += 1;
+        if sources.is_some_and(|c| *n > c) {
+            continue;
+        }
+        for k in 0..kinds.len() {
+            for &st in &strengths {
+                jobs.push((si, Some(k), st));
+            }
+        }
+    }
+    let done = AtomicUsize::new(0);
+    let entries: Vec<Entry> = jobs
+        .par_iter()
+        .filter_map(|&(si, k, st)| {
+            let spec = match k {
+                None => coll_spec[si].clone(),
+                Some(k) => {
+                    let kind = &kinds[k];
+                    let vs = variant_seed(seed, &shapes[si].path);
+                    let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp);
+                    let r = cache.get_or_compute(&key, || {
+                        let (m, _) = heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
+                        let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?;
+                        let (v, _) = heatseek_mesh::clean(v).map_err(|e| e.to_string())?;
+                        heatseek_descriptor::spectrum(&v, &sp).map_err(|e| e.to_string())
+                    });
+                    match r {
+                        Ok((s, _)) => s,
+                        Err(_) => return None,
+                    }
+                }
+            };
+            let sigs = methods
+                .iter()
+                .map(|m| {
+                    let parts = m.describe_parts(&spec, &lib);
+                    m.sig(&m.describe(&spec, &lib), parts.as_ref(), &spec)
+                })
+                .collect();
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if d % 200 == 0 {
+                eprintln!("{d}/{}", jobs.len());
+            }
+            Some(Entry {
+                class: shapes[si].class.clone(),
+                source: si,
+                kind: k,
+                strength: st,
+                sigs,
+            })
+        })
+        .collect();
+
+    // Protocol 2 per (method, distance).
+    let queries: Vec<usize> = (0..entries.len()).filter(|&q| entries[q].kind.is_some()).collect();
+    println!(
+        "{} entries, {} queries, kinds: {}",
+        entries.len(),
+        queries.len(),
+        kinds.join(",")
+    );
+    let mut evals: Vec<(String, Vec<(usize, &str)>, &str)> = Vec::new();
+    for (mi, m) in methods.iter().enumerate() {
+        for dn in DISTANCES {
+            evals.push((m.name.clone(), vec![(mi, dn)], "one"));
+        }
+    }
+    let local = methods.iter().position(|m| m.name == "conv-hks-16-0.05");
+    let global = methods.iter().position(|m| m.name == "conv-hks-16-4");
+    if let (Some(a), Some(b)) = (local, global) {
+        for dn in ["part0", "part-contain"] {
+            evals.push(("local+global".into(), vec![(a, dn), (b, dn)], "sum"));
+            evals.push(("min(local,global)".into(), vec![(a, dn), (b, dn)], "min"));
+        }
+    }
+    for (name, parts, how) in &evals {
+        {
+            let mi = parts[0].0;
+            let dn = parts.iter().map(|p| p.1).collect::<Vec<_>>().join("+");
+            let dn = dn.as_str();
+            let _ = name;
+            let aps: Vec<(usize, f64, f64)> = queries
+                .par_iter()
+                .filter_map(|&q| {
+                    let qe = &entries[q];
+                    let qs = qe.sigs[mi].as_ref()?;
+                    let mut dist = Vec::new();
+                    let mut rel = Vec::new();
+                    for (j, e) in entries.iter().enumerate() {
+                        if j == q || (e.source == qe.source && e.kind == qe.kind) {
+                            continue;
+                        }
+                        let Some(_) = e.sigs[mi].as_ref() else { continue };
+                        let _ = qs;
+                        let ds = parts.iter().map(|&(m2, d2)| {
+                            distance(d2, qe.sigs[m2].as_ref().unwrap(), e.sigs[m2].as_ref().unwrap())
+                        });
+                        dist.push(if *how == "min" { ds.fold(f32::INFINITY, f32::min) } else { ds.sum() });
+                        rel.push(e.class == qe.class);
+                    }
+                    let order = rank_by_distance(&dist);
+                    let ranked: Vec<bool> = order.iter().map(|&o| rel[o]).collect();
+                    let relevant = rel.iter().filter(|&&r| r).count();
+                    let mm = query_metrics(&ranked, relevant).ok()?;
+                    Some((q, mm.ap, mm.nn))
+                })
+                .collect();
+            let n = aps.len() as f64;
+            let map = aps.iter().map(|x| x.1).sum::<f64>() / n;
+            let nn = aps.iter().map(|x| x.2).sum::<f64>() / n;
+            let mut per: BTreeMap<usize, (f64, f64, f64, f64)> = BTreeMap::new();
+            for &(q, ap, _) in &aps {
+                let e = &entries[q];
+                let p = per.entry(e.kind.unwrap()).or_default();
+                p.0 += ap;
+                p.1 += 1.0;
+                if e.strength == 5 {
+                    p.2 += ap;
+                    p.3 += 1.0;
+                }
+            }
+            let cells: Vec<String> = per
+                .iter()
+                .map(|(k, p)| {
+                    let s5 = if p.3 > 0.0 { p.2 / p.3 } else { f64::NAN };
+                    format!("{}={:.2}/{:.2}", short(&kinds[*k]), p.0 / p.1, s5)
+                })
+                .collect();
+            let worst = per.values().map(|p| p.0 / p.1).fold(1.0, f64::min);
+            println!(
+                "{:16} {:13} mAP {:.3} NN {:.3} worst {:.2} | {}",
+                name,
+                dn,
+                map,
+                nn,
+                worst,
+                cells.join(" ")
+            );
+        }
+    }
+}
+
+fn short(k: &str) -> String {
+    k.split('-').map(|w| &w[..w.len().min(3)]).collect::<Vec<_>>().join("-")
+}
+
+fn short_unused(k: &str) -> String {
+    k.split('-').map(|w| &w[..w.len().min(3)]).collect::<Vec<_>>().join("-")
+}

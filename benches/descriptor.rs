@@ -61,7 +61,7 @@ fn main() {
     let mut worst_min: f64 = 0.0;
     let mut ratios = Vec::new();
     let mut ratios_min = Vec::new();
-    for path in heatseek_suite::all_poses() {
+    for path in heatseek_suite::shared_or_exit().poses() {
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;

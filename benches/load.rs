@@ -35,7 +35,7 @@ fn main() {
             other => panic!("unknown flag {other}"),
         }
     }
-    let files = heatseek_suite::all_poses();
+    let files = heatseek_suite::shared_or_exit().poses();
     let obj: Vec<Vec<u8>> = files.iter().map(|p| std::fs::read(p).unwrap()).collect();
     let meshes: Vec<TriMesh> = obj
         .iter()

@@ -10,7 +10,6 @@ use std::time::Instant;
 
 use heatseek_ingest::{ingest_dir, IngestOptions};
 use heatseek_query::Searcher;
-use heatseek_suite::{pose, shared_data};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -22,9 +21,9 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(5);
+    let shared = heatseek_suite::shared_or_exit();
     let t = Instant::now();
-    let (index, _) =
-        ingest_dir(&shared_data().join("poses"), &IngestOptions::default()).expect("ingest");
+    let (index, _) = ingest_dir(&shared.poses_dir(), &IngestOptions::default()).expect("ingest");
     let ingest_s = t.elapsed().as_secs_f64();
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("poses.hsx");
@@ -37,7 +36,7 @@ fn main() {
         searcher.index().shapes.len(),
         open_s * 1e3
     );
-    let q = pose("cat", "reference");
+    let q = shared.pose("cat", "reference");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

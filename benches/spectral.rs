@@ -35,8 +35,9 @@ fn mesh(name: &str) -> (TriMesh, f64) {
         "horse-sub2" => ("horse", 2),
         _ => panic!("unknown mesh {name}; one of {NAMES:?}"),
     };
-    let (mut m, _) = heatseek_mesh::load(&heatseek_suite::pose(class, "reference"))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let (mut m, _) =
+        heatseek_mesh::load(&heatseek_suite::shared_or_exit().pose(class, "reference"))
+            .unwrap_or_else(|e| panic!("{e}"));
     for _ in 0..sub {
         m = subdivide_midpoint(&m);
     }

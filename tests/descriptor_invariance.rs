@@ -1,5 +1,6 @@
-//! SI-HKS invariance on the shared meshes (issue 4): scale, pose, the refpy reference JSON,
-//! and the Weyl band estimate. Each test prints what it measured (`--nocapture`).
+//! SI-HKS invariance on the real meshes (issue 4): scale, pose, the refpy reference JSON,
+//! and the Weyl band estimate, on the bundled fixtures; pose invariance over all ten
+//! shared cats as an extra. Each test prints what it measured (`--nocapture`).
 //!
 //! ```text
 //! cargo test --release --test descriptor_invariance -- --nocapture
@@ -10,11 +11,16 @@ use heatseek_descriptor::{
     HksParams, ShapeSpectrum, SiHksParams, SpectrumParams, TauWindow, WINDOW_MARGIN,
 };
 use heatseek_mesh::{transform, TriMesh};
+use heatseek_suite::{fixtures, shared, Data};
 
-fn load(class: &str, name: &str) -> TriMesh {
-    let path = heatseek_suite::pose(class, name);
+fn load_from(data: &Data, class: &str, name: &str) -> TriMesh {
+    let path = data.pose(class, name);
     let (m, _) = heatseek_mesh::load(&path).unwrap_or_else(|e| panic!("{e}"));
     m
+}
+
+fn load(class: &str, name: &str) -> TriMesh {
+    load_from(&fixtures(), class, name)
 }
 
 fn spec(m: &TriMesh) -> ShapeSpectrum {
@@ -137,12 +143,28 @@ fn random_pairs(d: &Descriptors, seed: u64) -> f64 {
 
 #[test]
 fn pose_invariance_on_the_cat() {
+    pose_invariance(&fixtures(), &["reference", "01", "02"]);
+}
+
+#[test]
+fn extra_pose_invariance_on_ten_cats() {
+    let Some(shared) = shared() else { return };
     let names: Vec<String> = std::iter::once("reference".to_string())
         .chain((1..=9).map(|i| format!("{i:02}")))
         .collect();
-    let spectra: Vec<ShapeSpectrum> = names.iter().map(|n| spec(&load("cat", n))).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    pose_invariance(&shared, &names);
+}
+
+/// Each cat pose in `names` (the first is the reference) against the reference, with the
+/// window a library of these cats would choose: well under half the random-pair change.
+fn pose_invariance(data: &Data, names: &[&str]) {
+    let spectra: Vec<ShapeSpectrum> = names
+        .iter()
+        .map(|n| spec(&load_from(data, "cat", n)))
+        .collect();
     let bands: Vec<(f64, f64)> = spectra.iter().map(band).collect();
-    // The window a library of the ten cats would choose.
+    // The window a library of these cats would choose.
     let window = choose_window(&bands, (0.01, 100.0), 0.125);
     let skip_dc = params(window);
     let with_dc = SiHksParams {
@@ -191,7 +213,7 @@ fn matches_the_refpy_reference_json() {
     let mut worst: f64 = 0.0;
     let mut worst_logh: f64 = 0.0;
     for class in ["cat", "lion", "horse"] {
-        let path = heatseek_suite::shared_data().join(format!("reference/{class}-reference.json"));
+        let path = fixtures().reference(class);
         let text = std::fs::read_to_string(&path)
             .unwrap_or_else(|e| panic!("reference JSON missing: {}: {e}", path.display()));
         let json: serde_json::Value = serde_json::from_str(&text).expect("JSON");
@@ -244,7 +266,7 @@ fn matches_the_refpy_reference_json() {
     );
 }
 
-/// λ₁·area/4π on the shared reference meshes (what WEYL_LAMBDA1 rests on) and how far the
+/// λ₁·area/4π on the three reference poses (what WEYL_LAMBDA1 rests on) and how far the
 /// Weyl estimate's lower edge is from the measured band.
 #[test]
 fn weyl_band_against_measured_bands() {
@@ -283,6 +305,6 @@ fn weyl_band_against_measured_bands() {
     assert_eq!(
         choose_window(&bands, (0.01, 100.0), 0.125),
         TauWindow::default(),
-        "TauWindow::default() no longer matches the shared meshes' bands"
+        "TauWindow::default() no longer matches the reference poses' bands"
     );
 }

@@ -1,15 +1,29 @@
-//! Ingest of the 31 shared pose meshes (cat, horse, lion): counts, labels and parameters
-//! read back, byte-identical for 1 and 2 jobs, add/remove round trip, and query/ingest
-//! bag identity. One test, because every full ingest costs 31 eigensolves.
+//! Ingest of real pose meshes (cat, horse, lion): counts, labels and parameters read back,
+//! byte-identical for 1 and 2 jobs, add/remove round trip, and query/ingest bag identity.
+//! On the 9 bundled fixtures, and on the 31 shared poses as an extra. One test per data
+//! set, because every full ingest costs one eigensolve per mesh.
 
 use heatseek_index::Index;
 use heatseek_ingest::{add_files, ingest_dir, remove_paths, IngestOptions};
-use heatseek_suite::{all_poses, pose, shared_data};
+use heatseek_suite::{fixtures, shared, Data};
 
 #[test]
-fn shared_poses_index_round_trips_and_is_deterministic() {
-    let root = shared_data().join("poses");
-    assert_eq!(all_poses().len(), 31);
+fn fixture_poses_index_round_trips_and_is_deterministic() {
+    round_trip(&fixtures(), [3, 3, 3]);
+}
+
+#[test]
+fn extra_shared_poses_index_round_trips_and_is_deterministic() {
+    let Some(shared) = shared() else { return };
+    round_trip(&shared, [10, 11, 10]);
+}
+
+/// `counts`: poses of cat, horse, lion.
+fn round_trip(data: &Data, counts: [usize; 3]) {
+    let root = data.poses_dir();
+    let n: usize = counts.iter().sum();
+    assert_eq!(data.poses().len(), n);
+    let ext = data.ext;
     let tmp = tempfile::tempdir().unwrap();
     let opts = |jobs: usize, cache: &str| IngestOptions {
         jobs,
@@ -18,12 +32,12 @@ fn shared_poses_index_round_trips_and_is_deterministic() {
     };
 
     let (index, summary) = ingest_dir(&root, &opts(2, "cache2")).unwrap();
-    assert_eq!(summary.indexed, 31, "{:?}", summary.skipped);
+    assert_eq!(summary.indexed, n, "{:?}", summary.skipped);
     assert!(summary.skipped.is_empty());
-    assert_eq!(summary.computed, 31);
+    assert_eq!(summary.computed, n);
     assert!(
         summary.out_of_window.is_empty(),
-        "every shared mesh must fit the chosen window over 0.01x..100x: {:?}",
+        "every pose mesh must fit the chosen window over 0.01x..100x: {:?}",
         summary.out_of_window
     );
     let path = tmp.path().join("poses.hsx");
@@ -33,15 +47,17 @@ fn shared_poses_index_round_trips_and_is_deterministic() {
     assert_eq!(
         back.class_counts(),
         vec![
-            ("cat".to_string(), 10),
-            ("horse".to_string(), 11),
-            ("lion".to_string(), 10)
+            ("cat".to_string(), counts[0]),
+            ("horse".to_string(), counts[1]),
+            ("lion".to_string(), counts[2])
         ]
     );
     assert_eq!(back.params.vocab_size, 48);
     assert_eq!(back.params.descriptor.spectrum.k, 100);
     assert_eq!(back.params.descriptor.sihks.window, summary.window.unwrap());
-    let cat = back.shape_by_path("cat/cat-reference.obj").unwrap();
+    let cat = back
+        .shape_by_path(&format!("cat/cat-reference.{ext}"))
+        .unwrap();
     assert_eq!(
         (cat.class.as_str(), cat.vertices, cat.components),
         ("cat", 7207, 1)
@@ -55,20 +71,23 @@ fn shared_poses_index_round_trips_and_is_deterministic() {
 
     // One job, computed afresh (own cache): byte-identical.
     let (one, s1) = ingest_dir(&root, &opts(1, "cache1")).unwrap();
-    assert_eq!(s1.computed, 31);
+    assert_eq!(s1.computed, n);
     assert!(
         one.to_bytes().unwrap() == index.to_bytes().unwrap(),
         "jobs 1 vs 2 differ"
     );
 
     // Query path == ingest path, bit for bit.
-    let (mesh, _) = heatseek_mesh::load(&pose("horse", "03")).unwrap();
+    let (mesh, _) = heatseek_mesh::load(&data.pose("horse", "02")).unwrap();
     let b = index.bag_for_mesh(&mesh).unwrap();
-    assert!(b.bag == index.shape_by_path("horse/horse-03.obj").unwrap().bag);
+    let stored = index
+        .shape_by_path(&format!("horse/horse-02.{ext}"))
+        .unwrap();
+    assert!(b.bag == stored.bag);
     assert!(b.fits_window);
 
     // add a scaled cat, then remove it: the others' bags and the file come back.
-    let (mut big, _) = heatseek_mesh::load(&pose("cat", "reference")).unwrap();
+    let (mut big, _) = heatseek_mesh::load(&data.pose("cat", "reference")).unwrap();
     heatseek_mesh::transform::scale(&mut big, 7.0);
     let extra = tmp.path().join("cat-x7.obj");
     heatseek_mesh::io::write(&extra, &big, heatseek_mesh::io::Format::Obj).unwrap();
@@ -80,7 +99,7 @@ fn shared_poses_index_round_trips_and_is_deterministic() {
     )
     .unwrap();
     assert_eq!(s.indexed, 1);
-    assert_eq!(grown.shapes.len(), 32);
+    assert_eq!(grown.shapes.len(), n + 1);
     // 7x plus the promised 100x is beyond the window: the summary names it.
     assert_eq!(s.out_of_window.len(), 1);
     assert_eq!(s.out_of_window[0].path, "extra/cat-x7.obj");
@@ -94,7 +113,7 @@ fn shared_poses_index_round_trips_and_is_deterministic() {
     let to_horse = l1(
         &x7.bag,
         &index
-            .shape_by_path("horse/horse-reference.obj")
+            .shape_by_path(&format!("horse/horse-reference.{ext}"))
             .unwrap()
             .bag,
     );

@@ -1,47 +1,26 @@
 //! heatseek-spectral against the Python reference (libigl + scipy eigsh) on the three
-//! reference poses: ../shared/data/reference/{cat,horse,lion}-reference.json.
+//! reference poses: tests/data/reference/{cat,horse,lion}-reference.json.
 
 use heatseek_mesh::TriMesh;
 use heatseek_spectral::{eigs_with_stats, laplacian, quality, EigOptions, MassKind};
 
-/// Minimal OBJ reader in file vertex order (what refpy's `load_obj` does: fan triangulation,
-/// no welding), so vertex ids and the Laplacian are the reference's.
-fn read_obj(path: &std::path::Path) -> TriMesh {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut m = TriMesh::default();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let p: Vec<f64> = it.take(3).map(|x| x.parse().unwrap()).collect();
-                m.positions.push([p[0], p[1], p[2]]);
-            }
-            Some("f") => {
-                let n = m.positions.len() as i64;
-                let idx: Vec<u32> = it
-                    .map(|t| {
-                        let i: i64 = t.split('/').next().unwrap().parse().unwrap();
-                        (if i > 0 { i - 1 } else { n + i }) as u32
-                    })
-                    .collect();
-                for j in 1..idx.len() - 1 {
-                    m.faces.push([idx[0], idx[j], idx[j + 1]]);
-                }
-            }
-            _ => {}
-        }
-    }
-    m
+/// The fixture mesh as the file has it (no repair): vertex ids and the Laplacian are the
+/// reference's, which read the OBJ in file order without welding (the fixtures hold that
+/// order bit for bit: tests/data/README.md).
+fn read_raw(path: &std::path::Path) -> TriMesh {
+    let data = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    heatseek_mesh::io::read_bytes(&data, heatseek_mesh::Format::Ply)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 fn reference(class: &str) -> serde_json::Value {
-    let p = heatseek_suite::shared_data().join(format!("reference/{class}-reference.json"));
+    let p = heatseek_suite::fixtures().reference(class);
     let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     serde_json::from_str(&text).unwrap()
 }
 
 fn check(class: &str) {
-    let mesh = read_obj(&heatseek_suite::pose(class, "reference"));
+    let mesh = read_raw(&heatseek_suite::fixtures().pose(class, "reference"));
     let refj = reference(class);
     assert_eq!(
         refj["checks"]["n_vertices"].as_u64().unwrap() as usize,

@@ -1,4 +1,4 @@
-//! End-to-end tests of `heatseek describe` on small generated meshes (and one shared pose
+//! End-to-end tests of `heatseek describe` on small generated meshes (and one bundled pose
 //! pair for `--compare`).
 
 use std::path::{Path, PathBuf};
@@ -6,10 +6,6 @@ use std::process::Command;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_heatseek"))
-}
-
-fn shared() -> PathBuf {
-    heatseek_suite::shared_data()
 }
 
 /// An icosphere (level 3, 642 vertices) as OBJ, scaled by `s`.
@@ -173,15 +169,17 @@ fn bad_input_fails_with_a_clear_message() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("same vertex count"));
 }
 
-/// The shared cat against a re-posed cat, as a person would run it.
+/// The reference cat against a re-posed cat, as a person would run it.
 #[test]
 fn compare_two_cat_poses() {
-    let d = shared().join("poses/cat");
+    let fx = heatseek_suite::fixtures();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let o = bin()
-        .args(["describe", d.join("cat-reference.obj").to_str().unwrap()])
-        .args(["--compare", d.join("cat-03.obj").to_str().unwrap()])
+        .arg("describe")
+        .arg(fx.pose("cat", "reference"))
+        .arg("--compare")
+        .arg(fx.pose("cat", "02"))
         .args(["--out", out.to_str().unwrap()])
         .output()
         .unwrap();

@@ -1,15 +1,12 @@
 //! End-to-end tests of `heatseek eval` and `heatseek demo` on small generated collections
-//! (two classes of bumped ellipsoids, 642 vertices each), plus one on the shared poses.
+//! (two classes of bumped ellipsoids, 642 vertices each), plus leave-one-out on the
+//! bundled poses and, as an extra, on the shared ones.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_heatseek"))
-}
-
-fn shared() -> PathBuf {
-    heatseek_suite::shared_data()
 }
 
 /// An ellipsoid with semi-axes `axes`, bumped by a phase (a "pose"), as OBJ.
@@ -208,22 +205,39 @@ fn demo_explains_a_missing_folder() {
     );
 }
 
-/// The shared poses, leave-one-out only: three classes that SI-HKS separates.
+/// The bundled poses (3 per class), leave-one-out only: three classes that SI-HKS separates.
 #[test]
-fn eval_leave_one_out_on_shared_poses() {
+fn eval_leave_one_out_on_fixture_poses() {
+    leave_one_out(&heatseek_suite::fixtures().poses_dir(), 3);
+}
+
+/// The same on 4 of the shared poses per class (OBJ input).
+#[test]
+fn extra_eval_leave_one_out_on_shared_poses() {
+    let Some(shared) = heatseek_suite::shared() else {
+        return;
+    };
+    leave_one_out(&shared.poses_dir(), 4);
+}
+
+fn leave_one_out(poses: &Path, per_class: usize) {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("r");
-    let (ok, stdout, stderr) = run(bin()
-        .arg("eval")
-        .arg(shared().join("poses"))
-        .arg("--out")
-        .arg(&out)
-        .args(["--variants", "none", "--per-class", "4", "-q"]));
+    let (ok, stdout, stderr) = run(bin().arg("eval").arg(poses).arg("--out").arg(&out).args([
+        "--variants",
+        "none",
+        "--per-class",
+        &per_class.to_string(),
+        "-q",
+    ]));
     assert!(ok, "stdout:\n{stdout}\nstderr:\n{stderr}");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let si = &json["protocols"][0]["methods"][0];
-    assert_eq!(si["overall"]["queries"], 12);
+    assert_eq!(si["overall"]["queries"], 3 * per_class);
     let map = si["overall"]["map"].as_f64().unwrap();
-    assert!(map > 0.8, "SI-HKS leave-one-out mAP on 3 x 4 poses: {map}");
+    assert!(
+        map > 0.8,
+        "SI-HKS leave-one-out mAP on 3 x {per_class} poses: {map}"
+    );
 }

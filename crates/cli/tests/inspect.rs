@@ -8,17 +8,13 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_heatseek"))
 }
 
-fn shared() -> PathBuf {
-    heatseek_suite::shared_data()
-}
-
 fn bad(name: &str) -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../mesh/tests/bad")).join(name)
 }
 
 #[test]
 fn table_for_a_real_mesh() {
-    let cat = shared().join("poses/cat/cat-reference.obj");
+    let cat = heatseek_suite::fixtures().pose("cat", "reference");
     let out = bin().arg("inspect").arg(&cat).output().unwrap();
     assert!(
         out.status.success(),
@@ -45,7 +41,7 @@ fn table_for_a_real_mesh() {
 
 #[test]
 fn json_lines_with_a_broken_file_in_the_middle() {
-    let horse = shared().join("poses/horse/horse-reference.obj");
+    let horse = heatseek_suite::fixtures().pose("horse", "reference");
     let out = bin()
         .args(["inspect", "--json"])
         .arg(&horse)

@@ -1,18 +1,14 @@
 //! End-to-end tests of `heatseek query`: table and JSON output, --exclude-self, -k,
 //! --distance, folders as queries, and a failing query among good ones.
 //!
-//! The library is built here with heatseek-ingest (6 shared poses in a temp folder) so the
-//! test does not depend on `heatseek index`.
+//! The library is built here with heatseek-ingest (6 bundled poses copied to a temp folder)
+//! so the test does not depend on `heatseek index`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
 use heatseek_ingest::{ingest_dir, IngestOptions};
-
-fn shared() -> PathBuf {
-    heatseek_suite::shared_data()
-}
 
 struct Lib {
     _dir: tempfile::TempDir,
@@ -29,9 +25,9 @@ fn lib() -> &'static Lib {
         for class in ["cat", "horse", "lion"] {
             std::fs::create_dir_all(root.join(class)).unwrap();
             for n in ["01", "02"] {
-                let name = format!("{class}-{n}.obj");
-                let src = shared().join("poses").join(class).join(&name);
-                std::fs::copy(&src, root.join(class).join(&name))
+                let src = heatseek_suite::fixtures().pose(class, n);
+                let name = src.file_name().unwrap();
+                std::fs::copy(&src, root.join(class).join(name))
                     .unwrap_or_else(|e| panic!("{}: {e}", src.display()));
             }
         }
@@ -67,7 +63,7 @@ fn os(p: &Path) -> &std::ffi::OsStr {
 #[test]
 fn table_json_exclude_self_k_and_distance() {
     let l = lib();
-    let q = l.root.join("cat/cat-02.obj");
+    let q = l.root.join("cat/cat-02.ply");
     // Table.
     let (code, out, err) = heatseek(&[os(&l.file), os(&q)]);
     assert_eq!(code, 0, "{err}");
@@ -82,7 +78,7 @@ fn table_json_exclude_self_k_and_distance() {
     assert_eq!(rows.len(), 6, "{out}");
     // The query itself is in the library: rank 1 at distance 0 without --exclude-self.
     assert!(
-        rows[0].contains("cat/cat-02.obj") && rows[0].contains("0.00000"),
+        rows[0].contains("cat/cat-02.ply") && rows[0].contains("0.00000"),
         "{out}"
     );
 
@@ -102,7 +98,7 @@ fn table_json_exclude_self_k_and_distance() {
     assert_eq!(v["query"], q.display().to_string());
     let hits = v["hits"].as_array().unwrap();
     assert_eq!(hits.len(), 3);
-    assert!(hits.iter().all(|h| h["path"] != "cat/cat-02.obj"));
+    assert!(hits.iter().all(|h| h["path"] != "cat/cat-02.ply"));
     assert_eq!(hits[0]["rank"], 1);
     assert_eq!(hits[0]["class"], "cat", "{out}");
     for stage in [
@@ -167,7 +163,7 @@ fn a_failing_query_reports_and_the_others_still_run() {
     );
     assert_eq!(objs[1]["ok"], true);
     assert_eq!(objs[2]["ok"], true);
-    assert!(objs[1]["query"].as_str().unwrap().ends_with("lion-01.obj"));
+    assert!(objs[1]["query"].as_str().unwrap().ends_with("lion-01.ply"));
     assert_eq!(objs[3]["ok"], false);
     assert!(
         err.contains("broken.obj") && err.contains("missing.off"),

@@ -1,11 +1,6 @@
-//! End-to-end: `heatseek spectrum` on a shared mesh.
+//! End-to-end: `heatseek spectrum` on the bundled reference poses.
 
-use std::path::PathBuf;
 use std::process::Command;
-
-fn shared() -> PathBuf {
-    heatseek_suite::shared_data()
-}
 
 fn read_npy(path: &std::path::Path) -> (String, Vec<f64>) {
     let b = std::fs::read(path).unwrap();
@@ -22,8 +17,7 @@ fn read_npy(path: &std::path::Path) -> (String, Vec<f64>) {
 
 #[test]
 fn spectrum_json_and_npy_match_reference() {
-    let mesh = shared().join("poses/lion/lion-reference.obj");
-    assert!(mesh.is_file(), "missing {}", mesh.display());
+    let mesh = heatseek_suite::fixtures().pose("lion", "reference");
     let dir = std::env::temp_dir().join(format!("heatseek-spectrum-test-{}", std::process::id()));
     let out = Command::new(env!("CARGO_BIN_EXE_heatseek"))
         .args([
@@ -53,7 +47,7 @@ fn spectrum_json_and_npy_match_reference() {
         .collect();
     assert_eq!(vals.len(), 20);
     let refj: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(shared().join("reference/lion-reference.json")).unwrap(),
+        &std::fs::read_to_string(heatseek_suite::fixtures().reference("lion")).unwrap(),
     )
     .unwrap();
     let want = refj["backends"]["igl"]["eigenvalues"].as_array().unwrap();
@@ -85,7 +79,7 @@ fn spectrum_json_and_npy_match_reference() {
 
 #[test]
 fn spectrum_text_and_missing_file() {
-    let mesh = shared().join("poses/cat/cat-reference.obj");
+    let mesh = heatseek_suite::fixtures().pose("cat", "reference");
     let out = Command::new(env!("CARGO_BIN_EXE_heatseek"))
         .args(["spectrum", mesh.to_str().unwrap(), "--k", "10"])
         .output()

@@ -11,6 +11,9 @@
 //!   `HEATSEEK_SHARED_DATA` names it. Tests that need it are named `extra_*` and return
 //!   early without it (the build script prints one line saying so). With it set, as
 //!   `.ci/run` does, they run, and a missing file is a failure, never a skip.
+//!
+//! The benchmarks measure on the shared data and alone may fall back to `../shared/data`
+//! ([`shared_or_exit`]).
 
 use std::path::{Path, PathBuf};
 

@@ -40,8 +40,8 @@ pub use spectrum::{
     SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEGENERATE_GAP_REL,
 };
 pub use window::{
-    band, band_alpha, choose_window, weyl_band, window_fit, TauWindow, WindowFit, BAND_HI_DECAY,
-    BAND_LO_FLAT, WINDOW_MARGIN,
+    band, band_alpha, choose_window, sihks_band, weyl_band, window_fit, TauWindow, WindowFit,
+    BAND_HI_DECAY, BAND_LO_FLAT, WINDOW_MARGIN,
 };
 
 use heatseek_mesh::TriMesh;

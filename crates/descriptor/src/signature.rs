@@ -76,6 +76,13 @@ pub struct SiHksParams {
     pub bins: usize,
     /// Analytic derivative (default) or refpy's finite difference.
     pub derivative: Derivative,
+    /// Measure time in units of each component's area: t = α^τ · A_c. Scaling a part by β
+    /// multiplies λ by β⁻² and A_c by β², so its signal no longer moves along τ: the window
+    /// can hug the informative band (≈ 28 τ instead of ≈ 56) and holds every shape at every
+    /// scale. Off by default here (the paper's absolute time, which the descriptor tests
+    /// check); an index turns it on ([`SiHksParams::area_normalised`]).
+    #[serde(default)]
+    pub area_normalised: bool,
 }
 
 impl Default for SiHksParams {
@@ -86,6 +93,28 @@ impl Default for SiHksParams {
             first_bin: 1,
             bins: 6,
             derivative: Derivative::Analytic,
+            area_normalised: false,
+        }
+    }
+}
+
+impl SiHksParams {
+    /// Area-normalised time on [`TauWindow::AREA_NORMALISED`]: what an index uses.
+    pub fn area_normalised() -> Self {
+        Self {
+            window: TauWindow::AREA_NORMALISED,
+            area_normalised: true,
+            ..Self::default()
+        }
+    }
+
+    /// The factor from τ's time α^τ to a component's absolute time: its area when
+    /// [`SiHksParams::area_normalised`], else 1.
+    pub fn time_unit(&self, c: &ComponentSpectrum) -> f64 {
+        if self.area_normalised && c.area > 0.0 && c.area.is_finite() {
+            c.area
+        } else {
+            1.0
         }
     }
 }
@@ -330,7 +359,8 @@ impl Kernel {
     ) -> Self {
         let taus = p.window.taus();
         let n_tau = taus.len();
-        let t: Vec<f64> = taus.iter().map(|&tau| p.alpha.powf(tau)).collect();
+        let unit = p.time_unit(c);
+        let t: Vec<f64> = taus.iter().map(|&tau| p.alpha.powf(tau) * unit).collect();
         let lam = c.clamped_values();
         let k = lam.len();
         let lam_min = lam.iter().cloned().fold(f64::INFINITY, f64::min);

@@ -67,6 +67,18 @@ impl Default for TauWindow {
 }
 
 impl TauWindow {
+    /// The window of an area-normalised index ([`crate::SiHksParams::area_normalised`]):
+    /// −22..6, step 1/8 (225 samples). In units of each part's area every shape's Weyl band
+    /// estimate is the same, `weyl_band(1, 100)` ≈ [−16.9, 1.2]; ingest widens it by its
+    /// slack (1) and [`WINDOW_MARGIN`] (3) and snaps the ends to even τ, which gives this
+    /// window for any library (`area_normalised_window_is_what_ingest_chooses` in the
+    /// ingest tests checks it).
+    pub const AREA_NORMALISED: TauWindow = TauWindow {
+        min: -22.0,
+        max: 6.0,
+        step: 0.125,
+    };
+
     /// Number of samples.
     pub fn len(&self) -> usize {
         if !(self.step > 0.0 && self.max >= self.min && self.min.is_finite()) {
@@ -111,6 +123,32 @@ pub fn band_alpha(s: &ShapeSpectrum, alpha: f64) -> (f64, f64) {
         };
         lo = lo.min(lg(BAND_LO_FLAT / top));
         hi = hi.max(lg(BAND_HI_DECAY / first));
+    }
+    if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (f64::NAN, f64::NAN)
+    }
+}
+
+/// [`band`] in the τ units SI-HKS uses with `params`: shifted by −log_α of each part's
+/// area when [`crate::SiHksParams::area_normalised`]. This is the band to compare with
+/// `params.window`.
+pub fn sihks_band(s: &ShapeSpectrum, params: &crate::SiHksParams) -> (f64, f64) {
+    let lg = |x: f64| x.ln() / params.alpha.ln();
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for c in &s.components {
+        if c.too_small || c.k() == 0 {
+            continue;
+        }
+        let Some(first) = c.first_nonzero() else {
+            continue;
+        };
+        let top = c.clamped_values().into_iter().fold(0.0, f64::max);
+        let unit = params.time_unit(c);
+        lo = lo.min(lg(BAND_LO_FLAT / (top * unit)));
+        hi = hi.max(lg(BAND_HI_DECAY / (first * unit)));
     }
     if lo.is_finite() && hi.is_finite() {
         (lo, hi)

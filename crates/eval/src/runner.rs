@@ -33,7 +33,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use heatseek_descriptor::{
-    band, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
+    band, hks, sihks, sihks_band, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
     distance, BagTimings, Described, Index, IndexParams, ShapeRecord, Vocabulary,
@@ -256,7 +256,7 @@ impl Libraries {
         let t1 = Instant::now();
         let described = Described {
             descriptors: si,
-            band: band(s),
+            band: sihks_band(s, &self.index.params.descriptor.sihks),
             components: s.components.len() as u32,
             timings: BagTimings::default(),
         };
@@ -500,7 +500,8 @@ fn run_in_pool(
             let r = heatseek_mesh::load(&s.file)
                 .map_err(|e| e.to_string())
                 .and_then(|(m, _)| {
-                    let key = SpectraCache::shape_key(&rec.content_hash, &params.descriptor.spectrum);
+                    let key =
+                        SpectraCache::shape_key(&rec.content_hash, &params.descriptor.spectrum);
                     cache
                         .get_or_compute(&key, || spectrum(&m, &params.descriptor.spectrum))
                         .map(|(sp, _)| (m, sp))
@@ -738,11 +739,13 @@ fn run_in_pool(
                 let (mut generate, mut eig) = (0.0, 0.0);
                 let sp = cache.get_or_compute(&key, || {
                     let t0 = Instant::now();
-                    let m = vm.make(&coll_mesh[ci], shape, kind, s, seed).and_then(|m| {
-                        heatseek_mesh::clean(m)
-                            .map(|(m, _)| m)
-                            .map_err(|e| e.to_string())
-                    })?;
+                    let m = vm
+                        .make(&coll_mesh[ci], shape, kind, s, seed)
+                        .and_then(|m| {
+                            heatseek_mesh::clean(m)
+                                .map(|(m, _)| m)
+                                .map_err(|e| e.to_string())
+                        })?;
                     let t1 = Instant::now();
                     let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
                     generate = (t1 - t0).as_secs_f64();

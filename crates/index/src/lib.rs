@@ -77,12 +77,28 @@ pub struct IndexParams {
 impl Default for IndexParams {
     fn default() -> Self {
         Self {
-            descriptor: Params::default(),
+            descriptor: Params {
+                sihks: heatseek_descriptor::SiHksParams::area_normalised(),
+                ..Params::default()
+            },
             vocab_size: 48,
             sample_cap: 100_000,
             seed: 0x4845_4154_5345_454b, // "HEATSEEK"
             distance: Distance::L1,
             scale_range: DEFAULT_SCALE_RANGE,
+        }
+    }
+}
+
+impl IndexParams {
+    /// The scale range the τ window must hold a shape's band over: none with
+    /// area-normalised SI-HKS (a part's band does not move when it is scaled), else
+    /// [`IndexParams::scale_range`].
+    pub fn window_scale_range(&self) -> (f64, f64) {
+        if self.descriptor.sihks.area_normalised {
+            (1.0, 1.0)
+        } else {
+            self.scale_range
         }
     }
 }
@@ -230,7 +246,7 @@ pub fn describe_mesh(mesh: &TriMesh, params: &Params) -> Result<Described, Descr
     // Rounded to 1e-6 τ: the eigensolver's last bits vary between processes (~1e-14
     // relative, measured), and the band is stored in the index, which must be
     // byte-identical on a rerun. A micro-τ is far below anything the band is used for.
-    let (lo, hi) = heatseek_descriptor::band(&s);
+    let (lo, hi) = heatseek_descriptor::sihks_band(&s, &params.sihks);
     let band = (round_band(lo), round_band(hi));
     let components = s.components.len() as u32;
     let descriptors = heatseek_descriptor::sihks(&s, &params.sihks);

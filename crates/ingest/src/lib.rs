@@ -373,6 +373,7 @@ fn load_file(file: &Path) -> Result<([u8; 32], TriMesh, Vec<u32>), String> {
 /// Weyl band estimate of a mesh: union over the components the spectrum would describe.
 fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, f64) {
     let sp = &params.descriptor.spectrum;
+    let normalised = params.descriptor.sihks.area_normalised;
     let ncomp = labels.iter().map(|l| *l as usize + 1).max().unwrap_or(0);
     let (mut count, mut area) = (vec![0usize; ncomp], vec![0.0f64; ncomp]);
     for l in labels {
@@ -392,6 +393,8 @@ fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, 
         if n < sp.min_component_vertices.max(3) || (a.is_nan() || a <= 0.0) {
             continue;
         }
+        // Area-normalised SI-HKS measures time in units of the part's area.
+        let a = if normalised { 1.0 } else { a };
         let (l, h) = weyl_band(a, sp.k.min(n));
         if l.is_finite() && h.is_finite() {
             lo = lo.min(l);
@@ -412,7 +415,7 @@ pub fn window_from_weyl(bands: &[(f64, f64)], params: &IndexParams) -> TauWindow
         .iter()
         .map(|(a, b)| (a - WEYL_SLACK, b + WEYL_SLACK))
         .collect();
-    let w = choose_window(&widened, params.scale_range, step);
+    let w = choose_window(&widened, params.window_scale_range(), step);
     TauWindow {
         min: (w.min / WINDOW_SNAP).floor() * WINDOW_SNAP,
         max: (w.max / WINDOW_SNAP).ceil() * WINDOW_SNAP,
@@ -852,7 +855,7 @@ fn records_from(
     summary: &mut IngestSummary,
 ) -> (Vec<ShapeRecord>, Vec<Skipped>) {
     let window = index.params.descriptor.sihks.window;
-    let range = index.params.scale_range;
+    let range = index.params.window_scale_range();
     let mut records = Vec::new();
     let mut skipped = Vec::new();
     let mut id = first_id;

@@ -303,3 +303,43 @@ fn given_window_is_used_and_misfits_are_named() {
     assert_eq!(s.out_of_window.len(), 8);
     assert!(idx.shapes.iter().all(|r| !r.fits_window));
 }
+
+/// The library scaled by `s` (every shape), written as OBJ under the same class folders.
+fn make_scaled_library(dir: &Path, s: f64) {
+    for p in make_library(dir) {
+        let (mut m, _) = heatseek_mesh::load(&p).unwrap();
+        heatseek_mesh::transform::scale(&mut m, s);
+        write(&p, &m, Format::from_extension(&p).unwrap()).unwrap();
+    }
+}
+
+#[test]
+fn area_normalised_window_is_what_ingest_chooses_at_any_scale() {
+    // In units of each part's area every Weyl estimate is the same, so ingest picks
+    // TauWindow::AREA_NORMALISED for any library, and a library in millimetres gets the
+    // bags of the same library in metres.
+    let mut bags: Vec<Vec<Vec<f32>>> = Vec::new();
+    for s in [1.0, 1e3, 1e-6] {
+        let dir = tempfile::tempdir().unwrap();
+        make_scaled_library(dir.path(), s);
+        let (idx, sum) = ingest_dir(dir.path(), &opts(2, None)).unwrap();
+        assert_eq!(
+            idx.params.descriptor.sihks.window,
+            heatseek_descriptor::TauWindow::AREA_NORMALISED,
+            "scale {s}"
+        );
+        assert!(
+            sum.out_of_window.is_empty(),
+            "scale {s}: {:?}",
+            sum.out_of_window
+        );
+        assert!(idx.shapes.iter().all(|r| r.fits_window));
+        bags.push(idx.shapes.iter().map(|r| r.bag.clone()).collect());
+    }
+    for other in &bags[1..] {
+        for (a, b) in bags[0].iter().zip(other) {
+            let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum();
+            assert!(d < 1e-4, "bag moved by {d} under scaling");
+        }
+    }
+}

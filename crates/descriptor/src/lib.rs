@@ -11,8 +11,9 @@
 //!   [`hks`] gives the plain heat kernel signature for comparison.
 //! * [`describe`] = `sihks(spectrum(mesh))`: the one function ingest and query share.
 //! * [`window`] chooses the τ window for a library ([`choose_window`]) from the
-//!   spectra's informative bands ([`band`], or the cheap [`weyl_band`] estimate) and says
-//!   whether a query fits it ([`window_fit`]).
+//!   spectra's informative bands ([`band`], or the cheap [`weyl_band`] estimate), says
+//!   whether a query fits it ([`window_fit`]), and which power of two brings one that
+//!   does not inside ([`placement`], applied by [`ShapeSpectrum::scale_pow2`]).
 //! * [`pictures`] turns descriptors into things a person can check: per-vertex colours and
 //!   the SVG signature plot (`heatseek describe`).
 //!
@@ -40,8 +41,9 @@ pub use spectrum::{
     SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEGENERATE_GAP_REL,
 };
 pub use window::{
-    band, band_alpha, choose_window, weyl_band, window_fit, TauWindow, WindowFit, BAND_HI_DECAY,
-    BAND_LO_FLAT, WINDOW_MARGIN,
+    band, band_alpha, choose_window, placement, pow2_superscript, readable_factor, shift_band,
+    weyl_band, window_fit, Placement, TauWindow, WindowFit, BAND_HI_DECAY, BAND_LO_FLAT,
+    MAX_RESCALE_EXPONENT, WINDOW_MARGIN,
 };
 
 use heatseek_mesh::TriMesh;

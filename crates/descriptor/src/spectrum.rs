@@ -139,6 +139,35 @@ impl ShapeSpectrum {
     pub fn total_pairs(&self) -> usize {
         self.components.iter().map(|c| c.k()).sum()
     }
+
+    /// The spectrum of the mesh scaled by 2^`k`, without a second eigensolve: λ·4^−k,
+    /// φ·2^−k, areas·4^k. Multiplying by a power of two is exact, and [`spectrum`]
+    /// solves every part at unit area anyway, so this gives the same bits as
+    /// `spectrum(mesh × 2^k)` (tested) for any k whose results stay finite and normal.
+    pub fn scale_pow2(&mut self, k: i32) {
+        let lam = |x: &mut f64| *x = mul_pow2(*x, -2 * k);
+        let area = |x: &mut f64| *x = mul_pow2(*x, 2 * k);
+        for c in &mut self.components {
+            c.values.iter_mut().for_each(lam);
+            c.vectors.iter_mut().for_each(|x| *x = mul_pow2(*x, -k));
+            area(&mut c.area);
+        }
+        self.vertex_area.iter_mut().for_each(area);
+    }
+}
+
+/// x·2^n, exact while the result is a normal number (in steps, so n may exceed ±1022).
+fn mul_pow2(mut x: f64, mut n: i32) -> f64 {
+    const STEP: i32 = 1000;
+    while n > STEP {
+        x *= 2f64.powi(STEP);
+        n -= STEP;
+    }
+    while n < -STEP {
+        x *= 2f64.powi(-STEP);
+        n += STEP;
+    }
+    x * 2f64.powi(n)
 }
 
 /// Computes the eigenpairs of `mesh`: per connected component when `params.per_component`

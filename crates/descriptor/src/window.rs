@@ -5,7 +5,11 @@
 //! window. So the window is a property of the library: chosen at ingest from every
 //! shape's informative band ([`band`], or [`weyl_band`] before any eigensolve) widened by
 //! the promised scale range ([`choose_window`]), stored in the index, used unchanged for
-//! every query, and a query whose band does not fit gets a warning ([`window_fit`]).
+//! every query. A shape whose band does not fit is described as if scaled by the power
+//! of two that centres its band in the window ([`placement`],
+//! [`crate::ShapeSpectrum::scale_pow2`]): SI-HKS does not depend on scale, and a power of
+//! two changes no bit but the exponents, so this is the shape at the library's scale, to
+//! the window's flat margins. Only a band wider than the window cannot be placed.
 //!
 //! All bands and windows here are in τ = log₂ t (α = 2, the default of
 //! [`crate::SiHksParams::alpha`]); [`band_alpha`] gives a band for another α.
@@ -230,6 +234,90 @@ pub fn window_fit(band: (f64, f64), window: &TauWindow, scale_range: (f64, f64))
     }
 }
 
+/// The largest |k| [`placement`] uses: 2^±500 ≈ 10^±150, beyond any mesh whose areas are
+/// finite in f64 (area ∝ scale², and squared areas appear in the cotangent weights).
+pub const MAX_RESCALE_EXPONENT: i32 = 500;
+
+/// Where a shape's band goes in a window: describe the shape as if scaled by 2^`exponent`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Placement {
+    /// k: the shape is described as if scaled by 2^k, which moves its band by 2k in τ.
+    /// 0 whenever the band fits as given, so a library shape re-queried at its own scale
+    /// gets its stored bag bit for bit.
+    pub exponent: i32,
+    /// The moved band fits the window with [`WINDOW_MARGIN`]. False only for a band too
+    /// wide for the window (or without finite ends); `exponent` then centres it.
+    pub fits: bool,
+}
+
+/// The band of the shape scaled by 2^`k`: both ends moved by 2k.
+pub fn shift_band(band: (f64, f64), k: i32) -> (f64, f64) {
+    let d = 2.0 * k as f64;
+    (band.0 + d, band.1 + d)
+}
+
+/// The power of two that brings `band` into `window` (see [`Placement`]): 0 when it fits
+/// as given, else the one that centres it. The exponents whose moved band fits form an
+/// interval around the centring value, so if any fits, the nearest integer does. None
+/// fits when the band is wider than the window less its margins, or narrower by less
+/// than the 2 τ step of a power of two and unluckily placed.
+pub fn placement(band: (f64, f64), window: &TauWindow) -> Placement {
+    let (lo, hi) = (band.0.min(band.1), band.0.max(band.1));
+    if !(lo.is_finite() && hi.is_finite()) || window.is_empty() {
+        return Placement {
+            exponent: 0,
+            fits: false,
+        };
+    }
+    let fits = |k: i32| window_fit(shift_band(band, k), window, (1.0, 1.0)).fits;
+    if fits(0) {
+        return Placement {
+            exponent: 0,
+            fits: true,
+        };
+    }
+    let max = MAX_RESCALE_EXPONENT as f64;
+    let centre = ((window.min + window.max) / 2.0 - (lo + hi) / 2.0) / 2.0;
+    let exponent = centre.round().clamp(-max, max) as i32;
+    Placement {
+        exponent,
+        fits: fits(exponent),
+    }
+}
+
+/// 2^`k` for people: `2¹¹`, `2⁻¹⁰⁰`.
+pub fn pow2_superscript(k: i32) -> String {
+    const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let mut s = String::from("2");
+    if k < 0 {
+        s.push('⁻');
+    }
+    for c in k.unsigned_abs().to_string().chars() {
+        s.push(DIGITS[c.to_digit(10).unwrap_or(0) as usize]);
+    }
+    s
+}
+
+/// A scale factor that reads at any magnitude: `2048`, `0.5`, `0.001`, `1.0e-30`, `3.2e6`
+/// (four significant digits between 10⁻³ and 10⁴, else one decimal of scientific notation).
+pub fn readable_factor(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if (1e-3..1e4).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+        let s = format!("{x:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        format!("{x:.1e}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -290,5 +378,69 @@ mod tests {
         let (c, d) = weyl_band(4.0, 100); // scale by 2: area x4, band +2
         assert!((c - a - 2.0).abs() < 1e-12 && (d - b - 2.0).abs() < 1e-12);
         assert!(weyl_band(0.0, 100).0.is_nan());
+    }
+
+    #[test]
+    fn placement_keeps_fitting_bands_and_centres_the_rest() {
+        let w = TauWindow {
+            min: -36.0,
+            max: 20.0,
+            step: 0.125,
+        };
+        // Fits as given: never moved.
+        assert_eq!(
+            placement((-18.4, -1.4), &w),
+            Placement {
+                exponent: 0,
+                fits: true
+            }
+        );
+        // The cat ×0.001: band [-38.4, -21.2] runs off the bottom; centre is -8.
+        let p = placement((-38.4, -21.2), &w);
+        assert!(p.fits);
+        assert_eq!(p.exponent, 11); // shift +22: [-16.4, 0.8], centre -7.8
+        // ×1e30 (band +199.3) and ×1e-30: brought back within one τ of the centre.
+        for d in [199.3, -199.3, 1000.0] {
+            let b = (-18.4 + d, -1.4 + d);
+            let p = placement(b, &w);
+            assert!(p.fits, "{d}: {p:?}");
+            let m = shift_band(b, p.exponent);
+            assert!(((m.0 + m.1) / 2.0 + 8.0).abs() <= 1.0, "{d}: {m:?}");
+        }
+        let narrow = TauWindow {
+            min: -20.0,
+            max: 0.0,
+            step: 0.125,
+        };
+        let b = (-13.0 + 40.0, -5.5 + 40.0); // 7.5 wide, usable 14
+        let p = placement(b, &narrow);
+        assert!(p.fits, "{p:?}");
+        // Too wide: centred, and says it does not fit.
+        let p = placement((-30.0, 0.0), &narrow);
+        assert!(!p.fits);
+        let m = shift_band((-30.0, 0.0), p.exponent);
+        assert!(((m.0 + m.1) / 2.0 + 10.0).abs() <= 1.0, "{m:?}");
+        // Narrower than the window but no even shift fits: usable [-17, -3], band 13.5
+        // wide, needs a shift in [-1.5, -1].
+        let p = placement((-15.5, -2.0), &narrow);
+        assert!(!p.fits);
+        // 13.5 wide, needing a shift in [-2, -1.5]: k = -1 (shift -2) fits, at the margin.
+        assert!(placement((-15.0, -1.5), &narrow).fits);
+        assert_eq!(placement((f64::NAN, 1.0), &w).fits, false);
+    }
+
+    #[test]
+    fn factors_read_at_any_magnitude() {
+        assert_eq!(pow2_superscript(11), "2¹¹");
+        assert_eq!(pow2_superscript(-100), "2⁻¹⁰⁰");
+        assert_eq!(pow2_superscript(0), "2⁰");
+        assert_eq!(readable_factor(2048.0), "2048");
+        assert_eq!(readable_factor(0.5), "0.5");
+        assert_eq!(readable_factor(0.001), "0.001");
+        assert_eq!(readable_factor(0.0123456), "0.01235");
+        assert_eq!(readable_factor(1.0 / 3.0), "0.3333");
+        assert_eq!(readable_factor(1e-30), "1.0e-30");
+        assert_eq!(readable_factor(2f64.powi(-100)), "7.9e-31");
+        assert_eq!(readable_factor(3.2e6), "3.2e6");
     }
 }

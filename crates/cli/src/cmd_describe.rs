@@ -167,7 +167,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 window.min,
                 window.max,
                 fit.suggested_scale
-                    .map(|s| format!("; scaling the mesh by {s:.3} would centre it"))
+                    .map(|s| format!(
+                        "; scaling the mesh by {} would centre it",
+                        heatseek_descriptor::readable_factor(s)
+                    ))
                     .unwrap_or_default()
             );
         }

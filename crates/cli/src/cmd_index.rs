@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use heatseek_descriptor::TauWindow;
+use heatseek_descriptor::{placement, TauWindow};
 use heatseek_index::{Distance, Index, IndexParams, INDEX_FORMAT};
 use heatseek_ingest::{
     add_files, ingest_dir, relative, remove_paths, IngestError, IngestOptions, IngestSummary,
@@ -25,6 +25,9 @@ is reported with its reason and skipped.
 
 The SI-HKS τ window is chosen once for the library from the shapes' areas (Weyl's law),
 with margin for queries scaled 0.01x..100x, and stored in the index; --tau fixes it.
+A shape (or a later query) whose band does not fit is described as if scaled by the power
+of two that centres its band in the window, so any scale works; only a band wider than the
+window is named as unreliable.
 Descriptors are cached (--cache, default LIBRARY.cache beside the output) by file content
 and parameters, so re-indexing after adding files only computes the new ones.
 
@@ -245,6 +248,21 @@ fn print_summary(
             it,
             if conv { "" } else { " (cap reached)" }
         )?;
+    }
+    if !s.rescaled.is_empty() {
+        writeln!(
+            out,
+            "note: {} shape(s) did not fit the τ window as given and were described rescaled by a power of two:",
+            s.rescaled.len()
+        )?;
+        for (p, k) in &s.rescaled {
+            writeln!(
+                out,
+                "  {p} (×{}, ≈ {})",
+                heatseek_descriptor::pow2_superscript(*k),
+                heatseek_descriptor::readable_factor(2f64.powi(*k))
+            )?;
+        }
     }
     if !s.out_of_window.is_empty() {
         writeln!(
@@ -469,7 +487,8 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
                 .map(
                     |s| serde_json::json!({"id": s.id, "path": s.path, "class": s.class,
                     "vertices": s.vertices, "faces": s.faces, "components": s.components,
-                    "band": s.band, "fits_window": s.fits_window})
+                    "band": s.band, "fits_window": s.fits_window,
+                    "rescaled_by": placement(s.band, &d.sihks.window).exponent})
                 )
                 .collect::<Vec<_>>());
         }
@@ -522,7 +541,11 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
         writeln!(o, "  {n:6}  {c}")?;
     }
     if !out_of_window.is_empty() {
-        writeln!(o, "outside the τ window ({}):", out_of_window.len())?;
+        writeln!(
+            o,
+            "outside the τ window even rescaled (band too wide; bags unreliable) ({}):",
+            out_of_window.len()
+        )?;
         for s in &out_of_window {
             writeln!(o, "  {s}")?;
         }

@@ -45,7 +45,9 @@ pub struct Args {
     /// How many hits per query.
     #[arg(short = 'k', long = "k", default_value_t = 10)]
     pub k: usize,
-    /// One JSON object per query (query path, timings per stage, hits, warnings), one per line.
+    /// One JSON object per query (query path, timings per stage, hits, notes, warnings,
+    /// `rescaled_by`: "2^k" when the query was rescaled into the library's τ window, else
+    /// null; `rescale_exponent`: k), one per line.
     #[arg(long)]
     pub json: bool,
     /// Distance (default: the library's own).
@@ -171,7 +173,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         "distance": r.distance,
                         "timings": r.timings,
                         "band": r.band,
+                        "rescaled_by": (r.rescaled_by != 0).then(|| format!("2^{}", r.rescaled_by)),
+                        "rescale_exponent": r.rescaled_by,
                         "hits": r.hits,
+                        "notes": r.notes,
                         "warnings": r.warnings,
                     });
                     writeln!(out, "{v}")?;
@@ -180,6 +185,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         writeln!(out)?;
                     }
                     writeln!(out, "query: {}", file.display())?;
+                    for n in &r.notes {
+                        writeln!(out, "note: {n}")?;
+                    }
                     print_table(&mut out, &r)?;
                 }
             }

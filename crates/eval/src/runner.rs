@@ -14,8 +14,10 @@
 //! What is built like the product does it: the τ window is chosen from the collection's
 //! spectra with the index's promised scale margin (`heatseek index`), the vocabulary is
 //! trained on the collection's descriptors, and every mesh's bag comes from
-//! [`Index::bag_for_descriptors`] — the function ingest and query share. Variants are
-//! described with that index unchanged, as `heatseek add` / `heatseek query` would.
+//! [`heatseek_index::describe_spectrum`] and [`Index::bag_for_descriptors`] — the path
+//! ingest and query share, including the power-of-two rescale of a shape whose band does
+//! not fit the window. Variants are described with that index unchanged, as
+//! `heatseek add` / `heatseek query` would.
 //!
 //! The baseline ("HKS"): h(x, t) at [`EvalOptions::hks_times`] times log-spaced over the
 //! collection's informative τ band (where the library's heat diffusion is informative),
@@ -33,10 +35,10 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use heatseek_descriptor::{
-    band, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
+    band, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    distance, BagTimings, Described, Index, IndexParams, ShapeRecord, Vocabulary,
+    describe_spectrum, distance, Index, IndexParams, ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::TriMesh;
@@ -249,15 +251,11 @@ impl Libraries {
     /// Bags of one spectrum for every method (the spectrum is used once for all).
     fn bag(&self, s: &ShapeSpectrum, sums: &Mutex<Sums>) -> Result<Bagged, String> {
         let t0 = Instant::now();
-        let si = sihks(s, &self.index.params.descriptor.sihks);
+        // SI-HKS through the index's path (rescaled into the window if need be); the HKS
+        // baseline from the spectrum as given: it is not scale-invariant.
+        let described = describe_spectrum(s, &self.index.params.descriptor);
         let hk = self.hks.as_ref().map(|(p, _)| log_hks(hks(s, p)));
         let t1 = Instant::now();
-        let described = Described {
-            descriptors: si,
-            band: band(s),
-            components: s.components.len() as u32,
-            timings: BagTimings::default(),
-        };
         let mb = self
             .index
             .bag_for_descriptors(&described)

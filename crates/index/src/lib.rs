@@ -10,7 +10,9 @@
 //!   versions, checksum mismatches and truncation, each with its own message ([`format`]).
 //! * [`Index::bag_for_mesh`]: THE function that turns a mesh into a bag. Ingest and query
 //!   both call it (through [`describe_mesh`] + [`Index::bag_for_descriptors`]), so a library
-//!   shape given as a query gets a bit-identical bag.
+//!   shape given as a query gets a bit-identical bag. A mesh whose τ band does not fit the
+//!   library's window is described as if scaled by the power of two that centres it there
+//!   ([`describe_spectrum`]): the same bag as at the library's scale, at any scale.
 //!
 //! The k-d tree over the bags is not stored: the query crate builds its search structure
 //! from the bags on open (cheap next to reading them) so the file stays a plain list.
@@ -33,7 +35,7 @@ pub mod vocab;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use heatseek_descriptor::{DescriptorError, Descriptors, Params, TauWindow};
+use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, TauWindow};
 use heatseek_mesh::TriMesh;
 use serde::{Deserialize, Serialize};
 
@@ -101,11 +103,12 @@ pub struct ShapeRecord {
     pub components: u32,
     /// The bag of features (V numbers summing to 1).
     pub bag: Vec<f32>,
-    /// The shape's informative τ band (from its spectrum).
+    /// The shape's informative τ band (from its spectrum), at the scale of its file.
     pub band: (f64, f64),
-    /// Whether that band fits the index's τ window (with the margin) at the shape's own
-    /// scale, i.e. whether its bag is reliable. Shapes that fit but not over the whole
-    /// promised scale range are named in the ingest summary instead.
+    /// Whether its bag is reliable: the band fits the index's τ window (with the margin)
+    /// as given, or after the power-of-two rescale [`describe_spectrum`] applied
+    /// (`heatseek_descriptor::placement(band, window)` says which). Shapes that fit but
+    /// not over the whole promised scale range are named in the ingest summary instead.
     pub fits_window: bool,
     /// blake3 of the source file's bytes (hex), for incremental re-indexing.
     pub content_hash: String,
@@ -151,8 +154,11 @@ pub struct BagTimings {
 pub struct Described {
     /// Per-vertex SI-HKS (with vertex areas).
     pub descriptors: Descriptors,
-    /// Informative τ band of the spectrum.
+    /// Informative τ band of the spectrum, at the mesh's own scale.
     pub band: (f64, f64),
+    /// k: the descriptors are those of the mesh scaled by 2^k, whose band (`band` + 2k)
+    /// sits in the window; 0 when the band fits as given.
+    pub rescaled_by: i32,
     /// Connected components the spectrum saw.
     pub components: u32,
     /// Spectrum and SI-HKS time.
@@ -164,12 +170,13 @@ pub struct Described {
 pub struct MeshBag {
     /// V numbers summing to 1.
     pub bag: Vec<f32>,
-    /// The mesh's informative τ band.
+    /// The mesh's informative τ band, at its own scale.
     pub band: (f64, f64),
-    /// Whether the band lies inside the index's τ window (if not, the bag is unreliable).
+    /// k: the bag is that of the mesh scaled by 2^k (0 when its band fits as given).
+    pub rescaled_by: i32,
+    /// Whether the band, moved by the rescale, lies inside the index's τ window with
+    /// margin. False only for a band wider than the window: then the bag is unreliable.
     pub fits_window: bool,
-    /// When it does not fit: a scale factor that would bring it inside, if any.
-    pub suggested_scale: Option<f64>,
     /// Connected components.
     pub components: u32,
     /// Where the time went.
@@ -216,32 +223,52 @@ pub enum IndexError {
     Vocab(#[from] VocabError),
 }
 
-/// The one path from a mesh to descriptors: spectrum (per component), its band, SI-HKS.
-/// Equal to `heatseek_descriptor::describe` (which is `sihks(spectrum(..))`), split so the
-/// band comes from the same spectrum. Ingest caches its output; query calls it through
-/// [`Index::bag_for_mesh`].
+/// The one path from a mesh to descriptors: spectrum (per component), then
+/// [`describe_spectrum`]. Equal to `heatseek_descriptor::describe` (which is
+/// `sihks(spectrum(..))`) for a mesh that fits the window. Ingest caches its output; query
+/// calls it through [`Index::bag_for_mesh`].
 pub fn describe_mesh(mesh: &TriMesh, params: &Params) -> Result<Described, DescriptorError> {
     let t0 = Instant::now();
     let s = heatseek_descriptor::spectrum(mesh, &params.spectrum)?;
-    let t1 = Instant::now();
+    let spectrum_s = t0.elapsed().as_secs_f64();
+    let mut d = describe_spectrum(&s, params);
+    d.timings.spectrum_s = spectrum_s;
+    Ok(d)
+}
+
+/// SI-HKS of a spectrum in the window of `params`, with its band. A spectrum whose band
+/// does not fit is first rescaled by the power of two that centres the band
+/// (`heatseek_descriptor::placement`; exact, no second eigensolve): SI-HKS does not
+/// depend on scale, so this is the shape at the library's scale, to rounding, and a
+/// library in metres answers a query in millimetres. A band that fits is never moved.
+pub fn describe_spectrum(s: &ShapeSpectrum, params: &Params) -> Described {
+    let t = Instant::now();
     // Rounded to 1e-6 τ: the eigensolver's last bits vary between processes (~1e-14
     // relative, measured), and the band is stored in the index, which must be
     // byte-identical on a rerun. A micro-τ is far below anything the band is used for.
-    let (lo, hi) = heatseek_descriptor::band(&s);
+    // The placement is made from the rounded band, so the stored band and the window
+    // say which rescale a stored bag had.
+    let (lo, hi) = heatseek_descriptor::band(s);
     let band = (round_band(lo), round_band(hi));
-    let components = s.components.len() as u32;
-    let descriptors = heatseek_descriptor::sihks(&s, &params.sihks);
-    let t2 = Instant::now();
-    Ok(Described {
+    let k = heatseek_descriptor::placement(band, &params.sihks.window).exponent;
+    let descriptors = if k == 0 {
+        heatseek_descriptor::sihks(s, &params.sihks)
+    } else {
+        let mut moved = s.clone();
+        moved.scale_pow2(k);
+        heatseek_descriptor::sihks(&moved, &params.sihks)
+    };
+    Described {
         descriptors,
         band,
-        components,
+        rescaled_by: k,
+        components: s.components.len() as u32,
         timings: BagTimings {
-            spectrum_s: (t1 - t0).as_secs_f64(),
-            sihks_s: (t2 - t1).as_secs_f64(),
+            spectrum_s: 0.0,
+            sihks_s: t.elapsed().as_secs_f64(),
             bag_s: 0.0,
         },
-    })
+    }
 }
 
 fn round_band(x: f64) -> f64 {
@@ -252,10 +279,16 @@ fn round_band(x: f64) -> f64 {
     }
 }
 
-/// Whether `band` fits `window` (the descriptor crate's rule), and a suggested rescale.
-pub fn fit(band: (f64, f64), window: &TauWindow, scale_range: (f64, f64)) -> (bool, Option<f64>) {
-    let f = heatseek_descriptor::window_fit(band, window, scale_range);
-    (f.fits, f.suggested_scale)
+/// Whether `band`, moved by the rescale 2^`rescaled_by`, fits `window` over
+/// `scale_range` (the descriptor crate's rule).
+pub fn fit(
+    band: (f64, f64),
+    rescaled_by: i32,
+    window: &TauWindow,
+    scale_range: (f64, f64),
+) -> bool {
+    let moved = heatseek_descriptor::shift_band(band, rescaled_by);
+    heatseek_descriptor::window_fit(moved, window, scale_range).fits
 }
 
 impl Vocabulary {
@@ -286,15 +319,15 @@ impl Index {
     pub fn bag_for_descriptors(&self, d: &Described) -> Result<MeshBag, IndexError> {
         let t = Instant::now();
         let bag = self.vocabulary.bag(&d.descriptors)?;
-        let (fits_window, suggested_scale) =
-            fit(d.band, &self.params.descriptor.sihks.window, (1.0, 1.0));
+        let window = &self.params.descriptor.sihks.window;
+        let fits_window = fit(d.band, d.rescaled_by, window, (1.0, 1.0));
         let mut timings = d.timings;
         timings.bag_s = t.elapsed().as_secs_f64();
         Ok(MeshBag {
             bag,
             band: d.band,
+            rescaled_by: d.rescaled_by,
             fits_window,
-            suggested_scale,
             components: d.components,
             timings,
         })

@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use heatseek_descriptor::{choose_window, weyl_band, window_fit, TauWindow};
+use heatseek_descriptor::{choose_window, shift_band, weyl_band, window_fit, TauWindow};
 use heatseek_index::{
     describe_mesh, distance, format, Described, Index, IndexError, IndexParams, ShapeRecord,
     Skipped, Vocabulary,
@@ -58,11 +58,12 @@ pub const WEYL_SLACK: f64 = 1.0;
 /// File extensions ingest picks up (case-insensitive).
 pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
 
-/// The descriptor cache's container kind.
+/// The descriptor cache's container kind. Version 2: entries record the power-of-two
+/// rescale (`Described::rescaled_by`); version-1 entries are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
-    version: 1,
-    oldest: 1,
+    version: 2,
+    oldest: 2,
     what: "heatseek descriptor cache entry",
 };
 
@@ -100,13 +101,14 @@ impl Default for IngestOptions {
     }
 }
 
-/// A shape whose measured τ band does not fit the library's window over the promised
-/// scale range: its bag (and queries scaled like it) may be unreliable.
+/// A shape whose measured τ band (moved by its power-of-two rescale, if any) does not fit
+/// the library's window over the promised scale range: its bag may be less reliable, and
+/// queries scaled like it are rescaled rather than described as given.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OutOfWindow {
     /// Relative path.
     pub path: String,
-    /// Its measured band.
+    /// Its measured band (as described, i.e. after the rescale).
     pub band: (f64, f64),
     /// Room below / above the band scaled over the range (negative: sticks out).
     pub room: (f64, f64),
@@ -143,8 +145,12 @@ pub struct IngestSummary {
     pub window: Option<TauWindow>,
     /// "given" (`--tau`), "weyl" (chosen from areas), or "index" (add: the index's).
     pub window_source: String,
-    /// Shapes whose measured band does not fit the window over the scale range.
+    /// Shapes whose measured band (after any power-of-two rescale) does not fit the window
+    /// over the scale range.
     pub out_of_window: Vec<OutOfWindow>,
+    /// Shapes whose band did not fit the window as given, described as if scaled by 2^k
+    /// (path, k): e.g. a mesh in millimetres added to a library in metres.
+    pub rescaled: Vec<(String, i32)>,
     /// Shapes whose descriptors came from the cache.
     pub cache_hits: usize,
     /// Shapes whose descriptors were computed.
@@ -605,6 +611,7 @@ impl Progress {
 struct Done {
     described: Option<Described>,
     band: (f64, f64),
+    rescaled_by: i32,
     components: u32,
     vertices: u32,
     faces: u32,
@@ -618,6 +625,7 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
     if let Some(e) = cp.as_deref().and_then(read_cache) {
         return Ok(Done {
             band: e.described.band,
+            rescaled_by: e.described.rescaled_by,
             components: e.described.components,
             vertices: e.vertices,
             faces: e.faces,
@@ -643,6 +651,7 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
     }
     Ok(Done {
         band: entry.described.band,
+        rescaled_by: entry.described.rescaled_by,
         components: entry.described.components,
         vertices,
         faces,
@@ -901,7 +910,11 @@ fn records_from(
                 reason,
             }),
             Ok(bag) => {
-                let fit = window_fit(d.band, &window, range);
+                let moved = shift_band(d.band, d.rescaled_by);
+                let fit = window_fit(moved, &window, range);
+                if d.rescaled_by != 0 {
+                    summary.rescaled.push((s.rel.clone(), d.rescaled_by));
+                }
                 if s.weyl.0.is_finite() && d.band.0.is_finite() {
                     let (lo, hi) = summary.weyl_error.unwrap_or((0.0, f64::NEG_INFINITY));
                     summary.weyl_error = Some((
@@ -912,7 +925,7 @@ fn records_from(
                 if !fit.fits {
                     summary.out_of_window.push(OutOfWindow {
                         path: s.rel.clone(),
-                        band: d.band,
+                        band: moved,
                         room: (fit.room_below, fit.room_above),
                     });
                 }
@@ -934,9 +947,10 @@ fn records_from(
                     components: d.components,
                     bag,
                     band: d.band,
-                    // The bag is reliable when the band fits at the shape's own scale;
-                    // the summary names shapes that miss the promised range.
-                    fits_window: window_fit(d.band, &window, (1.0, 1.0)).fits,
+                    // The bag is reliable when the band fits as described (at the shape's
+                    // own scale, or rescaled); the summary names shapes that miss the
+                    // promised range.
+                    fits_window: window_fit(moved, &window, (1.0, 1.0)).fits,
                     content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
                 });
                 id += 1;

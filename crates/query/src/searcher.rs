@@ -59,10 +59,17 @@ pub struct QueryResult {
     pub distance: Distance,
     /// Ranked hits, best first; ties by shape id.
     pub hits: Vec<Hit>,
-    /// Things the user should know (query outside the τ window, ...).
+    /// Things the user should know because the ranking may be wrong (a band too wide for
+    /// the τ window, ...).
     pub warnings: Vec<String>,
-    /// The query's informative τ band.
+    /// Things the user may want to know that do not make the ranking worse (the query was
+    /// rescaled into the window, ...).
+    pub notes: Vec<String>,
+    /// The query's informative τ band, at its own scale.
     pub band: Option<(f64, f64)>,
+    /// k: the query was described as if scaled by 2^k, so that its band fits the
+    /// library's τ window (0: as given). See `heatseek_index::describe_spectrum`.
+    pub rescaled_by: i32,
     /// The query's bag (V numbers summing to 1).
     pub bag: Vec<f32>,
     /// Where the time went.
@@ -356,28 +363,23 @@ impl Searcher {
         let t1 = Instant::now();
         let hits = self.search_bag_excluding(&mb.bag, k, exclusion)?;
         let t2 = Instant::now();
+        let w = &self.index.params.descriptor.sihks.window;
         let mut warnings = Vec::new();
+        let mut notes = Vec::new();
+        if mb.rescaled_by != 0 {
+            notes.push(rescale_note(mb.band, mb.rescaled_by));
+        }
         if !mb.fits_window {
-            let w = &self.index.params.descriptor.sihks.window;
-            let mut msg = format!(
-                "the query's spectral band τ ∈ [{:.2}, {:.2}] falls outside the index's τ window \
-                 [{:.2}, {:.2}] (with margin): its descriptors, and so this ranking, are unreliable",
-                mb.band.0, mb.band.1, w.min, w.max
-            );
-            match mb.suggested_scale {
-                Some(s) => msg.push_str(&format!(
-                    "; scaling the query by {s:.4} would bring it inside"
-                )),
-                None => msg.push_str("; no single scale factor brings it inside (band too wide)"),
-            }
-            warnings.push(msg);
+            warnings.push(misfit_warning(mb.band, mb.rescaled_by, w));
         }
         Ok(QueryResult {
             query: None,
             distance: self.distance(),
             hits,
             warnings,
+            notes,
             band: Some(mb.band),
+            rescaled_by: mb.rescaled_by,
             bag: mb.bag,
             timings: QueryTimings {
                 load_s: 0.0,
@@ -423,4 +425,48 @@ impl Searcher {
             .map(|p| self.search_file(p.as_ref(), k))
             .collect()
     }
+}
+
+/// The one-line note for a query described as if scaled by 2^`k`.
+pub fn rescale_note(band: (f64, f64), k: i32) -> String {
+    let m = heatseek_descriptor::shift_band(band, k);
+    format!(
+        "rescaled by ×{} (≈ {}) into the library's τ window (band τ ∈ [{:.1}, {:.1}] → [{:.1}, \
+         {:.1}]); SI-HKS is scale-invariant, so this is the ranking at the library's scale",
+        heatseek_descriptor::pow2_superscript(k),
+        heatseek_descriptor::readable_factor(2f64.powi(k)),
+        band.0,
+        band.1,
+        m.0,
+        m.1
+    )
+}
+
+/// Why a query's band cannot be placed in the window `w` (after the rescale 2^`k`).
+pub fn misfit_warning(band: (f64, f64), k: i32, w: &heatseek_descriptor::TauWindow) -> String {
+    let unreliable = "its descriptors, and so this ranking, are unreliable";
+    if !(band.0.is_finite() && band.1.is_finite()) {
+        return format!("the query has no informative τ band (no part has eigenpairs): {unreliable}");
+    }
+    let width = (band.1 - band.0).abs();
+    let room = w.max - w.min - 2.0 * heatseek_descriptor::WINDOW_MARGIN;
+    let m = heatseek_descriptor::shift_band(band, k);
+    let why = if width > room {
+        format!(
+            "is {width:.1} τ wide, wider than the {room:.1} τ the library's window [{:.2}, {:.2}] \
+             holds inside its margins: no rescaling can fit it",
+            w.min, w.max
+        )
+    } else {
+        format!(
+            "is {width:.1} τ wide and the library's window [{:.2}, {:.2}] holds {room:.1} τ inside \
+             its margins, but a power of two moves the band by whole steps of 2 τ and none \
+             places it inside (best: [{:.2}, {:.2}])",
+            w.min, w.max, m.0, m.1
+        )
+    };
+    format!(
+        "the query's spectral band τ ∈ [{:.2}, {:.2}] {why}: {unreliable}",
+        band.0, band.1
+    )
 }

@@ -431,8 +431,8 @@ impl Searcher {
 pub fn rescale_note(band: (f64, f64), k: i32) -> String {
     let m = heatseek_descriptor::shift_band(band, k);
     format!(
-        "rescaled by ×{} (≈ {}) into the library's τ window (band τ ∈ [{:.1}, {:.1}] → [{:.1}, \
-         {:.1}]); SI-HKS is scale-invariant, so this is the ranking at the library's scale",
+        "rescaled by ×{} (≈ {}) into the library's τ window, band τ ∈ [{:.1}, {:.1}] → [{:.1}, \
+         {:.1}] (SI-HKS is scale-invariant: this is the ranking at the library's scale)",
         heatseek_descriptor::pow2_superscript(k),
         heatseek_descriptor::readable_factor(2f64.powi(k)),
         band.0,

@@ -7,10 +7,10 @@ set -e
 cd "$(dirname "$0")/.."
 for d in queries/*/; do [ -d "$d" ] && rm -rf "$d"; done
 cargo run --release -q -p heatseek -- variants index --out queries --seed 1 --quiet --pick \
-quadruped/quadruped-00.ply=scale:3,\
-hand/hand-01.ply=scale:4,\
-genus2/genus2-02.ply=scale-down:5,\
-ball-on-stand/ball-on-stand-01.ply=scale:5,\
+quadruped/quadruped-00.ply=scale:2,\
+hand/hand-01.ply=scale:1,\
+genus2/genus2-02.ply=scale-down:2,\
+ball-on-stand/ball-on-stand-01.ply=scale:3,\
 biped/biped-02.ply=articulation:5,\
 spider/spider-00.ply=articulation:5,\
 tree/tree-01.ply=articulation:5,\

@@ -65,7 +65,7 @@ fn eval_writes_report_with_both_protocols_and_baseline() {
             "--variants",
             "scale,noise",
             "--strengths",
-            "1,3",
+            "2,5",
             "-q",
             "-j",
             "2",
@@ -102,15 +102,18 @@ fn eval_writes_report_with_both_protocols_and_baseline() {
     assert_eq!(p2["database"], 8 + 32);
     let si = &p2["methods"][0];
     assert_eq!(si["method"], "SI-HKS");
-    // Scale x10 (strength 3): heatseek keeps the classes apart; the HKS baseline does not.
-    let si_scale = si["per_kind_strength"]["scale"]["3"]["map"]
-        .as_f64()
-        .unwrap();
-    let hk_scale = p2["methods"][1]["per_kind_strength"]["scale"]["3"]["map"]
-        .as_f64()
-        .unwrap();
-    assert!(si_scale > 0.9, "SI-HKS mAP on x10: {si_scale}");
-    assert!(si_scale > hk_scale, "SI-HKS {si_scale} <= HKS {hk_scale}");
+    // Scale x10 (strength 2) and x10^6 (strength 5, rescaled into the τ window by a power
+    // of two): heatseek keeps the classes apart; the HKS baseline does not.
+    for strength in ["2", "5"] {
+        let si_scale = si["per_kind_strength"]["scale"][strength]["map"]
+            .as_f64()
+            .unwrap();
+        let hk_scale = p2["methods"][1]["per_kind_strength"]["scale"][strength]["map"]
+            .as_f64()
+            .unwrap();
+        assert!(si_scale > 0.9, "SI-HKS mAP on scale {strength}: {si_scale}");
+        assert!(si_scale > hk_scale, "scale {strength}: SI-HKS {si_scale} <= HKS {hk_scale}");
+    }
     for f in [
         "pr_loo.svg",
         "pr_variants.svg",

@@ -139,6 +139,47 @@ fn table_json_exclude_self_k_and_distance() {
 }
 
 #[test]
+fn a_query_in_other_units_is_rescaled_with_a_note_not_a_warning() {
+    let l = lib();
+    let q = l.root.join("cat/cat-02.obj");
+    let (mut m, _) = heatseek_mesh::load(&q).unwrap();
+    heatseek_mesh::transform::scale(&mut m, 1e-3);
+    let dir = tempfile::tempdir().unwrap();
+    let small = dir.path().join("cat-02-km.obj");
+    heatseek_mesh::io::write(&small, &m, heatseek_mesh::io::Format::Obj).unwrap();
+
+    // Table: one note line naming the power of two, nothing on stderr.
+    let (code, out, err) = heatseek(&[os(&l.file), os(&small)]);
+    assert_eq!(code, 0, "{err}");
+    let notes: Vec<&str> = out.lines().filter(|l| l.starts_with("note: ")).collect();
+    assert_eq!(notes.len(), 1, "{out}");
+    assert!(notes[0].contains("rescaled by ×2"), "{out}");
+    assert!(!err.contains("warning"), "{err}");
+
+    // JSON: the same hits as the mesh at the library's scale, and the rescale.
+    let json = |f: &Path| -> serde_json::Value {
+        let (code, out, err) = heatseek(&[os(&l.file), os(f), "--json".as_ref()]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str(out.lines().next().unwrap()).unwrap()
+    };
+    let (a, b) = (json(&q), json(&small));
+    assert_eq!(a["rescale_exponent"], 0);
+    assert!(a["rescaled_by"].is_null() && a["notes"].as_array().unwrap().is_empty());
+    let k = b["rescale_exponent"].as_i64().unwrap();
+    assert!((1e-3 * 2f64.powi(k as i32)).log2().abs() < 2.0, "{b}");
+    assert_eq!(b["rescaled_by"], format!("2^{k}"));
+    assert_eq!(b["notes"].as_array().unwrap().len(), 1);
+    assert!(b["warnings"].as_array().unwrap().is_empty(), "{b}");
+    let (ha, hb) = (a["hits"].as_array().unwrap(), b["hits"].as_array().unwrap());
+    assert_eq!(ha.len(), hb.len());
+    for (x, y) in ha.iter().zip(hb) {
+        assert_eq!(x["path"], y["path"]);
+        let (dx, dy) = (x["distance"].as_f64().unwrap(), y["distance"].as_f64().unwrap());
+        assert!((dx - dy).abs() < 1e-6, "{x} vs {y}");
+    }
+}
+
+#[test]
 fn a_failing_query_reports_and_the_others_still_run() {
     let l = lib();
     let dir = tempfile::tempdir().unwrap();

@@ -9,8 +9,8 @@
 //!
 //! | kind | strength 1 → 5 |
 //! |---|---|
-//! | `scale` | global scale ×0.5, ×2, ×10, ×0.1, ×100 |
-//! | `scale-down` | ×0.5, ×0.2, ×0.1, ×0.03, ×0.01 |
+//! | `scale` | global scale ×0.1, ×10, ×100, ×10⁴, ×10⁶ |
+//! | `scale-down` | ×0.1, ×0.01, ×10⁻³, ×10⁻⁴, ×10⁻⁶ |
 //! | `local-scale` | a geodesic disc of 10% of the area scaled ×1.2, ×1.4, ×1.6, ×1.8, ×2 |
 //! | `bend` | along the principal axis by 30°, 60°, 90°, 135°, 180° |
 //! | `twist` | about the principal axis by 45°, 90°, 180°, 270°, 360° |
@@ -29,8 +29,8 @@
 //! ```
 //! use heatseek_eval::variants::{make, Kind};
 //! let cube = heatseek_mesh::subdivide::icosphere(2);
-//! let big = make(&cube, Kind::Scale, 2, 7).unwrap(); // ×2
-//! assert!((big.total_area() / cube.total_area() - 4.0).abs() < 1e-9);
+//! let big = make(&cube, Kind::Scale, 2, 7).unwrap(); // ×10
+//! assert!((big.total_area() / cube.total_area() - 100.0).abs() < 1e-9);
 //! ```
 
 pub mod cut;
@@ -40,6 +40,7 @@ pub mod remesh;
 
 use std::path::{Path, PathBuf};
 
+use heatseek_descriptor::readable_factor;
 use heatseek_mesh::TriMesh;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -51,9 +52,10 @@ use crate::synth::{self, MeshFormat};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Kind {
-    /// Global scale, both ways (0.1× to 100×).
+    /// Global scale, both ways (0.1× to 10⁶×): beyond the library's τ window from 10⁴×
+    /// on, where the query path rescales by a power of two.
     Scale,
-    /// Global scale down to 0.01×.
+    /// Global scale down to 10⁻⁶×.
     ScaleDown,
     /// One region scaled.
     LocalScale,
@@ -137,8 +139,8 @@ impl Kind {
     pub fn describe(self, s: u8) -> String {
         let i = (s.clamp(1, 5) - 1) as usize;
         match self {
-            Kind::Scale => format!("×{}", SCALE[i]),
-            Kind::ScaleDown => format!("×{}", SCALE_DOWN[i]),
+            Kind::Scale => format!("×{}", readable_factor(SCALE[i])),
+            Kind::ScaleDown => format!("×{}", readable_factor(SCALE_DOWN[i])),
             Kind::LocalScale => format!("region ×{}", LOCAL_SCALE[i]),
             Kind::Bend => format!("{}°", BEND_DEG[i]),
             Kind::Twist => format!("{}°", TWIST_DEG[i]),
@@ -163,10 +165,11 @@ impl std::fmt::Display for Kind {
     }
 }
 
-/// Global scale factors of [`Kind::Scale`], by strength.
-pub const SCALE: [f64; 5] = [0.5, 2.0, 10.0, 0.1, 100.0];
-/// Factors of [`Kind::ScaleDown`].
-pub const SCALE_DOWN: [f64; 5] = [0.5, 0.2, 0.1, 0.03, 0.01];
+/// Global scale factors of [`Kind::Scale`], by strength: 1..3 inside the promised
+/// 0.01×..100×, 4..5 far beyond it (the query path rescales them into the τ window).
+pub const SCALE: [f64; 5] = [0.1, 10.0, 100.0, 1e4, 1e6];
+/// Factors of [`Kind::ScaleDown`]: 3..5 beyond the promised range.
+pub const SCALE_DOWN: [f64; 5] = [0.1, 0.01, 1e-3, 1e-4, 1e-6];
 /// Factors of [`Kind::LocalScale`].
 pub const LOCAL_SCALE: [f64; 5] = [1.2, 1.4, 1.6, 1.8, 2.0];
 /// Angles of [`Kind::Bend`] (degrees).

@@ -470,3 +470,34 @@ pub fn misfit_warning(band: (f64, f64), k: i32, w: &heatseek_descriptor::TauWind
         band.0, band.1
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use heatseek_descriptor::TauWindow;
+
+    #[test]
+    fn notes_and_warnings_say_what_happened() {
+        let n = rescale_note((180.9, 198.1), -99);
+        assert!(n.contains("×2⁻⁹⁹") && n.contains("1.6e-30"), "{n}");
+        assert!(n.contains("[180.9, 198.1] → [-17.1, 0.1]"), "{n}");
+        let w = TauWindow {
+            min: -10.0,
+            max: 6.0,
+            step: 0.125,
+        };
+        // 17 τ wide, 10 τ usable: no rescaling can fit it.
+        let m = misfit_warning((-18.4, -1.4), 2, &w);
+        assert!(
+            m.contains("17.0 τ wide, wider than the 10.0 τ") && m.contains("no rescaling"),
+            "{m}"
+        );
+        // 9.5 wide, needing a shift in [-1, -0.5]: not a multiple of 2.
+        let b = (-6.0, 3.5);
+        let p = heatseek_descriptor::placement(b, &w);
+        assert!(!p.fits);
+        let m = misfit_warning(b, p.exponent, &w);
+        assert!(m.contains("whole steps of 2 τ"), "{m}");
+        assert!(misfit_warning((f64::NAN, f64::NAN), 0, &w).contains("no informative"));
+    }
+}

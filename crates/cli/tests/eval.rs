@@ -112,7 +112,10 @@ fn eval_writes_report_with_both_protocols_and_baseline() {
             .as_f64()
             .unwrap();
         assert!(si_scale > 0.9, "SI-HKS mAP on scale {strength}: {si_scale}");
-        assert!(si_scale > hk_scale, "scale {strength}: SI-HKS {si_scale} <= HKS {hk_scale}");
+        assert!(
+            si_scale > hk_scale,
+            "scale {strength}: SI-HKS {si_scale} <= HKS {hk_scale}"
+        );
     }
     for f in [
         "pr_loo.svg",

@@ -174,7 +174,10 @@ fn a_query_in_other_units_is_rescaled_with_a_note_not_a_warning() {
     assert_eq!(ha.len(), hb.len());
     for (x, y) in ha.iter().zip(hb) {
         assert_eq!(x["path"], y["path"]);
-        let (dx, dy) = (x["distance"].as_f64().unwrap(), y["distance"].as_f64().unwrap());
+        let (dx, dy) = (
+            x["distance"].as_f64().unwrap(),
+            y["distance"].as_f64().unwrap(),
+        );
         assert!((dx - dy).abs() < 1e-6, "{x} vs {y}");
     }
 }

@@ -399,7 +399,7 @@ mod tests {
         let p = placement((-38.4, -21.2), &w);
         assert!(p.fits);
         assert_eq!(p.exponent, 11); // shift +22: [-16.4, 0.8], centre -7.8
-        // ×1e30 (band +199.3) and ×1e-30: brought back within one τ of the centre.
+                                    // ×1e30 (band +199.3) and ×1e-30: brought back within one τ of the centre.
         for d in [199.3, -199.3, 1000.0] {
             let b = (-18.4 + d, -1.4 + d);
             let p = placement(b, &w);
@@ -426,7 +426,7 @@ mod tests {
         assert!(!p.fits);
         // 13.5 wide, needing a shift in [-2, -1.5]: k = -1 (shift -2) fits, at the margin.
         assert!(placement((-15.0, -1.5), &narrow).fits);
-        assert_eq!(placement((f64::NAN, 1.0), &w).fits, false);
+        assert!(!placement((f64::NAN, 1.0), &w).fits);
     }
 
     #[test]

@@ -82,7 +82,10 @@ fn an_out_of_window_mesh_placed_by_pow2_gets_the_descriptors_of_the_original() {
         sp_s.scale_pow2(p.exponent);
         let got = sihks(&sp_s, &params);
         let d = want.mean_relative_difference(&got);
-        eprintln!("×{s:e}: rescaled by 2^{}, SI-HKS change {d:.2e}", p.exponent);
+        eprintln!(
+            "×{s:e}: rescaled by 2^{}, SI-HKS change {d:.2e}",
+            p.exponent
+        );
         // The moved shape is the original scaled by s·2^k ∈ [2^-1.5, 2^1.5] or so, deep
         // inside the window: SI-HKS changes by what the flat margins leave (≈ 1e-8).
         assert!(d < 1e-6, "×{s} (rescaled by 2^{}): {d:.2e}", p.exponent);

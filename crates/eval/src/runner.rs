@@ -34,12 +34,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use heatseek_descriptor::{
-    band, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
-};
-use heatseek_index::{
-    describe_spectrum, distance, Index, IndexParams, ShapeRecord, Vocabulary,
-};
+use heatseek_descriptor::{band, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow};
+use heatseek_index::{describe_spectrum, distance, Index, IndexParams, ShapeRecord, Vocabulary};
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::TriMesh;
 use rand::seq::index::sample;

@@ -89,7 +89,11 @@ fn queries_at_any_scale_rank_as_the_unscaled_query() {
         let f = dir.path().join(format!("q-{s:e}.obj"));
         write(&f, &m, Format::Obj).unwrap();
         let (loaded, report) = heatseek_mesh::load(&f).unwrap();
-        assert_eq!(loaded.face_count(), query.face_count(), "×{s:e}: {report:?}");
+        assert_eq!(
+            loaded.face_count(),
+            query.face_count(),
+            "×{s:e}: {report:?}"
+        );
         let mb = index.bag_for_mesh(&loaded).unwrap();
         assert!(mb.fits_window, "×{s:e}: band {:?}", mb.band);
         assert_ne!(mb.rescaled_by, 0, "×{s:e} fits the window as given?");

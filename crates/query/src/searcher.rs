@@ -446,7 +446,9 @@ pub fn rescale_note(band: (f64, f64), k: i32) -> String {
 pub fn misfit_warning(band: (f64, f64), k: i32, w: &heatseek_descriptor::TauWindow) -> String {
     let unreliable = "its descriptors, and so this ranking, are unreliable";
     if !(band.0.is_finite() && band.1.is_finite()) {
-        return format!("the query has no informative τ band (no part has eigenpairs): {unreliable}");
+        return format!(
+            "the query has no informative τ band (no part has eigenpairs): {unreliable}"
+        );
     }
     let width = (band.1 - band.0).abs();
     let room = w.max - w.min - 2.0 * heatseek_descriptor::WINDOW_MARGIN;

@@ -87,6 +87,7 @@ fn eval_writes_report_with_both_protocols_and_baseline() {
         "### mAP by kind and strength (SI-HKS / HKS)",
         "| scale |",
         "| noise |",
+        "scale: 2 = ×10, 5 = ×1.0e6",
         "![P/R curves](pr_loo.svg)",
         "![mAP against strength](map_vs_strength_variants.svg)",
         "## Time per stage",

@@ -528,6 +528,25 @@ pub fn render_markdown(report: &Report, plots: &[String]) -> String {
                 let _ = writeln!(s);
             }
             let _ = writeln!(s);
+            // What the strengths mean, for the scale kinds (whose range is the point).
+            for k in &kinds {
+                let Some(kind) = crate::variants::Kind::parse(k) else {
+                    continue;
+                };
+                if !matches!(
+                    kind,
+                    crate::variants::Kind::Scale | crate::variants::Kind::ScaleDown
+                ) {
+                    continue;
+                }
+                let meaning: Vec<String> = strengths
+                    .iter()
+                    .filter(|&&st| (1..=5).contains(&st))
+                    .map(|&st| format!("{st} = {}", kind.describe(st as u8)))
+                    .collect();
+                let _ = writeln!(s, "{k}: {}  ", meaning.join(", "));
+            }
+            let _ = writeln!(s);
         }
         let mut classes: Vec<String> = p
             .methods

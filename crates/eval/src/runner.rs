@@ -631,7 +631,7 @@ fn run_in_pool(
     let out_of_window = collection.iter().filter(|e| !e.bagged.fits_window).count();
     if out_of_window > 0 {
         notes.push(format!(
-            "{out_of_window} collection shapes have a τ band outside the window (bags unreliable)"
+            "{out_of_window} collection shapes have a τ band too wide for the window, even rescaled (bags unreliable)"
         ));
     }
 
@@ -773,7 +773,7 @@ fn run_in_pool(
             .count();
         if oow > 0 {
             notes.push(format!(
-                "{oow} of {} variants have a τ band outside the index window (their SI-HKS bags are unreliable; the query path would warn)",
+                "{oow} of {} variants have a τ band too wide for the index window, even rescaled (their SI-HKS bags are unreliable; the query path would warn)",
                 variants_made.len()
             ));
         }

@@ -14,7 +14,9 @@
 //! 3. **Pass 1** (parallel): descriptors per shape through
 //!    [`heatseek_index::describe_mesh`] (the one path query uses too), written to the
 //!    on-disk cache keyed by blake3(file bytes) + the descriptor parameters; a cache hit
-//!    skips the load and the eigensolve. Only an area-weighted sample of at most
+//!    skips the load and the eigensolve. A shape whose band does not fit the window (in
+//!    other units than the library) is described rescaled by a power of two, like a
+//!    query, and named in [`IngestSummary::rescaled`]. Only an area-weighted sample of at most
 //!    `sample_cap` descriptor rows is kept in memory (weighted reservoir, deterministic).
 //! 4. **Vocabulary**: k-means on the sample.
 //! 5. **Pass 2** (parallel): bags from the cached descriptors, one shape at a time.

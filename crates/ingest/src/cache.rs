@@ -12,11 +12,12 @@ use std::path::{Path, PathBuf};
 use heatseek_index::{format, Described, IndexParams};
 use serde::{Deserialize, Serialize};
 
-/// The descriptor cache's container kind.
+/// The descriptor cache's container kind. Version 2: entries record the power-of-two
+/// rescale (`Described::rescaled_by`); version-1 entries are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
-    version: 1,
-    oldest: 1,
+    version: 2,
+    oldest: 2,
     what: "heatseek descriptor cache entry",
 };
 

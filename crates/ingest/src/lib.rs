@@ -14,7 +14,9 @@
 //! 3. **Pass 1** (parallel): descriptors per shape through
 //!    [`heatseek_index::describe_mesh`] (the one path query uses too), written to the
 //!    on-disk cache keyed by blake3(file bytes) + the descriptor parameters; a cache hit
-//!    skips the load and the eigensolve. Only an area-weighted sample of at most
+//!    skips the load and the eigensolve. A shape whose band does not fit the window (in
+//!    other units than the library) is described rescaled by a power of two, like a
+//!    query, and named in [`IngestSummary::rescaled`]. Only an area-weighted sample of at most
 //!    `sample_cap` descriptor rows is kept in memory (weighted reservoir, deterministic).
 //! 4. **Vocabulary**: k-means on the sample.
 //! 5. **Pass 2** (parallel): bags from the cached descriptors, one shape at a time.
@@ -38,7 +40,7 @@ use std::time::Instant;
 pub mod cache;
 
 use cache::{cache_path, read_cache, write_cache, CacheEntry};
-use heatseek_descriptor::{choose_window, weyl_band, window_fit, TauWindow};
+use heatseek_descriptor::{choose_window, shift_band, weyl_band, window_fit, TauWindow};
 use heatseek_index::{
     describe_mesh, distance, Described, Index, IndexError, IndexParams, ShapeRecord, Skipped,
     Vocabulary,
@@ -95,13 +97,14 @@ impl Default for IngestOptions {
     }
 }
 
-/// A shape whose measured τ band does not fit the library's window over the promised
-/// scale range: its bag (and queries scaled like it) may be unreliable.
+/// A shape whose measured τ band (moved by its power-of-two rescale, if any) does not fit
+/// the library's window over the promised scale range: its bag may be less reliable, and
+/// queries scaled like it are rescaled rather than described as given.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OutOfWindow {
     /// Relative path.
     pub path: String,
-    /// Its measured band.
+    /// Its measured band (as described, i.e. after the rescale).
     pub band: (f64, f64),
     /// Room below / above the band scaled over the range (negative: sticks out).
     pub room: (f64, f64),
@@ -138,8 +141,12 @@ pub struct IngestSummary {
     pub window: Option<TauWindow>,
     /// "given" (`--tau`), "weyl" (chosen from areas), or "index" (add: the index's).
     pub window_source: String,
-    /// Shapes whose measured band does not fit the window over the scale range.
+    /// Shapes whose measured band (after any power-of-two rescale) does not fit the window
+    /// over the scale range.
     pub out_of_window: Vec<OutOfWindow>,
+    /// Shapes whose band did not fit the window as given, described as if scaled by 2^k
+    /// (path, k): e.g. a mesh in millimetres added to a library in metres.
+    pub rescaled: Vec<(String, i32)>,
     /// Shapes whose descriptors came from the cache.
     pub cache_hits: usize,
     /// Shapes whose descriptors were computed.
@@ -571,6 +578,7 @@ impl Progress {
 struct Done {
     described: Option<Described>,
     band: (f64, f64),
+    rescaled_by: i32,
     components: u32,
     vertices: u32,
     faces: u32,
@@ -584,6 +592,7 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
     if let Some(e) = cp.as_deref().and_then(read_cache) {
         return Ok(Done {
             band: e.described.band,
+            rescaled_by: e.described.rescaled_by,
             components: e.described.components,
             vertices: e.vertices,
             faces: e.faces,
@@ -609,6 +618,7 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
     }
     Ok(Done {
         band: entry.described.band,
+        rescaled_by: entry.described.rescaled_by,
         components: entry.described.components,
         vertices,
         faces,
@@ -867,7 +877,11 @@ fn records_from(
                 reason,
             }),
             Ok(bag) => {
-                let fit = window_fit(d.band, &window, range);
+                let moved = shift_band(d.band, d.rescaled_by);
+                let fit = window_fit(moved, &window, range);
+                if d.rescaled_by != 0 {
+                    summary.rescaled.push((s.rel.clone(), d.rescaled_by));
+                }
                 if s.weyl.0.is_finite() && d.band.0.is_finite() {
                     let (lo, hi) = summary.weyl_error.unwrap_or((0.0, f64::NEG_INFINITY));
                     summary.weyl_error = Some((
@@ -878,7 +892,7 @@ fn records_from(
                 if !fit.fits {
                     summary.out_of_window.push(OutOfWindow {
                         path: s.rel.clone(),
-                        band: d.band,
+                        band: moved,
                         room: (fit.room_below, fit.room_above),
                     });
                 }
@@ -900,9 +914,10 @@ fn records_from(
                     components: d.components,
                     bag,
                     band: d.band,
-                    // The bag is reliable when the band fits at the shape's own scale;
-                    // the summary names shapes that miss the promised range.
-                    fits_window: window_fit(d.band, &window, (1.0, 1.0)).fits,
+                    // The bag is reliable when the band fits as described (at the shape's
+                    // own scale, or rescaled); the summary names shapes that miss the
+                    // promised range.
+                    fits_window: window_fit(moved, &window, (1.0, 1.0)).fits,
                     content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
                 });
                 id += 1;

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::PartBag;
+
 /// How two bags are compared. L1 between normalised bags is Shape Google's default.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Distance {
@@ -50,6 +52,48 @@ impl Distance {
             _ => None,
         }
     }
+}
+
+/// A shape as the shape distance sees it: its whole bag and its part bags.
+#[derive(Clone, Copy, Debug)]
+pub struct ShapeBags<'a> {
+    /// The whole shape's bag.
+    pub bag: &'a [f32],
+    /// Its components' bags (empty for one component).
+    pub parts: &'a [PartBag],
+}
+
+impl<'a> ShapeBags<'a> {
+    /// A shape without parts.
+    pub fn whole(bag: &'a [f32]) -> Self {
+        ShapeBags { bag, parts: &[] }
+    }
+}
+
+/// The distance between query shape `q` and library shape `l`: with `part_matching`,
+/// min( d(q, l), min over query parts c of d(q_c, l), min over library parts e of
+/// d(q, l_e) ), each d being `distance` between two bags. A query with a piece added beside
+/// its source matches it through one of its parts; a query that is one piece of a
+/// library shape matches through that shape's part. Part-vs-part pairs are not compared
+/// (two shapes sharing one small piece must not look identical). Without part matching,
+/// or without parts on either side, this is `distance.eval(q.bag, l.bag, idf)`.
+pub fn shape_distance(
+    distance: Distance,
+    part_matching: bool,
+    q: ShapeBags,
+    l: ShapeBags,
+    idf: &[f32],
+) -> f32 {
+    let mut best = distance.eval(q.bag, l.bag, idf);
+    if part_matching {
+        for c in q.parts {
+            best = best.min(distance.eval(&c.bag, l.bag, idf));
+        }
+        for e in l.parts {
+            best = best.min(distance.eval(q.bag, &e.bag, idf));
+        }
+    }
+    best
 }
 
 /// A word "occurs" in a shape when the shape's bag gives it at least this fraction of a

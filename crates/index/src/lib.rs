@@ -40,17 +40,29 @@ use heatseek_descriptor::{DescriptorError, Descriptors, Params, TauWindow};
 use heatseek_mesh::TriMesh;
 use serde::{Deserialize, Serialize};
 
-pub use distance::Distance;
+pub use distance::{shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 1.
+/// The index file's container kind: magic `HSXINDEX`, format version 2 (version 2 added
+/// per-component part bags and `IndexParams::part_matching`; version 1 files are refused
+/// with a message that says how to rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 1,
-    oldest: 1,
+    version: 2,
+    oldest: 2,
     what: "heatseek index",
 };
+
+/// At most this many part bags per shape (its largest components by area). A shape broken
+/// into more pieces than that is mostly described by its largest ones, and every part is one
+/// more row to search, so the cap bounds search cost at (1 + MAX_PARTS) rows per shape.
+pub const MAX_PARTS: usize = 8;
+
+/// A component holding less than this fraction of a shape's valid area gets no part bag:
+/// a crumb's bag is a few vertices' words, which would match anything, and matching a
+/// crumb must not be able to make two unrelated shapes look identical.
+pub const MIN_PART_FRACTION: f64 = 0.02;
 
 /// The scale range heatseek promises queries may have relative to the library (DESIGN.md:
 /// 0.01× to 100×); the τ window keeps margin for it.
@@ -72,6 +84,11 @@ pub struct IndexParams {
     pub distance: Distance,
     /// The scale range (relative to the library) the τ window keeps margin for.
     pub scale_range: (f64, f64),
+    /// Part-aware matching: the distance between two shapes is the smallest of whole vs
+    /// whole, each query part vs the library whole, and the query whole vs each library
+    /// part ([`shape_distance`]), so a shape with a piece added or missing still matches
+    /// its source. False = the plain whole-bag distance.
+    pub part_matching: bool,
 }
 
 impl Default for IndexParams {
@@ -83,8 +100,18 @@ impl Default for IndexParams {
             seed: 0x4845_4154_5345_454b, // "HEATSEEK"
             distance: Distance::L1,
             scale_range: DEFAULT_SCALE_RANGE,
+            part_matching: true,
         }
     }
+}
+
+/// The bag of one connected component of a shape (a "part").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PartBag {
+    /// The component's share of the shape's valid (described) area, in (0, 1].
+    pub area_fraction: f32,
+    /// Its bag: soft, area-weighted over the component's valid vertices, sums to 1.
+    pub bag: Vec<f32>,
 }
 
 /// One indexed shape.
@@ -104,6 +131,9 @@ pub struct ShapeRecord {
     pub components: u32,
     /// The bag of features (V numbers summing to 1).
     pub bag: Vec<f32>,
+    /// Bags of its components, largest first (see [`Index::parts_for_descriptors`]);
+    /// empty for a shape with one described component.
+    pub parts: Vec<PartBag>,
     /// The shape's informative τ band (from its spectrum).
     pub band: (f64, f64),
     /// Whether that band fits the index's τ window (with the margin) at the shape's own
@@ -167,6 +197,8 @@ pub struct Described {
 pub struct MeshBag {
     /// V numbers summing to 1.
     pub bag: Vec<f32>,
+    /// Bags of its components, largest first; empty for one described component.
+    pub parts: Vec<PartBag>,
     /// The mesh's informative τ band.
     pub band: (f64, f64),
     /// Whether the band lies inside the index's τ window (if not, the bag is unreliable).
@@ -199,6 +231,19 @@ pub enum IndexError {
         /// What is wrong.
         #[source]
         source: FormatError,
+    },
+    /// Written by an older heatseek whose index this build no longer reads.
+    #[error(
+        "{path}: index format version {found} is older than this heatseek reads (version {supported}); \
+         rebuild it from its collection with `heatseek index DIR -o LIB.hsx`"
+    )]
+    Outdated {
+        /// The file.
+        path: PathBuf,
+        /// Version in the file.
+        found: u32,
+        /// Version this build reads.
+        supported: u32,
     },
     /// The file decodes but its contents disagree with each other.
     #[error("{path}: inconsistent index: {reason}")]
@@ -289,18 +334,72 @@ impl Index {
     pub fn bag_for_descriptors(&self, d: &Described) -> Result<MeshBag, IndexError> {
         let t = Instant::now();
         let bag = self.vocabulary.bag(&d.descriptors)?;
+        let parts = self.parts_for_descriptors(&d.descriptors)?;
         let (fits_window, suggested_scale) =
             fit(d.band, &self.params.descriptor.sihks.window, (1.0, 1.0));
         let mut timings = d.timings;
         timings.bag_s = t.elapsed().as_secs_f64();
         Ok(MeshBag {
             bag,
+            parts,
             band: d.band,
             fits_window,
             suggested_scale,
             components: d.components,
             timings,
         })
+    }
+
+    /// The part bags of a shape: one per described component holding at least
+    /// [`MIN_PART_FRACTION`] of the valid area, the [`MAX_PARTS`] largest, largest first
+    /// (ties by component index). Each is the whole bag's computation masked to the
+    /// component. Empty when the shape has fewer than two described components.
+    pub fn parts_for_descriptors(&self, d: &Descriptors) -> Result<Vec<PartBag>, IndexError> {
+        let n = d.len();
+        if d.component.len() != n || (!d.valid.is_empty() && d.valid.len() != n) {
+            return Ok(Vec::new());
+        }
+        let valid = |v: usize| d.valid.is_empty() || d.valid[v];
+        let mut area: std::collections::BTreeMap<u32, f64> = Default::default();
+        for v in 0..n {
+            if valid(v) {
+                *area.entry(d.component[v]).or_default() += d.vertex_area[v];
+            }
+        }
+        area.retain(|_, a| *a > 0.0 && a.is_finite());
+        if area.len() < 2 {
+            return Ok(Vec::new());
+        }
+        let total: f64 = area.values().sum();
+        let mut comps: Vec<(u32, f64)> = area
+            .into_iter()
+            .filter(|(_, a)| a / total >= MIN_PART_FRACTION)
+            .collect();
+        comps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        comps.truncate(MAX_PARTS);
+        let mut parts = Vec::with_capacity(comps.len());
+        for (c, a) in comps {
+            let mask: Vec<bool> = (0..n).map(|v| valid(v) && d.component[v] == c).collect();
+            let bag = self
+                .vocabulary
+                .bag_rows_masked(&d.values, &d.vertex_area, Some(&mask))?;
+            parts.push(PartBag {
+                area_fraction: (a / total) as f32,
+                bag,
+            });
+        }
+        Ok(parts)
+    }
+
+    /// The distance between two shapes under this index's distance and part matching.
+    pub fn shape_distance(&self, q: ShapeBags, l: ShapeBags) -> f32 {
+        shape_distance(
+            self.params.distance,
+            self.params.part_matching,
+            q,
+            l,
+            &self.idf,
+        )
     }
 
     /// Serialises to header + body bytes (what [`Index::save`] writes).
@@ -311,9 +410,18 @@ impl Index {
     /// Decodes and validates an index from bytes; `path` only names the file in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Index, IndexError> {
         let (index, _version): (Index, u32) =
-            format::decode(&INDEX_FORMAT, bytes).map_err(|source| IndexError::Format {
-                path: path.to_path_buf(),
-                source,
+            format::decode(&INDEX_FORMAT, bytes).map_err(|source| match source {
+                FormatError::OlderVersion {
+                    found, supported, ..
+                } => IndexError::Outdated {
+                    path: path.to_path_buf(),
+                    found,
+                    supported,
+                },
+                source => IndexError::Format {
+                    path: path.to_path_buf(),
+                    source,
+                },
             })?;
         index.validate().map_err(|reason| IndexError::Invalid {
             path: path.to_path_buf(),
@@ -395,6 +503,30 @@ impl Index {
             }
             if s.bag.iter().any(|x| !x.is_finite() || *x < 0.0) {
                 return Err(format!("shape {} has a non-finite or negative bag", s.path));
+            }
+            if s.parts.len() > MAX_PARTS {
+                return Err(format!(
+                    "shape {} has {} part bags (at most {MAX_PARTS})",
+                    s.path,
+                    s.parts.len()
+                ));
+            }
+            for (i, p) in s.parts.iter().enumerate() {
+                if p.bag.len() != v {
+                    return Err(format!(
+                        "shape {} part {i} has a bag of {} for {v} words",
+                        s.path,
+                        p.bag.len()
+                    ));
+                }
+                if p.bag.iter().any(|x| !x.is_finite() || *x < 0.0)
+                    || !(p.area_fraction > 0.0 && p.area_fraction <= 1.0)
+                {
+                    return Err(format!(
+                        "shape {} part {i} has a non-finite or negative bag or area fraction",
+                        s.path
+                    ));
+                }
             }
             if !ids.insert(s.id) {
                 return Err(format!("duplicate shape id {}", s.id));

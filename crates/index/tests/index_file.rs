@@ -3,7 +3,8 @@
 
 use heatseek_index::format::{Fault, HEADER_LEN};
 use heatseek_index::{
-    Distance, FormatError, Index, IndexError, IndexParams, ShapeRecord, Skipped, Vocabulary,
+    Distance, FormatError, Index, IndexError, IndexParams, PartBag, ShapeRecord, Skipped,
+    Vocabulary, INDEX_FORMAT,
 };
 use proptest::prelude::*;
 
@@ -29,6 +30,21 @@ fn index(n: usize, seed: u64) -> Index {
                 faces: 16,
                 components: 1,
                 bag: vocabulary.bag_rows(rows, &[1.0; 10]).unwrap(),
+                // Every third shape has two parts (its first 4 and last 6 rows).
+                parts: if i % 3 == 0 {
+                    vec![
+                        PartBag {
+                            area_fraction: 0.6,
+                            bag: vocabulary.bag_rows(&rows[4 * dim..], &[1.0; 6]).unwrap(),
+                        },
+                        PartBag {
+                            area_fraction: 0.4,
+                            bag: vocabulary.bag_rows(&rows[..4 * dim], &[1.0; 4]).unwrap(),
+                        },
+                    ]
+                } else {
+                    Vec::new()
+                },
                 band: (-18.0, -1.5),
                 fits_window: true,
                 content_hash: format!("{i:064x}"),
@@ -105,11 +121,13 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
     assert!(msg.contains("lib.hsx"), "the message names the file: {msg}");
 
     let mut future = bytes.clone();
-    future[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let next = INDEX_FORMAT.version + 1;
+    future[8..12].copy_from_slice(&next.to_le_bytes());
     std::fs::write(&p, &future).unwrap();
     let e = Index::open(&p).unwrap_err();
     assert!(
-        e.to_string().contains("newer heatseek: format version 2"),
+        e.to_string()
+            .contains(&format!("newer heatseek: format version {next}")),
         "{e}"
     );
 
@@ -127,6 +145,59 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
 
     let e = Index::open(&dir.path().join("missing.hsx")).unwrap_err();
     assert!(matches!(e, IndexError::Io { .. }));
+}
+
+#[test]
+fn an_index_older_than_version_2_is_refused_with_how_to_rebuild_it() {
+    assert_eq!(INDEX_FORMAT.version, 2);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("old.hsx");
+    let mut old = index(3, 3).to_bytes().unwrap();
+    old[8..12].copy_from_slice(&1u32.to_le_bytes());
+    std::fs::write(&p, &old).unwrap();
+    let e = Index::open(&p).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            IndexError::Outdated {
+                found: 1,
+                supported: 2,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(msg.contains("old.hsx"), "{msg}");
+    assert!(msg.contains("version 1"), "{msg}");
+    assert!(msg.contains("heatseek index DIR -o LIB.hsx"), "{msg}");
+}
+
+#[test]
+fn bad_part_bags_are_refused() {
+    let path = std::path::Path::new("x.hsx");
+    let ok = index(6, 5);
+    assert!(!ok.shapes[0].parts.is_empty());
+    Index::from_bytes(&ok.to_bytes().unwrap(), path).unwrap();
+    let mut idx = ok.clone();
+    idx.shapes[0].parts[1].bag.pop();
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+    assert!(e.to_string().contains("part 1 has a bag of 7"), "{e}");
+    let mut idx = ok.clone();
+    idx.shapes[3].parts[0].bag[2] = -0.5;
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+    assert!(e.to_string().contains("negative"), "{e}");
+    let mut idx = ok.clone();
+    idx.shapes[3].parts[0].bag[2] = f32::NAN;
+    assert!(Index::from_bytes(&idx.to_bytes().unwrap(), path).is_err());
+    let mut idx = ok.clone();
+    idx.shapes[0].parts[0].area_fraction = f32::INFINITY;
+    assert!(Index::from_bytes(&idx.to_bytes().unwrap(), path).is_err());
+    let mut idx = ok;
+    let p = idx.shapes[0].parts[0].clone();
+    idx.shapes[0].parts = vec![p; 9];
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+    assert!(e.to_string().contains("at most 8"), "{e}");
 }
 
 #[test]

@@ -30,6 +30,7 @@ fn index(n: usize) -> Index {
             bag: vocabulary
                 .bag_rows(&samples[i * 10 * dim..(i + 1) * 10 * dim], &[1.0; 10])
                 .unwrap(),
+            parts: Vec::new(),
             band: (-18.0, -1.5),
             fits_window: true,
             content_hash: format!("{i:064x}"),

@@ -40,7 +40,7 @@ pub mod cache;
 use cache::{cache_path, read_cache, write_cache, CacheEntry};
 use heatseek_descriptor::{choose_window, weyl_band, window_fit, TauWindow};
 use heatseek_index::{
-    describe_mesh, distance, Described, Index, IndexError, IndexParams, ShapeRecord, Skipped,
+    describe_mesh, distance, Described, Index, IndexError, IndexParams, PartBag, ShapeRecord, Skipped,
     Vocabulary,
 };
 use heatseek_mesh::TriMesh;
@@ -813,7 +813,7 @@ fn bags_for(
     scanned: &[Scanned],
     good: &mut [(usize, Done)],
     opts: &IngestOptions,
-) -> Vec<Result<Vec<f32>, String>> {
+) -> Vec<Result<(Vec<f32>, Vec<PartBag>), String>> {
     let prog = Progress::new(opts, good.len(), "bagging");
     let cache = opts.cache_dir.as_deref();
     let res = good
@@ -835,7 +835,7 @@ fn bags_for(
                 Some(x) => index.bag_for_descriptors(&x).map_err(|e| e.to_string()),
             };
             prog.tick(s.vertices as u64);
-            r.map(|b| b.bag)
+            r.map(|b| (b.bag, b.parts))
         })
         .collect();
     prog.finish();
@@ -847,7 +847,7 @@ fn records_from(
     index: &Index,
     scanned: &[Scanned],
     good: Vec<(usize, Done)>,
-    bags: Vec<Result<Vec<f32>, String>>,
+    bags: Vec<Result<(Vec<f32>, Vec<PartBag>), String>>,
     first_id: u32,
     summary: &mut IngestSummary,
 ) -> (Vec<ShapeRecord>, Vec<Skipped>) {
@@ -863,7 +863,7 @@ fn records_from(
                 path: s.rel.clone(),
                 reason,
             }),
-            Ok(bag) => {
+            Ok((bag, parts)) => {
                 let fit = window_fit(d.band, &window, range);
                 if s.weyl.0.is_finite() && d.band.0.is_finite() {
                     let (lo, hi) = summary.weyl_error.unwrap_or((0.0, f64::NEG_INFINITY));
@@ -896,6 +896,7 @@ fn records_from(
                     faces: d.faces,
                     components: d.components,
                     bag,
+                    parts,
                     band: d.band,
                     // The bag is reliable when the band fits at the shape's own scale;
                     // the summary names shapes that miss the promised range.

@@ -6,12 +6,22 @@
 //! [`Index::bag_for_mesh`] — the function ingest used — so the index's stored parameters
 //! (never the defaults) turn the query into its bag, and a library shape given as a
 //! query gets exactly its stored bag.
+//!
+//! Shapes are ranked by the index's shape distance ([`heatseek_index::shape_distance`]):
+//! with part matching on, the min over whole vs whole, query part vs library whole and
+//! query whole vs library part. Exact: one "items" engine holds every shape's whole bag
+//! and part bags (row → shape), searched with the query's whole bag for k × (rows per
+//! shape) rows and reduced to shapes by min — that many rows always hold the k nearest
+//! shapes; each query part searches the whole-bag engine for k. Candidates merge by
+//! shape (min), sorted by (distance, shape id). Every shape of the true top k reaches
+//! its own minimum in some term and is within that term's top k, so nothing is missed.
+//! With no parts anywhere it is the plain whole-bag search.
 
 use std::path::{Component, Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use heatseek_index::{Distance, Index, IndexError, ShapeRecord};
+use heatseek_index::{Distance, Index, IndexError, PartBag, ShapeRecord};
 use heatseek_mesh::TriMesh;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -156,6 +166,39 @@ pub fn bag_matrix(
     Ok((BagMatrix::new(dim, data, keys)?, metric))
 }
 
+/// The items matrix of part matching: every shape's whole bag followed by its part bags
+/// (transformed as in [`bag_matrix`]), keyed by shape id, with the shape index (position
+/// in `shapes`) of every row.
+pub fn items_matrix(
+    shapes: &[ShapeRecord],
+    distance: Distance,
+    idf: &[f32],
+) -> Result<(BagMatrix, Metric, Vec<u32>), QueryError> {
+    let dim = shapes.first().map_or(idf.len().max(1), |s| s.bag.len());
+    let rows = shapes.iter().map(|s| 1 + s.parts.len()).sum::<usize>();
+    let mut data = Vec::with_capacity(rows * dim);
+    let mut keys = Vec::with_capacity(rows);
+    let mut owner = Vec::with_capacity(rows);
+    for (i, s) in shapes.iter().enumerate() {
+        for b in std::iter::once(&s.bag).chain(s.parts.iter().map(|p| &p.bag)) {
+            if b.len() != dim {
+                return Err(EngineError::Shape { len: b.len(), dim }.into());
+            }
+            match distance {
+                Distance::TfIdf => data.extend(tfidf_transform(b, idf)?),
+                _ => data.extend_from_slice(b),
+            }
+            keys.push(s.id);
+            owner.push(i as u32);
+        }
+    }
+    let metric = match distance {
+        Distance::L2 => Metric::L2,
+        Distance::L1 | Distance::TfIdf => Metric::L1,
+    };
+    Ok((BagMatrix::new(dim, data, keys)?, metric, owner))
+}
+
 /// `x ⊙ idf / Σ(x ⊙ idf)`, computed as [`Distance::eval`] does (f32, same operations).
 fn tfidf_transform(bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {
     if idf.len() != bag.len() {
@@ -214,6 +257,10 @@ pub struct Searcher {
     index: Index,
     options: SearchOptions,
     engines: [OnceLock<Result<Engine, String>>; 3],
+    /// Whole + part bags of every shape (part matching), with each row's shape index.
+    items: [OnceLock<Result<(Engine, Vec<u32>), String>>; 3],
+    /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
+    rows_per_shape: usize,
     build_s: f64,
 }
 
@@ -252,14 +299,24 @@ impl Searcher {
 
     /// A searcher over an index with options (distance override, exclude-self, strategy).
     pub fn with_options(index: Index, options: SearchOptions) -> Result<Searcher, QueryError> {
+        let rows_per_shape = if index.params.part_matching {
+            1 + index.shapes.iter().map(|s| s.parts.len()).max().unwrap_or(0)
+        } else {
+            1
+        };
         let s = Searcher {
             index,
             options,
             engines: Default::default(),
+            items: Default::default(),
+            rows_per_shape,
             build_s: 0.0,
         };
         let t = Instant::now();
         s.engine(s.distance())?;
+        if rows_per_shape > 1 {
+            s.items_engine(s.distance())?;
+        }
         Ok(Searcher {
             build_s: t.elapsed().as_secs_f64(),
             ..s
@@ -293,6 +350,16 @@ impl Searcher {
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
     }
 
+    fn items_engine(&self, d: Distance) -> Result<&(Engine, Vec<u32>), QueryError> {
+        let cell = &self.items[slot(d)];
+        let built = cell.get_or_init(|| {
+            items_matrix(&self.index.shapes, d, &self.index.idf)
+                .map(|(m, metric, owner)| (Engine::build(m, metric, self.options.strategy), owner))
+                .map_err(|e| e.to_string())
+        });
+        built.as_ref().map_err(|e| QueryError::Build(e.clone()))
+    }
+
     /// Hits for a bag (already made with this index's parameters), best first.
     /// A bag of the wrong length or with non-finite values gives no hits.
     pub fn search_bag(&self, bag: &[f32], k: usize) -> Vec<Hit> {
@@ -307,33 +374,83 @@ impl Searcher {
         k: usize,
         exclusion: &Exclusion,
     ) -> Result<Vec<Hit>, QueryError> {
+        self.search_shape(bag, &[], k, exclusion)
+    }
+
+    /// The k nearest shapes to a query given by its whole bag and its part bags (as
+    /// `Index::bag_for_mesh` makes them) under the index's shape distance, with exclusions.
+    /// Sorted by (distance, shape id).
+    pub fn search_shape(
+        &self,
+        bag: &[f32],
+        parts: &[PartBag],
+        k: usize,
+        exclusion: &Exclusion,
+    ) -> Result<Vec<Hit>, QueryError> {
         let d = self.distance();
-        let engine = self.engine(d)?;
-        let q = match d {
-            Distance::TfIdf => tfidf_transform(bag, &self.index.idf)?,
-            _ => bag.to_vec(),
+        let idf = &self.index.idf;
+        let transform = |b: &[f32]| match d {
+            Distance::TfIdf => tfidf_transform(b, idf),
+            _ => Ok(b.to_vec()),
         };
         let shapes = &self.index.shapes;
-        let exclude = |row: u32| {
-            let rec = &shapes[row as usize];
+        let exclude = |i: u32| {
+            let rec = &shapes[i as usize];
             exclusion.paths.contains(&rec.path)
                 || exclusion
                     .source
                     .as_deref()
                     .is_some_and(|src| same_source(src, &rec.path))
         };
-        let (neigh, _) = engine.search(&q, k, &exclude)?;
-        Ok(neigh
+        let parts = if self.index.params.part_matching {
+            parts
+        } else {
+            &[]
+        };
+        let engine = self.engine(d)?;
+        let q = transform(bag)?;
+        // (shape index, distance), best first.
+        let found: Vec<(u32, f32)> = if self.rows_per_shape == 1 && parts.is_empty() {
+            let (neigh, _) = engine.search(&q, k, &exclude)?;
+            neigh.iter().map(|n| (n.row, n.distance)).collect()
+        } else {
+            let mut best: std::collections::HashMap<u32, f32> = Default::default();
+            let mut offer = |i: u32, dist: f32| {
+                let e = best.entry(i).or_insert(dist);
+                *e = e.min(dist);
+            };
+            if self.rows_per_shape > 1 {
+                let (items, owner) = self.items_engine(d)?;
+                let rows = k.saturating_mul(self.rows_per_shape);
+                let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
+                neigh.iter().for_each(|n| offer(owner[n.row as usize], n.distance));
+            } else {
+                let (neigh, _) = engine.search(&q, k, &exclude)?;
+                neigh.iter().for_each(|n| offer(n.row, n.distance));
+            }
+            for p in parts {
+                let (neigh, _) = engine.search(&transform(&p.bag)?, k, &exclude)?;
+                neigh.iter().for_each(|n| offer(n.row, n.distance));
+            }
+            let mut all: Vec<(u32, f32)> = best.into_iter().collect();
+            all.sort_by(|a, b| {
+                a.1.total_cmp(&b.1)
+                    .then(shapes[a.0 as usize].id.cmp(&shapes[b.0 as usize].id))
+            });
+            all.truncate(k);
+            all
+        };
+        Ok(found
             .iter()
             .enumerate()
-            .map(|(i, n)| {
-                let rec = &shapes[n.row as usize];
+            .map(|(r, &(i, distance))| {
+                let rec = &shapes[i as usize];
                 Hit {
                     shape_id: rec.id,
                     path: rec.path.clone(),
                     class: rec.class.clone(),
-                    distance: n.distance,
-                    rank: i + 1,
+                    distance,
+                    rank: r + 1,
                 }
             })
             .collect())
@@ -354,7 +471,7 @@ impl Searcher {
         let t0 = Instant::now();
         let mb = self.index.bag_for_mesh(mesh)?;
         let t1 = Instant::now();
-        let hits = self.search_bag_excluding(&mb.bag, k, exclusion)?;
+        let hits = self.search_shape(&mb.bag, &mb.parts, k, exclusion)?;
         let t2 = Instant::now();
         let mut warnings = Vec::new();
         if !mb.fits_window {

@@ -26,6 +26,7 @@ fn fake_index(n: usize) -> Index {
             faces: 16,
             components: 1,
             bag: bags.row(i).to_vec(),
+            parts: Vec::new(),
             band: (-10.0, -2.0),
             fits_window: true,
             content_hash: String::new(),

@@ -1,0 +1,222 @@
+//! Part-aware search is exact: the searcher's k nearest shapes equal a brute-force scan of
+//! the shape distance, over synthetic bags with random parts, for every distance and
+//! strategy, with exclusions; and with part matching off it is the whole-bag ranking.
+
+use heatseek_index::{
+    distance, shape_distance, Distance, Index, IndexParams, PartBag, ShapeBags, ShapeRecord,
+    Vocabulary, MAX_PARTS,
+};
+use heatseek_query::engine::exact_distance;
+use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_query::{Exclusion, Metric, SearchOptions, Searcher, Strategy};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// `n` shapes; about half have 2..=MAX_PARTS parts (bags drawn like the wholes, some equal
+/// to another shape's whole bag so the part terms decide rankings).
+fn index_with_parts(n: usize, part_matching: bool) -> Index {
+    let params = IndexParams {
+        part_matching,
+        ..Default::default()
+    };
+    let v = params.vocab_size;
+    let samples: Vec<f32> = (0..4 * v)
+        .flat_map(|i| [i as f32, (i * i % 17) as f32])
+        .collect();
+    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).unwrap();
+    let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
+    let extra = synthetic_bags(n * MAX_PARTS, v, BagKind::Clustered, 6);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut e = 0;
+    let shapes: Vec<ShapeRecord> = (0..n)
+        .map(|i| {
+            let np = if rng.random_bool(0.5) {
+                rng.random_range(2..=MAX_PARTS)
+            } else {
+                0
+            };
+            let parts = (0..np)
+                .map(|_| {
+                    let bag = if rng.random_bool(0.2) {
+                        bags.row(rng.random_range(0..n)).to_vec()
+                    } else {
+                        e += 1;
+                        extra.row(e - 1).to_vec()
+                    };
+                    PartBag {
+                        area_fraction: 1.0 / np as f32,
+                        bag,
+                    }
+                })
+                .collect();
+            ShapeRecord {
+                id: (i as u32 * 37) % 1009 + 3 * i as u32,
+                path: format!("class{}/shape-{i:04}.obj", i % 3),
+                class: format!("class{}", i % 3),
+                vertices: 10,
+                faces: 16,
+                components: 1 + np as u32,
+                bag: bags.row(i).to_vec(),
+                parts,
+                band: (-10.0, -2.0),
+                fits_window: true,
+                content_hash: String::new(),
+            }
+        })
+        .collect();
+    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
+    let index = Index {
+        params,
+        vocabulary,
+        shapes,
+        skipped: Vec::new(),
+        idf,
+    };
+    index.validate().unwrap();
+    index
+}
+
+fn tfidf(b: &[f32], idf: &[f32]) -> Vec<f32> {
+    let n: f32 = b.iter().zip(idf).map(|(x, w)| x * w).sum();
+    let n = if n > 0.0 { 1.0 / n } else { 0.0 };
+    b.iter().zip(idf).map(|(x, w)| x * w * n).collect()
+}
+
+/// The shape distance with the engine's own pair distance (bit-exact reference).
+fn engine_pair(d: Distance, idf: &[f32], a: &[f32], b: &[f32]) -> f32 {
+    match d {
+        Distance::L1 => exact_distance(Metric::L1, a, b),
+        Distance::L2 => exact_distance(Metric::L2, a, b),
+        Distance::TfIdf => exact_distance(Metric::L1, &tfidf(a, idf), &tfidf(b, idf)),
+    }
+}
+
+fn brute(
+    index: &Index,
+    d: Distance,
+    q: &[f32],
+    qp: &[PartBag],
+    k: usize,
+    skip: &dyn Fn(&ShapeRecord) -> bool,
+) -> Vec<(u32, f32)> {
+    let pm = index.params.part_matching;
+    let mut all: Vec<(u32, f32)> = index
+        .shapes
+        .iter()
+        .filter(|s| !skip(s))
+        .map(|s| {
+            let mut best = engine_pair(d, &index.idf, q, &s.bag);
+            if pm {
+                for c in qp {
+                    best = best.min(engine_pair(d, &index.idf, &c.bag, &s.bag));
+                }
+                for e in &s.parts {
+                    best = best.min(engine_pair(d, &index.idf, q, &e.bag));
+                }
+            }
+            // The index's shape distance agrees up to f32 summation order.
+            let reference = shape_distance(
+                d,
+                pm,
+                ShapeBags { bag: q, parts: qp },
+                ShapeBags {
+                    bag: &s.bag,
+                    parts: &s.parts,
+                },
+                &index.idf,
+            );
+            assert!((best - reference).abs() <= 1e-5, "{best} vs {reference}");
+            (s.id, best)
+        })
+        .collect();
+    all.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    all.truncate(k);
+    all
+}
+
+/// Queries: some library shapes themselves (whole + parts), some fresh bags with parts
+/// that are library wholes or library parts.
+fn queries(index: &Index) -> Vec<(Vec<f32>, Vec<PartBag>)> {
+    let v = index.params.vocab_size;
+    let fresh = synthetic_bags(8, v, BagKind::Clustered, 77);
+    let mut out: Vec<(Vec<f32>, Vec<PartBag>)> = (0..4)
+        .map(|i| {
+            let s = &index.shapes[i * 97 % index.shapes.len()];
+            (s.bag.clone(), s.parts.clone())
+        })
+        .collect();
+    for i in 0..fresh.rows() {
+        let mut parts = Vec::new();
+        if i % 2 == 0 {
+            let lib = &index.shapes[(i * 31) % index.shapes.len()];
+            parts.push(PartBag {
+                area_fraction: 0.7,
+                bag: lib.bag.clone(),
+            });
+            parts.push(PartBag {
+                area_fraction: 0.3,
+                bag: fresh.row((i + 1) % fresh.rows()).to_vec(),
+            });
+        }
+        out.push((fresh.row(i).to_vec(), parts));
+    }
+    out
+}
+
+#[test]
+fn part_search_equals_brute_force_for_every_distance_and_strategy() {
+    let index = index_with_parts(1500, true);
+    let qs = queries(&index);
+    for d in [Distance::L1, Distance::L2, Distance::TfIdf] {
+        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
+            let s = Searcher::with_options(
+                index.clone(),
+                SearchOptions {
+                    distance: Some(d),
+                    exclude_self: false,
+                    strategy,
+                },
+            )
+            .unwrap();
+            for (qi, (q, qp)) in qs.iter().enumerate() {
+                for k in [1, 10] {
+                    let excl = Exclusion {
+                        paths: vec![index.shapes[qi * 13].path.clone()],
+                        source: None,
+                    };
+                    let hits = s.search_shape(q, qp, k, &excl).unwrap();
+                    let want = brute(&index, d, q, qp, k, &|r| r.path == excl.paths[0]);
+                    let got: Vec<(u32, f32)> =
+                        hits.iter().map(|h| (h.shape_id, h.distance)).collect();
+                    assert_eq!(got, want, "{d:?} {strategy:?} query {qi} k {k}");
+                    assert!(hits.iter().enumerate().all(|(r, h)| h.rank == r + 1));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_library_part_given_as_the_query_finds_its_shape_at_zero() {
+    let index = index_with_parts(400, true);
+    let (i, s) = index
+        .shapes
+        .iter()
+        .enumerate()
+        .find(|(_, s)| !s.parts.is_empty())
+        .unwrap();
+    let searcher = Searcher::new(index.clone()).unwrap();
+    let hits = searcher.search_bag(&s.parts[1].bag, 5);
+    assert!(
+        hits.iter().any(|h| h.shape_id == s.id && h.distance == 0.0),
+        "shape {i}: {hits:?}"
+    );
+    // Without part matching the same query ranks by whole bags only.
+    let plain = Searcher::new(index_with_parts(400, false)).unwrap();
+    let hits = plain.search_bag(&s.parts[1].bag, 400);
+    let me = hits.iter().find(|h| h.shape_id == s.id).unwrap();
+    assert!(me.distance > 0.0);
+    let want = brute(&plain.index().clone(), Distance::L1, &s.parts[1].bag, &[], 400, &|_| false);
+    let got: Vec<(u32, f32)> = hits.iter().map(|h| (h.shape_id, h.distance)).collect();
+    assert_eq!(got, want);
+}

@@ -36,7 +36,7 @@ use heatseek_descriptor::{
     band, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    distance, BagTimings, Described, Index, IndexParams, ShapeRecord, Vocabulary,
+    distance, shape_distance, BagTimings, Described, Index, IndexParams, PartBag, ShapeBags, ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::TriMesh;
@@ -225,6 +225,8 @@ pub fn class_from_stem(p: &Path) -> String {
 #[derive(Clone, Debug)]
 struct Bagged {
     bags: Vec<Vec<f32>>,
+    /// SI-HKS part bags (per component, as the index stores them); HKS has none.
+    parts: Vec<PartBag>,
     fits_window: bool,
 }
 
@@ -265,6 +267,7 @@ impl Libraries {
             .bag_for_descriptors(&described)
             .map_err(|e| e.to_string())?;
         let mut bags = vec![mb.bag];
+        let parts = mb.parts;
         if let (Some((_, voc)), Some(h)) = (&self.hks, hk) {
             bags.push(
                 voc.bag_rows(&h.values, &h.vertex_area)
@@ -277,6 +280,7 @@ impl Libraries {
         g.bags += (t2 - t1).as_secs_f64();
         Ok(Bagged {
             bags,
+            parts,
             fits_window: mb.fits_window,
         })
     }
@@ -597,10 +601,11 @@ fn run_in_pool(
         let (rec, shape) = &records[i];
         match b {
             Ok(mut b) => {
-                if b.bags[0] != rec.bag {
+                if b.bags[0] != rec.bag || b.parts != rec.parts {
                     mismatched += 1;
                 }
                 b.bags[0] = rec.bag.clone();
+                b.parts = rec.parts.clone();
                 b.fits_window = rec.fits_window;
                 collection.push(Entry {
                     path: rec.path.clone(),
@@ -892,7 +897,9 @@ fn run_in_pool(
 }
 
 /// Ranks every query against the database for every method and computes its metrics.
-/// `excluded(q, j)`: whether database entry j is hidden from query q.
+/// `excluded(q, j)`: whether database entry j is hidden from query q. SI-HKS (method 0)
+/// is ranked with the index's shape distance (part matching as the index says, as the
+/// searcher does); the HKS baseline with the plain whole-bag distance.
 #[allow(clippy::too_many_arguments)]
 fn rank_protocol(
     queries_from: &[Entry],
@@ -914,9 +921,20 @@ fn rank_protocol(
                     let dist: Vec<f32> = cand
                         .iter()
                         .map(|&j| {
-                            params
-                                .distance
-                                .eval(&qe.bagged.bags[m], &db[j].bagged.bags[m], &idf[m])
+                            let (qb, lb) = (&qe.bagged, &db[j].bagged);
+                            shape_distance(
+                                params.distance,
+                                m == 0 && params.part_matching,
+                                ShapeBags {
+                                    bag: &qb.bags[m],
+                                    parts: if m == 0 { &qb.parts } else { &[] },
+                                },
+                                ShapeBags {
+                                    bag: &lb.bags[m],
+                                    parts: if m == 0 { &lb.parts } else { &[] },
+                                },
+                                &idf[m],
+                            )
                         })
                         .collect();
                     let order = rank_by_distance(&dist);

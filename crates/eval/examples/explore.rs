@@ -33,13 +33,28 @@ enum Desc {
     /// The product: SI-HKS on the library window.
     Product,
     /// SI-HKS on the area-normalised spectrum, window = normalised collection band ± margin.
-    NormSihks { per_part: bool, margin: f64, bins: usize, first: usize },
+    NormSihks {
+        per_part: bool,
+        margin: f64,
+        bins: usize,
+        first: usize,
+    },
     /// ln of area-normalised HKS at `times` log-spaced over the normalised collection band.
-    NormHks { per_part: bool, times: usize, lo_frac: f64, hi_frac: f64 },
+    NormHks {
+        per_part: bool,
+        times: usize,
+        lo_frac: f64,
+        hi_frac: f64,
+    },
     /// ln(h·A) of the area-normalised spectrum at `times` normalised times log-spaced from
     /// c_lo / (λ_K A) (truncation converged) to c_hi / (λ_1 A) (collection medians). The
     /// whole bag from the whole-area normalisation, part bags from each part's own.
-    Conv { times: usize, c_lo: f64, c_hi: f64, sihks: bool },
+    Conv {
+        times: usize,
+        c_lo: f64,
+        c_hi: f64,
+        sihks: bool,
+    },
 }
 
 struct Method {
@@ -100,9 +115,10 @@ impl Method {
                 p.first_bin = *first;
                 sihks(&normalised(s, *per_part), &p)
             }
-            Desc::NormHks { per_part, .. } => {
-                log_rows(hks(&normalised(s, *per_part), self.hks.as_ref().expect("hks")))
-            }
+            Desc::NormHks { per_part, .. } => log_rows(hks(
+                &normalised(s, *per_part),
+                self.hks.as_ref().expect("hks"),
+            )),
             Desc::Conv { .. } => self.describe_conv(s, false),
         }
     }
@@ -132,7 +148,13 @@ impl Method {
 
     /// Window / times from the collection's normalised bands.
     fn prepare(&mut self, coll: &[ShapeSpectrum]) {
-        if let Desc::Conv { times, c_lo, c_hi, sihks } = &self.desc {
+        if let Desc::Conv {
+            times,
+            c_lo,
+            c_hi,
+            sihks,
+        } = &self.desc
+        {
             let mut top = Vec::new();
             let mut first = Vec::new();
             for s in coll {
@@ -171,8 +193,16 @@ impl Method {
             Desc::NormSihks { per_part, .. } | Desc::NormHks { per_part, .. } => *per_part,
         };
         let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&normalised(s, per))).collect();
-        let lo = bands.iter().map(|b| b.0).filter(|x| x.is_finite()).fold(f64::INFINITY, f64::min);
-        let hi = bands.iter().map(|b| b.1).filter(|x| x.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        let lo = bands
+            .iter()
+            .map(|b| b.0)
+            .filter(|x| x.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let hi = bands
+            .iter()
+            .map(|b| b.1)
+            .filter(|x| x.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
         match &self.desc {
             Desc::NormSihks { margin, .. } => {
                 self.window = Some(TauWindow {
@@ -301,7 +331,13 @@ const DISTANCES: [&str; 4] = ["l1", "part0", "contain", "part-contain"];
 fn contain(q: &[f32], l: &[f32]) -> f32 {
     [1.0f32, 0.85, 0.7, 0.55]
         .iter()
-        .map(|&f| q.iter().zip(l).map(|(x, y)| (f * x - y).max(0.0)).sum::<f32>() + 0.5 * (1.0 - f))
+        .map(|&f| {
+            q.iter()
+                .zip(l)
+                .map(|(x, y)| (f * x - y).max(0.0))
+                .sum::<f32>()
+                + 0.5 * (1.0 - f)
+        })
         .fold(f32::INFINITY, f32::min)
 }
 
@@ -375,7 +411,11 @@ fn main() {
 
     let hashes: Vec<String> = shapes
         .iter()
-        .map(|s| blake3::hash(&std::fs::read(&s.file).unwrap()).to_hex().to_string())
+        .map(|s| {
+            blake3::hash(&std::fs::read(&s.file).unwrap())
+                .to_hex()
+                .to_string()
+        })
         .collect();
     let coll_spec: Vec<ShapeSpectrum> = shapes
         .par_iter()
@@ -403,9 +443,25 @@ fn main() {
         })
     };
     add("product", Desc::Product);
-    add("nsihks-part", Desc::NormSihks { per_part: true, margin: 3.0, bins: 6, first: 1 });
+    add(
+        "nsihks-part",
+        Desc::NormSihks {
+            per_part: true,
+            margin: 3.0,
+            bins: 6,
+            first: 1,
+        },
+    );
     for (c_lo, c_hi) in [(16.0, 4.0), (16.0, 0.25), (16.0, 0.05)] {
-        add(&format!("conv-hks-{c_lo}-{c_hi}"), Desc::Conv { times: 6, c_lo, c_hi, sihks: false });
+        add(
+            &format!("conv-hks-{c_lo}-{c_hi}"),
+            Desc::Conv {
+                times: 6,
+                c_lo,
+                c_hi,
+                sihks: false,
+            },
+        );
     }
     if let Some(o) = &only {
         methods.retain(|m| o.contains(&m.name));
@@ -421,11 +477,17 @@ fn main() {
         let d: Vec<Descriptors> = coll_spec.par_iter().map(|s| m.describe(s, &lib)).collect();
         let (x, w) = training_sample(&d.iter().collect::<Vec<_>>(), lib.sample_cap, lib.seed);
         m.vocab = Some(Vocabulary::train(&x, d[0].dim, &w, lib.vocab_size, lib.seed).unwrap());
-        eprintln!("{}: window {:?} hks {:?}", m.name, m.window, m.hks.as_ref().map(|h| h.times.len()));
+        eprintln!(
+            "{}: window {:?} hks {:?}",
+            m.name,
+            m.window,
+            m.hks.as_ref().map(|h| h.times.len())
+        );
     }
 
     // Jobs: collection shapes, then variants.
-    let mut jobs: Vec<(usize, Option<usize>, u8)> = (0..shapes.len()).map(|i| (i, None, 0)).collect();
+    let mut jobs: Vec<(usize, Option<usize>, u8)> =
+        (0..shapes.len()).map(|i| (i, None, 0)).collect();
     let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
     for (si, s) in shapes.iter().enumerate() {
         let n = per_class.entry(s.class.as_str()).or_default();
@@ -450,7 +512,8 @@ fn main() {
                     let vs = variant_seed(seed, &shapes[si].path);
                     let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp);
                     let r = cache.get_or_compute(&key, || {
-                        let (m, _) = heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
+                        let (m, _) =
+                            heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
                         let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?;
                         let (v, _) = heatseek_mesh::clean(v).map_err(|e| e.to_string())?;
                         heatseek_descriptor::spectrum(&v, &sp).map_err(|e| e.to_string())
@@ -483,7 +546,9 @@ fn main() {
         .collect();
 
     // Protocol 2 per (method, distance).
-    let queries: Vec<usize> = (0..entries.len()).filter(|&q| entries[q].kind.is_some()).collect();
+    let queries: Vec<usize> = (0..entries.len())
+        .filter(|&q| entries[q].kind.is_some())
+        .collect();
     println!(
         "{} entries, {} queries, kinds: {}",
         entries.len(),
@@ -521,12 +586,22 @@ fn main() {
                         if j == q || (e.source == qe.source && e.kind == qe.kind) {
                             continue;
                         }
-                        let Some(_) = e.sigs[mi].as_ref() else { continue };
+                        let Some(_) = e.sigs[mi].as_ref() else {
+                            continue;
+                        };
                         let _ = qs;
                         let ds = parts.iter().map(|&(m2, d2)| {
-                            distance(d2, qe.sigs[m2].as_ref().unwrap(), e.sigs[m2].as_ref().unwrap())
+                            distance(
+                                d2,
+                                qe.sigs[m2].as_ref().unwrap(),
+                                e.sigs[m2].as_ref().unwrap(),
+                            )
                         });
-                        dist.push(if *how == "min" { ds.fold(f32::INFINITY, f32::min) } else { ds.sum() });
+                        dist.push(if *how == "min" {
+                            ds.fold(f32::INFINITY, f32::min)
+                        } else {
+                            ds.sum()
+                        });
                         rel.push(e.class == qe.class);
                     }
                     let order = rank_by_distance(&dist);
@@ -572,9 +647,15 @@ fn main() {
 }
 
 fn short(k: &str) -> String {
-    k.split('-').map(|w| &w[..w.len().min(3)]).collect::<Vec<_>>().join("-")
+    k.split('-')
+        .map(|w| &w[..w.len().min(3)])
+        .collect::<Vec<_>>()
+        .join("-")
 }
 
 fn short_unused(k: &str) -> String {
-    k.split('-').map(|w| &w[..w.len().min(3)]).collect::<Vec<_>>().join("-")
+    k.split('-')
+        .map(|w| &w[..w.len().min(3)])
+        .collect::<Vec<_>>()
+        .join("-")
 }

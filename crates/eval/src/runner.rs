@@ -36,7 +36,8 @@ use heatseek_descriptor::{
     band, hks, sihks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    distance, shape_distance, BagTimings, Described, Index, IndexParams, PartBag, ShapeBags, ShapeRecord, Vocabulary,
+    distance, shape_distance, BagTimings, Described, Index, IndexParams, PartBag, ShapeBags,
+    ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::TriMesh;
@@ -504,7 +505,8 @@ fn run_in_pool(
             let r = heatseek_mesh::load(&s.file)
                 .map_err(|e| e.to_string())
                 .and_then(|(m, _)| {
-                    let key = SpectraCache::shape_key(&rec.content_hash, &params.descriptor.spectrum);
+                    let key =
+                        SpectraCache::shape_key(&rec.content_hash, &params.descriptor.spectrum);
                     cache
                         .get_or_compute(&key, || spectrum(&m, &params.descriptor.spectrum))
                         .map(|(sp, _)| (m, sp))
@@ -743,11 +745,13 @@ fn run_in_pool(
                 let (mut generate, mut eig) = (0.0, 0.0);
                 let sp = cache.get_or_compute(&key, || {
                     let t0 = Instant::now();
-                    let m = vm.make(&coll_mesh[ci], shape, kind, s, seed).and_then(|m| {
-                        heatseek_mesh::clean(m)
-                            .map(|(m, _)| m)
-                            .map_err(|e| e.to_string())
-                    })?;
+                    let m = vm
+                        .make(&coll_mesh[ci], shape, kind, s, seed)
+                        .and_then(|m| {
+                            heatseek_mesh::clean(m)
+                                .map(|(m, _)| m)
+                                .map_err(|e| e.to_string())
+                        })?;
                     let t1 = Instant::now();
                     let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
                     generate = (t1 - t0).as_secs_f64();

@@ -40,8 +40,8 @@ pub mod cache;
 use cache::{cache_path, read_cache, write_cache, CacheEntry};
 use heatseek_descriptor::{choose_window, weyl_band, window_fit, TauWindow};
 use heatseek_index::{
-    describe_mesh, distance, Described, Index, IndexError, IndexParams, PartBag, ShapeRecord, Skipped,
-    Vocabulary,
+    describe_mesh, distance, Described, Index, IndexError, IndexParams, PartBag, ShapeRecord,
+    Skipped, Vocabulary,
 };
 use heatseek_mesh::TriMesh;
 use rand::{Rng, SeedableRng};

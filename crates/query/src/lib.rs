@@ -33,6 +33,6 @@ pub mod synthetic;
 
 pub use engine::{BagMatrix, Engine, EngineError, Metric, Neighbour, SearchStats, Strategy};
 pub use searcher::{
-    bag_matrix, items_matrix, same_source, Exclusion, Hit, QueryError, QueryResult, QueryTimings, SearchOptions,
-    Searcher,
+    bag_matrix, items_matrix, same_source, Exclusion, Hit, QueryError, QueryResult, QueryTimings,
+    SearchOptions, Searcher,
 };

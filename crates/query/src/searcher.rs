@@ -300,7 +300,12 @@ impl Searcher {
     /// A searcher over an index with options (distance override, exclude-self, strategy).
     pub fn with_options(index: Index, options: SearchOptions) -> Result<Searcher, QueryError> {
         let rows_per_shape = if index.params.part_matching {
-            1 + index.shapes.iter().map(|s| s.parts.len()).max().unwrap_or(0)
+            1 + index
+                .shapes
+                .iter()
+                .map(|s| s.parts.len())
+                .max()
+                .unwrap_or(0)
         } else {
             1
         };
@@ -423,7 +428,9 @@ impl Searcher {
                 let (items, owner) = self.items_engine(d)?;
                 let rows = k.saturating_mul(self.rows_per_shape);
                 let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
-                neigh.iter().for_each(|n| offer(owner[n.row as usize], n.distance));
+                neigh
+                    .iter()
+                    .for_each(|n| offer(owner[n.row as usize], n.distance));
             } else {
                 let (neigh, _) = engine.search(&q, k, &exclude)?;
                 neigh.iter().for_each(|n| offer(n.row, n.distance));

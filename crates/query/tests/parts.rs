@@ -216,7 +216,14 @@ fn a_library_part_given_as_the_query_finds_its_shape_at_zero() {
     let hits = plain.search_bag(&s.parts[1].bag, 400);
     let me = hits.iter().find(|h| h.shape_id == s.id).unwrap();
     assert!(me.distance > 0.0);
-    let want = brute(&plain.index().clone(), Distance::L1, &s.parts[1].bag, &[], 400, &|_| false);
+    let want = brute(
+        &plain.index().clone(),
+        Distance::L1,
+        &s.parts[1].bag,
+        &[],
+        400,
+        &|_| false,
+    );
     let got: Vec<(u32, f32)> = hits.iter().map(|h| (h.shape_id, h.distance)).collect();
     assert_eq!(got, want);
 }

@@ -37,11 +37,20 @@ fn library(dir: &Path) {
         ("round", "ball", ellipsoid(1.0, 1.0, 0.95)),
         ("long", "cigar", ellipsoid(3.0, 0.6, 0.5)),
         ("long", "flat", ellipsoid(2.5, 1.2, 0.3)),
-        ("pair", "cigar-ball", with_ball(&ellipsoid(3.0, 0.6, 0.5), 0.8)),
+        (
+            "pair",
+            "cigar-ball",
+            with_ball(&ellipsoid(3.0, 0.6, 0.5), 0.8),
+        ),
     ];
     for (class, name, m) in shapes {
         std::fs::create_dir_all(dir.join(class)).unwrap();
-        write(&dir.join(class).join(format!("{name}.obj")), &m, Format::Obj).unwrap();
+        write(
+            &dir.join(class).join(format!("{name}.obj")),
+            &m,
+            Format::Obj,
+        )
+        .unwrap();
     }
 }
 
@@ -86,7 +95,10 @@ fn a_shape_with_a_ball_beside_it_finds_its_source_at_zero() {
     let r = Searcher::new(plain).unwrap().search(&query, 5).unwrap();
     let egg_hit = r.hits.iter().find(|h| h.path == "round/egg.obj").unwrap();
     // (the engine sums in its own order: equal up to f32 rounding)
-    assert!((egg_hit.distance - whole).abs() <= 1e-5, "{egg_hit:?} {whole}");
+    assert!(
+        (egg_hit.distance - whole).abs() <= 1e-5,
+        "{egg_hit:?} {whole}"
+    );
 
     // The cigar alone finds the cigar-with-ball through the library-part term at 0, as
     // well as the plain cigar (excluded here).

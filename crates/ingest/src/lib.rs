@@ -807,13 +807,16 @@ fn ingest_in_pool(
     Ok((index, summary))
 }
 
+/// A shape's whole bag and part bags, or why they could not be made.
+type Bags = Result<(Vec<f32>, Vec<PartBag>), String>;
+
 /// Pass 2: bags of the good shapes (descriptors from memory or the cache).
 fn bags_for(
     index: &Index,
     scanned: &[Scanned],
     good: &mut [(usize, Done)],
     opts: &IngestOptions,
-) -> Vec<Result<(Vec<f32>, Vec<PartBag>), String>> {
+) -> Vec<Bags> {
     let prog = Progress::new(opts, good.len(), "bagging");
     let cache = opts.cache_dir.as_deref();
     let res = good
@@ -847,7 +850,7 @@ fn records_from(
     index: &Index,
     scanned: &[Scanned],
     good: Vec<(usize, Done)>,
-    bags: Vec<Result<(Vec<f32>, Vec<PartBag>), String>>,
+    bags: Vec<Bags>,
     first_id: u32,
     summary: &mut IngestSummary,
 ) -> (Vec<ShapeRecord>, Vec<Skipped>) {

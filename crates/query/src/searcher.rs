@@ -252,13 +252,16 @@ pub fn same_source(query: &Path, record_path: &str) -> bool {
     }
 }
 
+/// The items engine of part matching and the shape index of each of its rows.
+type ItemsEngine = (Engine, Vec<u32>);
+
 /// An index opened for searching. Immutable; `Sync`, so one searcher serves many threads.
 pub struct Searcher {
     index: Index,
     options: SearchOptions,
     engines: [OnceLock<Result<Engine, String>>; 3],
     /// Whole + part bags of every shape (part matching), with each row's shape index.
-    items: [OnceLock<Result<(Engine, Vec<u32>), String>>; 3],
+    items: [OnceLock<Result<ItemsEngine, String>>; 3],
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
     build_s: f64,
@@ -355,7 +358,7 @@ impl Searcher {
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
     }
 
-    fn items_engine(&self, d: Distance) -> Result<&(Engine, Vec<u32>), QueryError> {
+    fn items_engine(&self, d: Distance) -> Result<&ItemsEngine, QueryError> {
         let cell = &self.items[slot(d)];
         let built = cell.get_or_init(|| {
             items_matrix(&self.index.shapes, d, &self.index.idf)

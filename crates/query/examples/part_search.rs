@@ -1,0 +1,103 @@
+//! Search time of the part-aware searcher (bag given): a synthetic library of N shapes
+//! (V = 48, k = 10, L1, quantised engine) without parts, and with parts (a share of the
+//! shapes has 2 part bags); queries without and with 2 parts. One thread.
+//!
+//! Run: `cargo run --release -p heatseek-query --example part_search`
+//! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100.
+
+use std::time::Instant;
+
+use heatseek_index::{distance, Index, IndexParams, PartBag, ShapeRecord, Vocabulary};
+use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_query::{Exclusion, Searcher};
+
+fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
+    std::env::var(k)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(d)
+}
+
+fn library(n: usize, share: f64) -> Index {
+    let params = IndexParams::default();
+    let v = params.vocab_size;
+    let samples: Vec<f32> = (0..4 * v)
+        .flat_map(|i| [i as f32, (i * i % 17) as f32])
+        .collect();
+    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).expect("vocab");
+    let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
+    let every = if share > 0.0 {
+        (1.0 / share).round() as usize
+    } else {
+        usize::MAX
+    };
+    let shapes: Vec<ShapeRecord> = (0..n)
+        .map(|i| ShapeRecord {
+            id: i as u32,
+            path: format!("c/{i}"),
+            class: String::new(),
+            vertices: 0,
+            faces: 0,
+            components: 1,
+            bag: bags.row(i).to_vec(),
+            parts: if i % every == 0 {
+                [(i * 7 + 1) % n, (i * 13 + 2) % n]
+                    .iter()
+                    .map(|&j| PartBag {
+                        area_fraction: 0.5,
+                        bag: bags.row(j).to_vec(),
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            band: (0.0, 1.0),
+            fits_window: true,
+            content_hash: String::new(),
+        })
+        .collect();
+    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
+    Index {
+        params,
+        vocabulary,
+        shapes,
+        skipped: Vec::new(),
+        idf,
+    }
+}
+
+fn main() {
+    let n: usize = env("HEATSEEK_PARTS_N", 1_000_000);
+    let share: f64 = env("HEATSEEK_PARTS_SHARE", 0.2);
+    let nq: usize = env("HEATSEEK_PARTS_QUERIES", 100);
+    let qs = synthetic_bags(3 * nq, 48, BagKind::Clustered, 0xfeed);
+    println!("{n} shapes, V = 48, k = 10, L1, quantised, {nq} queries, one thread");
+    for (label, sh) in [("no parts", 0.0), ("with parts", share)] {
+        let t = Instant::now();
+        let s = Searcher::new(library(n, sh)).expect("searcher");
+        let build = t.elapsed().as_secs_f64();
+        for qparts in [0usize, 2] {
+            let mut times = Vec::with_capacity(nq);
+            for i in 0..nq {
+                let parts: Vec<PartBag> = (0..qparts)
+                    .map(|p| PartBag {
+                        area_fraction: 0.5,
+                        bag: qs.row(nq + 2 * i + p).to_vec(),
+                    })
+                    .collect();
+                let t = Instant::now();
+                let hits = s
+                    .search_shape(qs.row(i), &parts, 10, &Exclusion::default())
+                    .expect("search");
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                assert_eq!(hits.len(), 10);
+            }
+            times.sort_by(f64::total_cmp);
+            println!(
+                "library {label:>10} (share {sh}): build+open {build:6.2} s; query with {qparts} parts: median {:7.2} ms, p90 {:7.2} ms",
+                times[nq / 2],
+                times[nq * 9 / 10]
+            );
+        }
+    }
+}

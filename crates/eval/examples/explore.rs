@@ -2,6 +2,9 @@
 //! descriptor / bag / distance choices in one pass, from the spectra `heatseek eval
 //! --cache DIR` left behind (missing ones are computed and cached).
 //!
+//! "product" is SI-HKS as the index's parameters configure it (area-normalised time since
+//! issue 12); the others are the recipes measured against it (see the README's ablation).
+//!
 //! cargo run --release -p heatseek-eval --example explore -- COLLECTION --cache DIR
 //!     [--variant-sources N] [--strengths 1,3,5] [--methods a,b] [--seed 1]
 use std::collections::BTreeMap;
@@ -126,8 +129,10 @@ impl Method {
     fn describe_conv(&self, s: &ShapeSpectrum, per_part: bool) -> Descriptors {
         let n = normalised(s, per_part);
         if let Some(w) = self.window {
-            let mut p = heatseek_descriptor::SiHksParams::default();
-            p.window = w;
+            let p = heatseek_descriptor::SiHksParams {
+                window: w,
+                ..Default::default()
+            };
             return sihks(&n, &p);
         }
         log_rows(hks(&n, self.hks.as_ref().expect("hks")))
@@ -444,6 +449,15 @@ fn main() {
     };
     add("product", Desc::Product);
     add(
+        "nhks-part",
+        Desc::NormHks {
+            per_part: true,
+            times: 6,
+            lo_frac: 0.0,
+            hi_frac: 1.0,
+        },
+    );
+    add(
         "nsihks-part",
         Desc::NormSihks {
             per_part: true,
@@ -532,7 +546,7 @@ fn main() {
                 })
                 .collect();
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-            if d % 200 == 0 {
+            if d.is_multiple_of(200) {
                 eprintln!("{d}/{}", jobs.len());
             }
             Some(Entry {
@@ -555,7 +569,9 @@ fn main() {
         queries.len(),
         kinds.join(",")
     );
-    let mut evals: Vec<(String, Vec<(usize, &str)>, &str)> = Vec::new();
+    // (label, [(method, distance)] combined by "one" / "sum" / "min")
+    type Eval<'a> = (String, Vec<(usize, &'a str)>, &'a str);
+    let mut evals: Vec<Eval> = Vec::new();
     for (mi, m) in methods.iter().enumerate() {
         for dn in DISTANCES {
             evals.push((m.name.clone(), vec![(mi, dn)], "one"));
@@ -647,13 +663,6 @@ fn main() {
 }
 
 fn short(k: &str) -> String {
-    k.split('-')
-        .map(|w| &w[..w.len().min(3)])
-        .collect::<Vec<_>>()
-        .join("-")
-}
-
-fn short_unused(k: &str) -> String {
     k.split('-')
         .map(|w| &w[..w.len().min(3)])
         .collect::<Vec<_>>()

@@ -35,7 +35,10 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use heatseek_descriptor::{band, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow};
-use heatseek_index::{describe_spectrum, distance, Index, IndexParams, ShapeRecord, Vocabulary};
+use heatseek_index::{
+    describe_spectrum, distance, shape_distance, Index, IndexParams, PartBag, ShapeBags,
+    ShapeRecord, Vocabulary,
+};
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::TriMesh;
 use rand::seq::index::sample;
@@ -223,6 +226,8 @@ pub fn class_from_stem(p: &Path) -> String {
 #[derive(Clone, Debug)]
 struct Bagged {
     bags: Vec<Vec<f32>>,
+    /// SI-HKS part bags (per component, as the index stores them); HKS has none.
+    parts: Vec<PartBag>,
     fits_window: bool,
 }
 
@@ -259,6 +264,7 @@ impl Libraries {
             .bag_for_descriptors(&described)
             .map_err(|e| e.to_string())?;
         let mut bags = vec![mb.bag];
+        let parts = mb.parts;
         if let (Some((_, voc)), Some(h)) = (&self.hks, hk) {
             bags.push(
                 voc.bag_rows(&h.values, &h.vertex_area)
@@ -271,6 +277,7 @@ impl Libraries {
         g.bags += (t2 - t1).as_secs_f64();
         Ok(Bagged {
             bags,
+            parts,
             fits_window: mb.fits_window,
         })
     }
@@ -592,10 +599,11 @@ fn run_in_pool(
         let (rec, shape) = &records[i];
         match b {
             Ok(mut b) => {
-                if b.bags[0] != rec.bag {
+                if b.bags[0] != rec.bag || b.parts != rec.parts {
                     mismatched += 1;
                 }
                 b.bags[0] = rec.bag.clone();
+                b.parts = rec.parts.clone();
                 b.fits_window = rec.fits_window;
                 collection.push(Entry {
                     path: rec.path.clone(),
@@ -889,7 +897,9 @@ fn run_in_pool(
 }
 
 /// Ranks every query against the database for every method and computes its metrics.
-/// `excluded(q, j)`: whether database entry j is hidden from query q.
+/// `excluded(q, j)`: whether database entry j is hidden from query q. SI-HKS (method 0)
+/// is ranked with the index's shape distance (part matching as the index says, as the
+/// searcher does); the HKS baseline with the plain whole-bag distance.
 #[allow(clippy::too_many_arguments)]
 fn rank_protocol(
     queries_from: &[Entry],
@@ -911,9 +921,20 @@ fn rank_protocol(
                     let dist: Vec<f32> = cand
                         .iter()
                         .map(|&j| {
-                            params
-                                .distance
-                                .eval(&qe.bagged.bags[m], &db[j].bagged.bags[m], &idf[m])
+                            let (qb, lb) = (&qe.bagged, &db[j].bagged);
+                            shape_distance(
+                                params.distance,
+                                m == 0 && params.part_matching,
+                                ShapeBags {
+                                    bag: &qb.bags[m],
+                                    parts: if m == 0 { &qb.parts } else { &[] },
+                                },
+                                ShapeBags {
+                                    bag: &lb.bags[m],
+                                    parts: if m == 0 { &lb.parts } else { &[] },
+                                },
+                                &idf[m],
+                            )
                         })
                         .collect();
                     let order = rank_by_distance(&dist);

@@ -2,7 +2,7 @@
 //! change of the bag, the matching or the distance does not change one of them. With a
 //! cache folder (`heatseek eval --cache DIR`) every variant's [`ShapeSpectrum`] is kept on
 //! disk, keyed by what made it — the source file's content hash, the variant's kind,
-//! strength and seed, [`GENERATOR_VERSION`] and the spectrum parameters — so a rerun skips
+//! strength and seed, [`generator_version`] and the spectrum parameters — so a rerun skips
 //! both the variant's generation and its eigensolve.
 //!
 //! Entries use the index crate's container (magic, version, checksum); a corrupt,
@@ -14,9 +14,16 @@ use std::path::{Path, PathBuf};
 use heatseek_descriptor::{ShapeSpectrum, SpectrumParams};
 use heatseek_index::format;
 
-/// Bump whenever any variant generator's output changes for the same inputs (a new
-/// strength table, a fixed bug): cached variant spectra are keyed on it.
-pub const GENERATOR_VERSION: u32 = 1;
+/// The version of a variant kind's generator: bump a kind's number whenever its output
+/// changes for the same inputs (a new strength table, a fixed bug), so its cached spectra
+/// are recomputed and every other kind's are kept. `scale` and `scale-down` are 2: their
+/// strengths reach 1e-6..1e6 since issue 20.
+pub fn generator_version(kind: &str) -> u32 {
+    match kind {
+        "scale" | "scale-down" => 2,
+        _ => 1,
+    }
+}
 
 const SPECTRUM_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXEVSPC",
@@ -49,7 +56,7 @@ impl SpectraCache {
     ) -> String {
         let mut h = blake3::Hasher::new();
         h.update(b"heatseek eval variant spectrum\0");
-        h.update(&GENERATOR_VERSION.to_le_bytes());
+        h.update(&generator_version(kind).to_le_bytes());
         h.update(source_hash.as_bytes());
         h.update(b"\0");
         h.update(kind.as_bytes());

@@ -42,8 +42,8 @@ pub mod cache;
 use cache::{cache_path, read_cache, write_cache, CacheEntry};
 use heatseek_descriptor::{choose_window, shift_band, weyl_band, window_fit, TauWindow};
 use heatseek_index::{
-    describe_mesh, distance, Described, Index, IndexError, IndexParams, ShapeRecord, Skipped,
-    Vocabulary,
+    describe_mesh, distance, Described, Index, IndexError, IndexParams, PartBag, ShapeRecord,
+    Skipped, Vocabulary,
 };
 use heatseek_mesh::TriMesh;
 use rand::{Rng, SeedableRng};
@@ -820,13 +820,16 @@ fn ingest_in_pool(
     Ok((index, summary))
 }
 
+/// A shape's whole bag and part bags, or why they could not be made.
+type Bags = Result<(Vec<f32>, Vec<PartBag>), String>;
+
 /// Pass 2: bags of the good shapes (descriptors from memory or the cache).
 fn bags_for(
     index: &Index,
     scanned: &[Scanned],
     good: &mut [(usize, Done)],
     opts: &IngestOptions,
-) -> Vec<Result<Vec<f32>, String>> {
+) -> Vec<Bags> {
     let prog = Progress::new(opts, good.len(), "bagging");
     let cache = opts.cache_dir.as_deref();
     let res = good
@@ -848,7 +851,7 @@ fn bags_for(
                 Some(x) => index.bag_for_descriptors(&x).map_err(|e| e.to_string()),
             };
             prog.tick(s.vertices as u64);
-            r.map(|b| b.bag)
+            r.map(|b| (b.bag, b.parts))
         })
         .collect();
     prog.finish();
@@ -860,7 +863,7 @@ fn records_from(
     index: &Index,
     scanned: &[Scanned],
     good: Vec<(usize, Done)>,
-    bags: Vec<Result<Vec<f32>, String>>,
+    bags: Vec<Bags>,
     first_id: u32,
     summary: &mut IngestSummary,
 ) -> (Vec<ShapeRecord>, Vec<Skipped>) {
@@ -876,7 +879,7 @@ fn records_from(
                 path: s.rel.clone(),
                 reason,
             }),
-            Ok(bag) => {
+            Ok((bag, parts)) => {
                 let moved = shift_band(d.band, d.rescaled_by);
                 let fit = window_fit(moved, &window, range);
                 if d.rescaled_by != 0 {
@@ -913,6 +916,7 @@ fn records_from(
                     faces: d.faces,
                     components: d.components,
                     bag,
+                    parts,
                     band: d.band,
                     // The bag is reliable when the band fits as described (at the shape's
                     // own scale, or rescaled); the summary names shapes that miss the

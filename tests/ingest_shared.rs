@@ -62,10 +62,13 @@ fn round_trip(data: &Data, counts: [usize; 3]) {
         (cat.class.as_str(), cat.vertices, cat.components),
         ("cat", 7207, 1)
     );
-    // The measured cat band (DESIGN.md: about [-18.4, -1.4]).
+    // The measured cat band (DESIGN.md: about [-18.4, -1.4] in absolute time), stored in
+    // the index's area-normalised time: shifted by -log2 of the cat's area.
+    let (mesh, _) = heatseek_mesh::load(&root.join(&cat.path)).unwrap();
+    let shift = mesh.total_area().log2();
     assert!(
-        (cat.band.0 + 18.4).abs() < 0.3 && (cat.band.1 + 1.4).abs() < 0.3,
-        "{:?}",
+        (cat.band.0 + shift + 18.4).abs() < 0.3 && (cat.band.1 + shift + 1.4).abs() < 0.3,
+        "{:?} (area 2^{shift:.2})",
         cat.band
     );
 
@@ -100,9 +103,9 @@ fn round_trip(data: &Data, counts: [usize; 3]) {
     .unwrap();
     assert_eq!(s.indexed, 1);
     assert_eq!(grown.shapes.len(), n + 1);
-    // 7x plus the promised 100x is beyond the window: the summary names it.
-    assert_eq!(s.out_of_window.len(), 1);
-    assert_eq!(s.out_of_window[0].path, "extra/cat-x7.obj");
+    // Area-normalised time: a scaled shape's band does not move, so the 7x cat fits the
+    // window as every pose does (in absolute time 7x plus the promised 100x fell outside).
+    assert!(s.out_of_window.is_empty(), "{:?}", s.out_of_window);
     for r in &index.shapes {
         assert_eq!(grown.shape_by_path(&r.path).unwrap().bag, r.bag);
     }

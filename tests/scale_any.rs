@@ -1,11 +1,9 @@
-//! Scale invariance at any scale on the 31 shared poses (issue 20): the cat at ×10⁻⁶,
-//! ×10⁻³, ×10³, ×10⁶ and ×10³⁰ — far outside the library's τ window — is rescaled by a
-//! power of two into it and gets the same hits and distances as the unscaled cat (to
-//! 1e-6); a mesh in millimetres added to the library in metres gets the bag of its metre
-//! copy. The same on generated meshes, without shared data:
-//! `crates/ingest/tests/rescale.rs`.
-//!
-//! The meshes come from [`poses`] only, so the test can be re-pointed at other fixtures.
+//! Scale invariance at any scale on the 31 shared poses (issue 20; extras, run with
+//! `HEATSEEK_SHARED_DATA`): the cat at ×10⁻⁶, ×10⁻³, ×10³, ×10⁶ and ×10³⁰ gets the same
+//! hits and distances as the unscaled cat (to 1e-6), and a mesh in millimetres added to
+//! the library in metres gets the bag of its metre copy. In area-normalised time (the
+//! default) no rescale is needed at all; the absolute-time index's power-of-two rescale is
+//! tested on generated meshes in `crates/ingest/tests/rescale.rs` and through the CLI.
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -15,25 +13,29 @@ use heatseek_ingest::{add_files, ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::io::{write, Format};
 use heatseek_query::Searcher;
 
-/// The library: the 31 shared poses as (file, class/name, class).
-fn poses() -> Vec<FileEntry> {
-    heatseek_suite::all_poses()
-        .into_iter()
-        .map(|p| {
-            let class = p
-                .parent()
-                .and_then(|d| d.file_name())
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let name = p.file_name().unwrap().to_string_lossy().into_owned();
-            (p.clone(), format!("{class}/{name}"), class)
-        })
-        .collect()
+/// The library: the 31 shared poses as (file, class/name, class); None without the data.
+fn poses() -> Option<Vec<FileEntry>> {
+    let data = heatseek_suite::shared()?;
+    Some(
+        data.poses()
+            .into_iter()
+            .map(|p| {
+                let class = p
+                    .parent()
+                    .and_then(|d| d.file_name())
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                (p.clone(), format!("{class}/{name}"), class)
+            })
+            .collect(),
+    )
 }
 
 /// The cat of issue 20 (cat-05): its path in the library and its file.
 fn the_cat() -> (String, PathBuf) {
     let (file, rel, _) = poses()
+        .expect("shared data")
         .into_iter()
         .find(|(_, rel, _)| rel.ends_with("cat-05.obj"))
         .expect("cat-05 among the poses");
@@ -43,7 +45,8 @@ fn the_cat() -> (String, PathBuf) {
 fn library() -> &'static Searcher {
     static LIB: OnceLock<Searcher> = OnceLock::new();
     LIB.get_or_init(|| {
-        let (index, s) = ingest_files(&poses(), &IngestOptions::default()).expect("ingest");
+        let files = poses().expect("shared data");
+        let (index, s) = ingest_files(&files, &IngestOptions::default()).expect("ingest");
         assert_eq!(index.shapes.len(), 31, "skipped: {:?}", s.skipped);
         assert!(s.rescaled.is_empty(), "{:?}", s.rescaled);
         Searcher::new(index).expect("searcher")
@@ -51,7 +54,10 @@ fn library() -> &'static Searcher {
 }
 
 #[test]
-fn the_cat_at_any_scale_gets_the_hits_and_distances_of_the_unscaled_cat() {
+fn extra_the_cat_at_any_scale_gets_the_hits_and_distances_of_the_unscaled_cat() {
+    if poses().is_none() {
+        return;
+    }
     let s = library();
     let (rel, file) = the_cat();
     let want = s.search_file(&file, 31).unwrap();
@@ -68,23 +74,24 @@ fn the_cat_at_any_scale_gets_the_hits_and_distances_of_the_unscaled_cat() {
         write(&f, &m, Format::Obj).unwrap();
         let got = s.search_file(&f, 31).unwrap();
         assert!(got.warnings.is_empty(), "×{scale:e}: {:?}", got.warnings);
-        assert_ne!(got.rescaled_by, 0, "×{scale:e}");
-        assert_eq!(got.notes.len(), 1, "×{scale:e}: {:?}", got.notes);
+        // Area-normalised time: the band does not move, nothing to rescale.
+        assert_eq!(got.rescaled_by, 0, "×{scale:e}");
+        assert!(got.notes.is_empty(), "×{scale:e}: {:?}", got.notes);
         let mut worst = 0.0f32;
         for (a, b) in want.hits.iter().zip(&got.hits) {
             assert_eq!(a.path, b.path, "×{scale:e}: ranking differs");
             worst = worst.max((a.distance - b.distance).abs());
         }
-        println!(
-            "×{scale:e}: rescaled by 2^{}, worst distance change {worst:.1e}; {}",
-            got.rescaled_by, got.notes[0]
-        );
+        println!("×{scale:e}: worst distance change {worst:.1e}");
         assert!(worst < 1e-6, "×{scale:e}: distances moved by {worst}");
     }
 }
 
 #[test]
-fn a_cat_in_millimetres_added_to_the_library_in_metres_gets_its_metre_bag() {
+fn extra_a_cat_in_millimetres_added_to_the_library_in_metres_gets_its_metre_bag() {
+    if poses().is_none() {
+        return;
+    }
     let mut index: Index = library().index().clone();
     let (rel, file) = the_cat();
     let (mut mm, _) = heatseek_mesh::load(&file).unwrap();
@@ -99,7 +106,7 @@ fn a_cat_in_millimetres_added_to_the_library_in_metres_gets_its_metre_bag() {
     )
     .unwrap();
     assert_eq!(s.indexed, 1, "{:?}", s.skipped);
-    assert_eq!(s.rescaled.len(), 1, "{:?}", s.rescaled);
+    assert!(s.rescaled.is_empty(), "{:?}", s.rescaled);
     assert!(s.out_of_window.is_empty(), "{:?}", s.out_of_window);
     let added = index.shape_by_path("mm/cat-05-mm.obj").unwrap();
     let metre = index.shape_by_path(&rel).unwrap();
@@ -110,9 +117,6 @@ fn a_cat_in_millimetres_added_to_the_library_in_metres_gets_its_metre_bag() {
         .zip(&metre.bag)
         .map(|(a, b)| (a - b).abs())
         .sum();
-    println!(
-        "cat-05 in mm, rescaled by 2^{}: L1 to the metre bag {l1:.1e}",
-        s.rescaled[0].1
-    );
+    println!("cat-05 in mm: L1 to the metre bag {l1:.1e}");
     assert!(l1 < 1e-6, "L1 {l1}");
 }

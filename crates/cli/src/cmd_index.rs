@@ -66,6 +66,11 @@ pub struct IndexArgs {
     /// Fixed τ window MIN:MAX[:STEP] (τ = log2 t) instead of the chosen one.
     #[arg(long, value_name = "MIN:MAX[:STEP]", allow_hyphen_values = true, value_parser = parse_tau)]
     pub tau: Option<TauWindow>,
+    /// SI-HKS in absolute time (the paper's), with a τ window chosen for queries scaled
+    /// 0.01×..100× and a power-of-two rescale beyond, instead of time in units of each
+    /// part's area (the default: no window to outgrow at any scale).
+    #[arg(long)]
+    pub absolute_time: bool,
     /// Vocabulary size V (words).
     #[arg(long, value_name = "V")]
     pub vocab: Option<usize>,
@@ -345,7 +350,11 @@ fn exit(strict: bool, s: &IngestSummary) -> ExitCode {
 
 /// Runs `heatseek index`.
 pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
-    let mut params = IndexParams::default();
+    let mut params = if a.absolute_time {
+        IndexParams::absolute_time()
+    } else {
+        IndexParams::default()
+    };
     if let Some(v) = a.vocab {
         anyhow::ensure!(v >= 1, "--vocab must be at least 1");
         params.vocab_size = v;

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
+use heatseek_index::IndexParams;
 use heatseek_ingest::{ingest_dir, IngestOptions};
 
 struct Lib {
@@ -19,7 +20,17 @@ struct Lib {
 /// A library of cat-01, cat-02, horse-01, horse-02, lion-01, lion-02 (copied to a temp dir).
 fn lib() -> &'static Lib {
     static L: OnceLock<Lib> = OnceLock::new();
-    L.get_or_init(|| {
+    L.get_or_init(|| make_lib(IndexParams::default()))
+}
+
+/// The same library in absolute time (`heatseek index --absolute-time`).
+fn lib_absolute() -> &'static Lib {
+    static L: OnceLock<Lib> = OnceLock::new();
+    L.get_or_init(|| make_lib(IndexParams::absolute_time()))
+}
+
+fn make_lib(params: IndexParams) -> Lib {
+    {
         let dir = tempfile::tempdir().unwrap();
         let root = dir.path().join("poses");
         for class in ["cat", "horse", "lion"] {
@@ -31,7 +42,11 @@ fn lib() -> &'static Lib {
                     .unwrap_or_else(|e| panic!("{}: {e}", src.display()));
             }
         }
-        let (index, _) = ingest_dir(&root, &IngestOptions::default()).expect("ingest");
+        let opts = IngestOptions {
+            params,
+            ..Default::default()
+        };
+        let (index, _) = ingest_dir(&root, &opts).expect("ingest");
         assert_eq!(index.shapes.len(), 6);
         let file = dir.path().join("library.hsx");
         index.save(&file).unwrap();
@@ -40,7 +55,7 @@ fn lib() -> &'static Lib {
             root,
             file,
         }
-    })
+    }
 }
 
 fn heatseek(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
@@ -135,9 +150,36 @@ fn table_json_exclude_self_k_and_distance() {
 }
 
 #[test]
-fn a_query_in_other_units_is_rescaled_with_a_note_not_a_warning() {
+fn a_query_in_other_units_needs_no_rescale_in_area_normalised_time() {
     let l = lib();
-    let q = l.root.join("cat/cat-02.obj");
+    let q = heatseek_suite::fixtures().pose("cat", "02");
+    let (mut m, _) = heatseek_mesh::load(&q).unwrap();
+    heatseek_mesh::transform::scale(&mut m, 1e-3);
+    let dir = tempfile::tempdir().unwrap();
+    let small = dir.path().join("cat-02-km.obj");
+    heatseek_mesh::io::write(&small, &m, heatseek_mesh::io::Format::Obj).unwrap();
+    let json = |f: &Path| -> serde_json::Value {
+        let (code, out, err) = heatseek(&[os(&l.file), os(f), "--json".as_ref()]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str(out.lines().next().unwrap()).unwrap()
+    };
+    let (a, b) = (json(&q), json(&small));
+    assert_eq!(b["rescale_exponent"], 0, "{b}");
+    assert!(
+        b["notes"].as_array().unwrap().is_empty() && b["warnings"].as_array().unwrap().is_empty()
+    );
+    let (ha, hb) = (a["hits"].as_array().unwrap(), b["hits"].as_array().unwrap());
+    for (x, y) in ha.iter().zip(hb) {
+        assert_eq!(x["path"], y["path"]);
+        let d = x["distance"].as_f64().unwrap() - y["distance"].as_f64().unwrap();
+        assert!(d.abs() < 1e-6, "{x} vs {y}");
+    }
+}
+
+#[test]
+fn a_query_in_other_units_is_rescaled_with_a_note_not_a_warning() {
+    let l = lib_absolute();
+    let q = heatseek_suite::fixtures().pose("cat", "02");
     let (mut m, _) = heatseek_mesh::load(&q).unwrap();
     heatseek_mesh::transform::scale(&mut m, 1e-3);
     let dir = tempfile::tempdir().unwrap();

@@ -35,6 +35,9 @@ struct Sig {
 enum Desc {
     /// The product: SI-HKS on the library window.
     Product,
+    /// SI-HKS in absolute time (the paper's, and heatseek's before issue 12) on the
+    /// window ingest chooses for it; `abs_sihks` holds those parameters.
+    Absolute,
     /// SI-HKS on the area-normalised spectrum, window = normalised collection band ± margin.
     NormSihks {
         per_part: bool,
@@ -67,6 +70,7 @@ struct Method {
     window: Option<TauWindow>,
     hks: Option<HksParams>,
     vocab: Option<Vocabulary>,
+    abs_sihks: Option<heatseek_descriptor::SiHksParams>,
 }
 
 fn normalised(s: &ShapeSpectrum, per_part: bool) -> ShapeSpectrum {
@@ -106,6 +110,7 @@ impl Method {
     fn describe(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Descriptors {
         match &self.desc {
             Desc::Product => sihks(s, &lib.descriptor.sihks),
+            Desc::Absolute => sihks(s, self.abs_sihks.as_ref().expect("absolute params")),
             Desc::NormSihks {
                 per_part,
                 bins,
@@ -194,7 +199,7 @@ impl Method {
             return;
         }
         let per = match &self.desc {
-            Desc::Product | Desc::Conv { .. } => return,
+            Desc::Product | Desc::Absolute | Desc::Conv { .. } => return,
             Desc::NormSihks { per_part, .. } | Desc::NormHks { per_part, .. } => *per_part,
         };
         let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&normalised(s, per))).collect();
@@ -229,7 +234,7 @@ impl Method {
                 };
                 self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
             }
-            Desc::Product | Desc::Conv { .. } => {}
+            Desc::Product | Desc::Absolute | Desc::Conv { .. } => {}
         }
     }
 
@@ -412,6 +417,10 @@ fn main() {
     };
     let (index, _) = ingest_files(&files, &io).unwrap();
     let lib = index.params.clone();
+    // The same library in absolute time, as heatseek indexed it before issue 12.
+    let mut abs = io.clone();
+    abs.params.descriptor.sihks = heatseek_descriptor::SiHksParams::default();
+    let (abs_index, _) = ingest_files(&files, &abs).unwrap();
     eprintln!("library window {:?}", lib.descriptor.sihks.window);
 
     let hashes: Vec<String> = shapes
@@ -445,8 +454,10 @@ fn main() {
             window: None,
             hks: None,
             vocab: None,
+            abs_sihks: None,
         })
     };
+    add("absolute", Desc::Absolute);
     add("product", Desc::Product);
     add(
         "nhks-part",
@@ -486,6 +497,11 @@ fn main() {
         m.prepare(&coll_spec);
         if let Desc::Product = m.desc {
             m.vocab = Some(index.vocabulary.clone());
+            continue;
+        }
+        if let Desc::Absolute = m.desc {
+            m.abs_sihks = Some(abs_index.params.descriptor.sihks.clone());
+            m.vocab = Some(abs_index.vocabulary.clone());
             continue;
         }
         let d: Vec<Descriptors> = coll_spec.par_iter().map(|s| m.describe(s, &lib)).collect();

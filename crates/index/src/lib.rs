@@ -111,6 +111,17 @@ impl Default for IndexParams {
 }
 
 impl IndexParams {
+    /// The defaults in absolute time (SI-HKS as the paper defines it, heatseek's index
+    /// before area-normalised time): the τ window is chosen with margin for
+    /// [`IndexParams::scale_range`], and a shape beyond it is rescaled by a power of two
+    /// ([`describe_spectrum`]).
+    pub fn absolute_time() -> Self {
+        Self {
+            descriptor: Params::default(),
+            ..Self::default()
+        }
+    }
+
     /// The scale range the τ window must hold a shape's band over: none with
     /// area-normalised SI-HKS (a part's band does not move when it is scaled), else
     /// [`IndexParams::scale_range`].

@@ -85,6 +85,7 @@ mod tests {
                     valid: vec![true; n],
                 },
                 band: (tag as f64, tag as f64),
+                rescaled_by: 0,
                 components: tag,
                 timings: BagTimings::default(),
             },

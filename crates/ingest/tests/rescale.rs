@@ -45,9 +45,18 @@ fn make_library(dir: &Path) {
     }
 }
 
+/// An index in absolute time, where the window has an edge to fall off (the default,
+/// area-normalised time never needs a rescale: `ingest.rs`).
+fn absolute() -> IngestOptions {
+    IngestOptions {
+        params: heatseek_index::IndexParams::absolute_time(),
+        ..Default::default()
+    }
+}
+
 fn library(dir: &Path) -> Index {
     make_library(dir);
-    let (index, s) = ingest_dir(dir, &IngestOptions::default()).unwrap();
+    let (index, s) = ingest_dir(dir, &absolute()).unwrap();
     assert_eq!(index.shapes.len(), 9, "{:?}", s.skipped);
     // A collection at one scale fits its own window: nothing is rescaled.
     assert!(s.rescaled.is_empty() && s.out_of_window.is_empty(), "{s:?}");
@@ -127,7 +136,7 @@ fn a_mesh_in_millimetres_added_to_a_library_in_metres_gets_its_metre_bag() {
     let s = add_files(
         &mut index,
         &[(f, "mm/flat-1-mm.obj".into(), "flat".into())],
-        &IngestOptions::default(),
+        &absolute(),
     )
     .unwrap();
     assert_eq!(s.indexed, 1, "{:?}", s.skipped);

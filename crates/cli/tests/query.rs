@@ -149,20 +149,29 @@ fn table_json_exclude_self_k_and_distance() {
     assert_eq!(v["distance"], "L2");
 }
 
-#[test]
-fn a_query_in_other_units_needs_no_rescale_in_area_normalised_time() {
-    let l = lib();
+/// The fixture cat-02 and a copy of it scaled by 1e-3 (in a temporary folder).
+fn cat_in_kilometres() -> (PathBuf, tempfile::TempDir, PathBuf) {
     let q = heatseek_suite::fixtures().pose("cat", "02");
     let (mut m, _) = heatseek_mesh::load(&q).unwrap();
     heatseek_mesh::transform::scale(&mut m, 1e-3);
     let dir = tempfile::tempdir().unwrap();
     let small = dir.path().join("cat-02-km.obj");
     heatseek_mesh::io::write(&small, &m, heatseek_mesh::io::Format::Obj).unwrap();
-    let json = |f: &Path| -> serde_json::Value {
-        let (code, out, err) = heatseek(&[os(&l.file), os(f), "--json".as_ref()]);
-        assert_eq!(code, 0, "{err}");
-        serde_json::from_str(out.lines().next().unwrap()).unwrap()
-    };
+    (q, dir, small)
+}
+
+/// `heatseek query LIB FILE --json`, its first line parsed.
+fn query_json(l: &Lib, f: &Path) -> serde_json::Value {
+    let (code, out, err) = heatseek(&[os(&l.file), os(f), "--json".as_ref()]);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str(out.lines().next().unwrap()).unwrap()
+}
+
+#[test]
+fn a_query_in_other_units_needs_no_rescale_in_area_normalised_time() {
+    let l = lib();
+    let (q, _dir, small) = cat_in_kilometres();
+    let json = |f: &Path| query_json(l, f);
     let (a, b) = (json(&q), json(&small));
     assert_eq!(b["rescale_exponent"], 0, "{b}");
     assert!(
@@ -179,12 +188,7 @@ fn a_query_in_other_units_needs_no_rescale_in_area_normalised_time() {
 #[test]
 fn a_query_in_other_units_is_rescaled_with_a_note_not_a_warning() {
     let l = lib_absolute();
-    let q = heatseek_suite::fixtures().pose("cat", "02");
-    let (mut m, _) = heatseek_mesh::load(&q).unwrap();
-    heatseek_mesh::transform::scale(&mut m, 1e-3);
-    let dir = tempfile::tempdir().unwrap();
-    let small = dir.path().join("cat-02-km.obj");
-    heatseek_mesh::io::write(&small, &m, heatseek_mesh::io::Format::Obj).unwrap();
+    let (q, _dir, small) = cat_in_kilometres();
 
     // Table: one note line naming the power of two, nothing on stderr.
     let (code, out, err) = heatseek(&[os(&l.file), os(&small)]);
@@ -195,11 +199,7 @@ fn a_query_in_other_units_is_rescaled_with_a_note_not_a_warning() {
     assert!(!err.contains("warning"), "{err}");
 
     // JSON: the same hits as the mesh at the library's scale, and the rescale.
-    let json = |f: &Path| -> serde_json::Value {
-        let (code, out, err) = heatseek(&[os(&l.file), os(f), "--json".as_ref()]);
-        assert_eq!(code, 0, "{err}");
-        serde_json::from_str(out.lines().next().unwrap()).unwrap()
-    };
+    let json = |f: &Path| query_json(l, f);
     let (a, b) = (json(&q), json(&small));
     assert_eq!(a["rescale_exponent"], 0);
     assert!(a["rescaled_by"].is_null() && a["notes"].as_array().unwrap().is_empty());

@@ -35,6 +35,9 @@ struct Sig {
 enum Desc {
     /// The product: SI-HKS on the library window.
     Product,
+    /// SI-HKS with time in units of each part's 1/λ₁ (a unit that noise barely moves),
+    /// window = normalised collection band ± margin.
+    Lambda1Sihks { margin: f64 },
     /// SI-HKS in absolute time (the paper's, and heatseek's before issue 12) on the
     /// window ingest chooses for it; `abs_sihks` holds those parameters.
     Absolute,
@@ -92,6 +95,17 @@ fn normalised(s: &ShapeSpectrum, per_part: bool) -> ShapeSpectrum {
     out
 }
 
+/// Eigenvalues in units of each part's first non-zero eigenvalue.
+fn by_lambda1(s: &ShapeSpectrum) -> ShapeSpectrum {
+    let mut out = s.clone();
+    for c in &mut out.components {
+        if let Some(l1) = c.first_nonzero() {
+            c.values.iter_mut().for_each(|l| *l /= l1);
+        }
+    }
+    out
+}
+
 fn log_rows(mut d: Descriptors) -> Descriptors {
     let dim = d.dim;
     for v in 0..d.vertex_area.len() {
@@ -111,6 +125,13 @@ impl Method {
         match &self.desc {
             Desc::Product => sihks(s, &lib.descriptor.sihks),
             Desc::Absolute => sihks(s, self.abs_sihks.as_ref().expect("absolute params")),
+            Desc::Lambda1Sihks { .. } => {
+                let p = heatseek_descriptor::SiHksParams {
+                    window: self.window.expect("window"),
+                    ..Default::default()
+                };
+                sihks(&by_lambda1(s), &p)
+            }
             Desc::NormSihks {
                 per_part,
                 bins,
@@ -199,6 +220,25 @@ impl Method {
             return;
         }
         let per = match &self.desc {
+            Desc::Lambda1Sihks { margin } => {
+                let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&by_lambda1(s))).collect();
+                let lo = bands
+                    .iter()
+                    .map(|b| b.0)
+                    .filter(|x| x.is_finite())
+                    .fold(f64::INFINITY, f64::min);
+                let hi = bands
+                    .iter()
+                    .map(|b| b.1)
+                    .filter(|x| x.is_finite())
+                    .fold(f64::NEG_INFINITY, f64::max);
+                self.window = Some(TauWindow {
+                    min: ((lo - margin) * 8.0).floor() / 8.0,
+                    max: ((hi + margin) * 8.0).ceil() / 8.0,
+                    step: 0.125,
+                });
+                return;
+            }
             Desc::Product | Desc::Absolute | Desc::Conv { .. } => return,
             Desc::NormSihks { per_part, .. } | Desc::NormHks { per_part, .. } => *per_part,
         };
@@ -234,7 +274,7 @@ impl Method {
                 };
                 self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
             }
-            Desc::Product | Desc::Absolute | Desc::Conv { .. } => {}
+            Desc::Product | Desc::Absolute | Desc::Lambda1Sihks { .. } | Desc::Conv { .. } => {}
         }
     }
 
@@ -458,6 +498,7 @@ fn main() {
         })
     };
     add("absolute", Desc::Absolute);
+    add("lambda1-sihks", Desc::Lambda1Sihks { margin: 3.0 });
     add("product", Desc::Product);
     add(
         "nhks-part",

@@ -41,8 +41,8 @@ pub use spectrum::{
     SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEGENERATE_GAP_REL,
 };
 pub use window::{
-    band, band_alpha, choose_window, placement, pow2_superscript, readable_factor, shift_band,
-    sihks_band, weyl_band, window_fit, Placement, TauWindow, WindowFit, BAND_HI_DECAY,
+    band, band_alpha, band_union, choose_window, placement, pow2_superscript, readable_factor,
+    shift_band, sihks_band, weyl_band, window_fit, Placement, TauWindow, WindowFit, BAND_HI_DECAY,
     BAND_LO_FLAT, MAX_RESCALE_EXPONENT, WINDOW_MARGIN,
 };
 

@@ -189,6 +189,24 @@ pub fn weyl_band(area: f64, k: usize) -> (f64, f64) {
 /// Non-finite bands are ignored; with none left, the default window (with `step`).
 pub fn choose_window(bands: &[(f64, f64)], scale_range: (f64, f64), step: f64) -> TauWindow {
     let (s_lo, s_hi) = ordered(scale_range);
+    let Some((lo, hi)) = band_union(bands) else {
+        return TauWindow {
+            step,
+            ..TauWindow::default()
+        };
+    };
+    let lo = lo + 2.0 * s_lo.log2() - WINDOW_MARGIN;
+    let hi = hi + 2.0 * s_hi.log2() + WINDOW_MARGIN;
+    TauWindow {
+        min: (lo / step).floor() * step,
+        max: (hi / step).ceil() * step,
+        step,
+    }
+}
+
+/// The smallest interval holding every band whose ends are both finite; `None` when no
+/// band is.
+pub fn band_union(bands: &[(f64, f64)]) -> Option<(f64, f64)> {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for &(a, b) in bands {
@@ -197,19 +215,7 @@ pub fn choose_window(bands: &[(f64, f64)], scale_range: (f64, f64), step: f64) -
             hi = hi.max(a.max(b));
         }
     }
-    if !lo.is_finite() {
-        return TauWindow {
-            step,
-            ..TauWindow::default()
-        };
-    }
-    let lo = lo + 2.0 * s_lo.log2() - WINDOW_MARGIN;
-    let hi = hi + 2.0 * s_hi.log2() + WINDOW_MARGIN;
-    TauWindow {
-        min: (lo / step).floor() * step,
-        max: (hi / step).ceil() * step,
-        step,
-    }
+    lo.is_finite().then_some((lo, hi))
 }
 
 fn ordered((a, b): (f64, f64)) -> (f64, f64) {

@@ -11,7 +11,9 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use heatseek_descriptor::{band, hks, sihks, Descriptors, HksParams, ShapeSpectrum, TauWindow};
+use heatseek_descriptor::{
+    band, band_union, hks, sihks, Descriptors, HksParams, ShapeSpectrum, TauWindow,
+};
 use heatseek_eval::metrics::{query_metrics, rank_by_distance};
 use heatseek_eval::runner::{scan_collection, training_sample, VariantMaker};
 use heatseek_eval::spectra_cache::SpectraCache;
@@ -222,16 +224,7 @@ impl Method {
         let per = match &self.desc {
             Desc::Lambda1Sihks { margin } => {
                 let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&by_lambda1(s))).collect();
-                let lo = bands
-                    .iter()
-                    .map(|b| b.0)
-                    .filter(|x| x.is_finite())
-                    .fold(f64::INFINITY, f64::min);
-                let hi = bands
-                    .iter()
-                    .map(|b| b.1)
-                    .filter(|x| x.is_finite())
-                    .fold(f64::NEG_INFINITY, f64::max);
+                let (lo, hi) = band_union(&bands).expect("finite bands");
                 self.window = Some(TauWindow {
                     min: ((lo - margin) * 8.0).floor() / 8.0,
                     max: ((hi + margin) * 8.0).ceil() / 8.0,
@@ -243,16 +236,7 @@ impl Method {
             Desc::NormSihks { per_part, .. } | Desc::NormHks { per_part, .. } => *per_part,
         };
         let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&normalised(s, per))).collect();
-        let lo = bands
-            .iter()
-            .map(|b| b.0)
-            .filter(|x| x.is_finite())
-            .fold(f64::INFINITY, f64::min);
-        let hi = bands
-            .iter()
-            .map(|b| b.1)
-            .filter(|x| x.is_finite())
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = band_union(&bands).expect("finite bands");
         match &self.desc {
             Desc::NormSihks { margin, .. } => {
                 self.window = Some(TauWindow {

@@ -34,7 +34,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use heatseek_descriptor::{band, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow};
+use heatseek_descriptor::{
+    band, band_union, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
+};
 use heatseek_index::{
     describe_spectrum, distance, shape_distance, Index, IndexParams, PartBag, ShapeBags,
     ShapeRecord, Vocabulary,
@@ -530,19 +532,9 @@ fn run_in_pool(
     let t = Instant::now();
     let bands: Vec<(f64, f64)> = kept.iter().map(|(_, _, s)| band(s)).collect();
     let hks_lib = if opts.hks_times > 0 {
-        let lo = bands
-            .iter()
-            .map(|b| b.0)
-            .filter(|x| x.is_finite())
-            .fold(f64::INFINITY, f64::min);
-        let hi = bands
-            .iter()
-            .map(|b| b.1)
-            .filter(|x| x.is_finite())
-            .fold(f64::NEG_INFINITY, f64::max);
-        if !(lo.is_finite() && hi.is_finite()) {
+        let Some((lo, hi)) = band_union(&bands) else {
             return Err(EvalError::NotEnough("no shape has a finite τ band".into()));
-        }
+        };
         let span = TauWindow {
             min: lo,
             max: hi,

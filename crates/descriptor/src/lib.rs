@@ -28,11 +28,13 @@
 //! ingest parallelises across meshes, and the same mesh must give bit-identical descriptors
 //! at ingest and at query time.
 
+pub mod local;
 pub mod pictures;
 pub mod signature;
 pub mod spectrum;
 pub mod window;
 
+pub use local::{local, LocalParams, TimeUnit};
 pub use signature::{
     hks, hks_curves, sihks, Derivative, Descriptors, HksParams, SiHksParams, VertexCurves,
 };
@@ -57,6 +59,9 @@ pub struct Params {
     pub spectrum: SpectrumParams,
     /// How the eigenpairs become SI-HKS (α, τ window, kept frequency bins).
     pub sihks: SiHksParams,
+    /// The local signature for shapes in several parts (off unless an index turns it on).
+    #[serde(default)]
+    pub local: LocalParams,
 }
 
 /// Why a mesh could not be described.

@@ -211,7 +211,7 @@ impl Descriptors {
     }
 }
 
-fn empty_descriptors(s: &ShapeSpectrum, dim: usize) -> Descriptors {
+pub(crate) fn empty_descriptors(s: &ShapeSpectrum, dim: usize) -> Descriptors {
     let component = s.vertex_component();
     let mut valid = vec![false; s.n_vertices];
     for c in &s.components {

@@ -30,6 +30,91 @@ struct Sig {
     parts: Vec<(f32, Vec<f32>)>,
     /// log of the first normalised eigenvalues of the largest component.
     dna: Vec<f32>,
+    /// Spatially-sensitive bags (Shape Google's SS-BoF, Fᵀ A K_t A F, upper triangle,
+    /// summing to 1), one per time of [`SS_TIMES`].
+    ss: Vec<Vec<f32>>,
+}
+
+/// Times of the spatially-sensitive bags, in units of each component's area.
+const SS_TIMES: [f64; 3] = [0.005, 0.02, 0.08];
+
+/// Soft assignment of one descriptor row to the words (sums to 1), as `bag_rows_masked`.
+fn soft(voc: &Vocabulary, x: &[f32]) -> Vec<f64> {
+    let inv = 1.0 / (2.0 * (voc.sigma as f64) * (voc.sigma as f64));
+    let d2: Vec<f64> = (0..voc.len())
+        .map(|i| {
+            x.iter()
+                .zip(voc.word(i))
+                .map(|(a, b)| ((a - b) as f64).powi(2))
+                .sum::<f64>()
+        })
+        .collect();
+    let min = d2.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mut f: Vec<f64> = d2.iter().map(|d| (-(d - min) * inv).exp()).collect();
+    let s: f64 = f.iter().sum();
+    f.iter_mut().for_each(|x| *x /= s);
+    f
+}
+
+/// SS-BoF of the whole shape: Σ over components of G diag(e^(−λ t)) Gᵀ with
+/// G = Fᵀ A Φ (words × eigenpairs), t = c · area of the component, for each c of SS_TIMES.
+fn ssbof(voc: &Vocabulary, d: &Descriptors, s: &ShapeSpectrum) -> Vec<Vec<f32>> {
+    let w = voc.len();
+    let mut acc = vec![vec![0.0f64; w * w]; SS_TIMES.len()];
+    for (ci, c) in s.components.iter().enumerate() {
+        if c.too_small || c.k() == 0 {
+            continue;
+        }
+        let n = c.vertices.len();
+        let k = c.k();
+        let mut g = vec![0.0f64; w * k];
+        for (i, &v) in c.vertices.iter().enumerate() {
+            let v = v as usize;
+            if !d.valid[v] || d.component[v] != ci as u32 {
+                continue;
+            }
+            let f = soft(voc, d.row(v));
+            let a = d.vertex_area[v];
+            for (wi, fw) in f.iter().enumerate() {
+                let fa = fw * a;
+                if fa < 1e-12 {
+                    continue;
+                }
+                let row = &mut g[wi * k..(wi + 1) * k];
+                for (kk, r) in row.iter_mut().enumerate() {
+                    *r += fa * c.vectors[kk * n + i];
+                }
+            }
+        }
+        let lam = c.clamped_values();
+        for (ti, &tc) in SS_TIMES.iter().enumerate() {
+            let t = tc * c.area;
+            let e: Vec<f64> = lam.iter().map(|l| (-l * t).exp()).collect();
+            for a in 0..w {
+                for b in a..w {
+                    let mut x = 0.0;
+                    for kk in 0..k {
+                        x += g[a * k + kk] * e[kk] * g[b * k + kk];
+                    }
+                    acc[ti][a * w + b] += x;
+                }
+            }
+        }
+    }
+    acc.into_iter()
+        .map(|m| {
+            let mut out = Vec::with_capacity(w * (w + 1) / 2);
+            for a in 0..w {
+                for b in a..w {
+                    out.push(m[a * w + b].max(0.0));
+                }
+            }
+            let tot: f64 = out.iter().sum();
+            out.iter()
+                .map(|x| if tot > 0.0 { (x / tot) as f32 } else { 0.0 })
+                .collect()
+        })
+        .collect()
 }
 
 /// A descriptor recipe.
@@ -37,6 +122,10 @@ struct Sig {
 enum Desc {
     /// The product: SI-HKS on the library window.
     Product,
+    /// The product's descriptors with each vertex's bag weight capped at this multiple of
+    /// the median vertex area of its component (a spike's long triangles must not
+    /// dominate a bag).
+    Capped(f64),
     /// SI-HKS with time in units of each part's 1/λ₁ (a unit that noise barely moves),
     /// window = normalised collection band ± margin.
     Lambda1Sihks { margin: f64 },
@@ -57,6 +146,9 @@ enum Desc {
         lo_frac: f64,
         hi_frac: f64,
     },
+    /// ln(h·A) at `times` log-spaced times lo..hi in units of the area (the whole
+    /// shape's for the whole bag, each part's own for part bags).
+    Fixed { lo: f64, hi: f64, times: usize },
     /// ln(h·A) of the area-normalised spectrum at `times` normalised times log-spaced from
     /// c_lo / (λ_K A) (truncation converged) to c_hi / (λ_1 A) (collection medians). The
     /// whole bag from the whole-area normalisation, part bags from each part's own.
@@ -108,6 +200,32 @@ fn by_lambda1(s: &ShapeSpectrum) -> ShapeSpectrum {
     out
 }
 
+fn cap_areas(mut d: Descriptors, f: f64) -> Descriptors {
+    let ncomp = d
+        .component
+        .iter()
+        .cloned()
+        .max()
+        .map_or(0, |m| m as usize + 1);
+    for c in 0..ncomp {
+        let mut a: Vec<f64> = (0..d.vertex_area.len())
+            .filter(|&v| d.valid[v] && d.component[v] == c as u32)
+            .map(|v| d.vertex_area[v])
+            .collect();
+        if a.is_empty() {
+            continue;
+        }
+        a.sort_by(|x, y| x.total_cmp(y));
+        let cap = f * a[a.len() / 2];
+        for v in 0..d.vertex_area.len() {
+            if d.component[v] == c as u32 {
+                d.vertex_area[v] = d.vertex_area[v].min(cap);
+            }
+        }
+    }
+    d
+}
+
 fn log_rows(mut d: Descriptors) -> Descriptors {
     let dim = d.dim;
     for v in 0..d.vertex_area.len() {
@@ -126,6 +244,7 @@ impl Method {
     fn describe(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Descriptors {
         match &self.desc {
             Desc::Product => sihks(s, &lib.descriptor.sihks),
+            Desc::Capped(f) => cap_areas(sihks(s, &lib.descriptor.sihks), *f),
             Desc::Absolute => sihks(s, self.abs_sihks.as_ref().expect("absolute params")),
             Desc::Lambda1Sihks { .. } => {
                 let p = heatseek_descriptor::SiHksParams {
@@ -144,13 +263,15 @@ impl Method {
                 p.window = self.window.expect("window");
                 p.bins = *bins;
                 p.first_bin = *first;
+                // normalised() already put time in area units.
+                p.area_normalised = false;
                 sihks(&normalised(s, *per_part), &p)
             }
             Desc::NormHks { per_part, .. } => log_rows(hks(
                 &normalised(s, *per_part),
                 self.hks.as_ref().expect("hks"),
             )),
-            Desc::Conv { .. } => self.describe_conv(s, false),
+            Desc::Conv { .. } | Desc::Fixed { .. } => self.describe_conv(s, false),
         }
     }
 
@@ -169,8 +290,25 @@ impl Method {
     /// Descriptors for the part bags.
     fn describe_parts(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Option<Descriptors> {
         match &self.desc {
-            Desc::Conv { .. } if s.components.iter().filter(|c| !c.too_small).count() > 1 => {
+            Desc::Conv { .. } | Desc::Fixed { .. }
+                if s.components.iter().filter(|c| !c.too_small).count() > 1 =>
+            {
                 Some(self.describe_conv(s, true))
+            }
+            // Whole bag in units of the whole shape's area, part bags in each part's own.
+            Desc::NormSihks {
+                per_part: false,
+                bins,
+                first,
+                ..
+            } if s.components.iter().filter(|c| !c.too_small).count() > 1 => {
+                let mut p = lib.descriptor.sihks.clone();
+                p.window = self.window.expect("window");
+                p.bins = *bins;
+                p.first_bin = *first;
+                // normalised() already put time in area units.
+                p.area_normalised = false;
+                Some(sihks(&normalised(s, true), &p))
             }
             _ => {
                 let _ = lib;
@@ -181,6 +319,15 @@ impl Method {
 
     /// Window / times from the collection's normalised bands.
     fn prepare(&mut self, coll: &[ShapeSpectrum]) {
+        if let Desc::Fixed { lo, hi, times } = &self.desc {
+            let w = TauWindow {
+                min: lo.log2(),
+                max: hi.log2(),
+                step: 0.125,
+            };
+            self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
+            return;
+        }
         if let Desc::Conv {
             times,
             c_lo,
@@ -219,6 +366,11 @@ impl Method {
             } else {
                 self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
             }
+            eprintln!(
+                "{}: times {:?} (median λ_K·A {tk}, λ₁·A {t1})",
+                self.name,
+                self.hks.as_ref().map(|h| h.times.clone())
+            );
             return;
         }
         let per = match &self.desc {
@@ -232,7 +384,11 @@ impl Method {
                 });
                 return;
             }
-            Desc::Product | Desc::Absolute | Desc::Conv { .. } => return,
+            Desc::Product
+            | Desc::Capped(_)
+            | Desc::Absolute
+            | Desc::Conv { .. }
+            | Desc::Fixed { .. } => return,
             Desc::NormSihks { per_part, .. } | Desc::NormHks { per_part, .. } => *per_part,
         };
         let bands: Vec<(f64, f64)> = coll.iter().map(|s| band(&normalised(s, per))).collect();
@@ -258,7 +414,12 @@ impl Method {
                 };
                 self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
             }
-            Desc::Product | Desc::Absolute | Desc::Lambda1Sihks { .. } | Desc::Conv { .. } => {}
+            Desc::Product
+            | Desc::Capped(_)
+            | Desc::Absolute
+            | Desc::Lambda1Sihks { .. }
+            | Desc::Conv { .. }
+            | Desc::Fixed { .. } => {}
         }
     }
 
@@ -308,7 +469,17 @@ impl Method {
             .take(30)
             .map(|&l| ((l * big.area) as f32).ln())
             .collect();
-        Some(Sig { bag, parts, dna })
+        let ss = if matches!(self.desc, Desc::Product) {
+            ssbof(voc, d, s)
+        } else {
+            Vec::new()
+        };
+        Some(Sig {
+            bag,
+            parts,
+            dna,
+            ss,
+        })
     }
 }
 
@@ -354,6 +525,17 @@ fn distance(name: &str, q: &Sig, l: &Sig) -> f32 {
         "l1+dna" => whole + 1.0 * dna_dist(&q.dna, &l.dna),
         "l1+.3dna" => whole + 0.3 * dna_dist(&q.dna, &l.dna),
         "part.5+.3dna" => part(0.5) + 0.3 * dna_dist(&q.dna, &l.dna),
+        n if n.starts_with("ss") => {
+            // ss{i}  : the SS-BoF at SS_TIMES[i] alone;
+            // ss{i}+ : part0 + that SS-BoF's L1 distance.
+            let i: usize = n[2..3].parse().unwrap();
+            let d = l1(&q.ss[i], &l.ss[i]);
+            if n.ends_with('+') {
+                part(0.0) + d
+            } else {
+                d
+            }
+        }
         _ => panic!("unknown distance {name}"),
     }
 }
@@ -484,6 +666,8 @@ fn main() {
     add("absolute", Desc::Absolute);
     add("lambda1-sihks", Desc::Lambda1Sihks { margin: 3.0 });
     add("product", Desc::Product);
+    add("capped-2", Desc::Capped(2.0));
+    add("capped-1.25", Desc::Capped(1.25));
     add(
         "nhks-part",
         Desc::NormHks {
@@ -502,6 +686,15 @@ fn main() {
             first: 1,
         },
     );
+    add(
+        "nsihks-whole",
+        Desc::NormSihks {
+            per_part: false,
+            margin: 3.0,
+            bins: 6,
+            first: 1,
+        },
+    );
     for (c_lo, c_hi) in [(16.0, 4.0), (16.0, 0.25), (16.0, 0.05)] {
         add(
             &format!("conv-hks-{c_lo}-{c_hi}"),
@@ -513,6 +706,17 @@ fn main() {
             },
         );
     }
+    for (lo, hi, n) in [
+        (0.008, 0.016, 3),
+        (0.012, 0.05, 4),
+        (0.004, 0.012, 3),
+        (0.01, 0.01, 1),
+    ] {
+        add(
+            &format!("fixed-{lo}-{hi}-{n}"),
+            Desc::Fixed { lo, hi, times: n },
+        );
+    }
     if let Some(o) = &only {
         methods.retain(|m| o.contains(&m.name));
     }
@@ -520,7 +724,7 @@ fn main() {
     // Vocabularies from the collection.
     for m in &mut methods {
         m.prepare(&coll_spec);
-        if let Desc::Product = m.desc {
+        if let Desc::Product | Desc::Capped(_) = m.desc {
             m.vocab = Some(index.vocabulary.clone());
             continue;
         }
@@ -610,12 +814,62 @@ fn main() {
         queries.len(),
         kinds.join(",")
     );
+    if let Some(p) = methods.iter().position(|m| m.name == "product") {
+        let mut multi: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+        for e in &entries {
+            let k = e
+                .kind
+                .map_or("collection".to_string(), |k| kinds[k].clone());
+            let c = multi.entry(k).or_default();
+            c.1 += 1;
+            if e.sigs[p].as_ref().is_some_and(|s| s.parts.len() > 1) {
+                c.0 += 1;
+            }
+        }
+        eprintln!("shapes of several parts, per kind: {multi:?}");
+    }
     // (label, [(method, distance)] combined by "one" / "sum" / "min")
     type Eval<'a> = (String, Vec<(usize, &'a str)>, &'a str);
     let mut evals: Vec<Eval> = Vec::new();
     for (mi, m) in methods.iter().enumerate() {
         for dn in DISTANCES {
             evals.push((m.name.clone(), vec![(mi, dn)], "one"));
+        }
+        if matches!(m.desc, Desc::Product) {
+            for i in 0..SS_TIMES.len() {
+                for sfx in ["", "+"] {
+                    let dn: &str = Box::leak(format!("ss{i}{sfx}").into_boxed_str());
+                    evals.push((m.name.clone(), vec![(mi, dn)], "one"));
+                }
+            }
+        }
+    }
+    // Gated: the first recipe for one-part queries, the second for queries of several parts.
+    let product = methods.iter().position(|m| m.name == "product");
+    let others: Vec<String> = methods
+        .iter()
+        .filter(|m| m.name.starts_with("fixed") || m.name.starts_with("conv-hks-16-0"))
+        .map(|m| m.name.clone())
+        .collect();
+    for other in others.iter().map(|s| s.as_str()) {
+        if let (Some(a), Some(b)) = (product, methods.iter().position(|m| m.name == other)) {
+            for dn in ["part0", "part-contain"] {
+                evals.push((
+                    format!("gate({other})"),
+                    vec![(a, "part0"), (b, dn)],
+                    "gate",
+                ));
+                evals.push((
+                    format!("gate2({other})"),
+                    vec![(a, "part0"), (b, dn)],
+                    "gate2",
+                ));
+                evals.push((
+                    format!("gate3({other})"),
+                    vec![(a, "part0"), (b, dn)],
+                    "gate3",
+                ));
+            }
         }
     }
     let local = methods.iter().position(|m| m.name == "conv-hks-16-0.05");
@@ -626,7 +880,31 @@ fn main() {
             evals.push(("min(local,global)".into(), vec![(a, dn), (b, dn)], "min"));
         }
     }
+    // Median distance between collection shapes, per (method, distance): the scale that
+    // makes two recipes' distances comparable in "gate2".
+    let coll: Vec<usize> = (0..entries.len())
+        .filter(|&i| entries[i].kind.is_none())
+        .collect();
+    let median_of = |m: usize, dn: &str| -> f32 {
+        let mut v = Vec::new();
+        for (x, &i) in coll.iter().enumerate() {
+            for &j in &coll[x + 1..] {
+                if let (Some(a), Some(b)) =
+                    (entries[i].sigs[m].as_ref(), entries[j].sigs[m].as_ref())
+                {
+                    v.push(distance(dn, a, b));
+                }
+            }
+        }
+        v.sort_by(|a, b| a.total_cmp(b));
+        v.get(v.len() / 2).copied().unwrap_or(1.0).max(1e-9)
+    };
     for (name, parts, how) in &evals {
+        let scales: Vec<f32> = if *how == "gate2" {
+            parts.iter().map(|&(m, d)| median_of(m, d)).collect()
+        } else {
+            Vec::new()
+        };
         {
             let mi = parts[0].0;
             let dn = parts.iter().map(|p| p.1).collect::<Vec<_>>().join("+");
@@ -647,6 +925,55 @@ fn main() {
                             continue;
                         };
                         let _ = qs;
+                        if *how == "gate2" {
+                            let several = qe.sigs[parts[0].0].as_ref().unwrap().parts.len() > 1
+                                || e.sigs[parts[0].0].as_ref().unwrap().parts.len() > 1;
+                            let g = usize::from(several);
+                            let (m2, d2) = parts[g];
+                            dist.push(
+                                distance(
+                                    d2,
+                                    qe.sigs[m2].as_ref().unwrap(),
+                                    e.sigs[m2].as_ref().unwrap(),
+                                ) / scales[g],
+                            );
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if *how == "gate3" {
+                            // Several parts: min(local whole vs whole, SI-HKS parts vs whole).
+                            let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
+                            let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            let d = if q0.parts.len() > 1 {
+                                let (m2, d2) = parts[1];
+                                let local = distance(
+                                    if d2 == "part0" { "l1" } else { "contain" },
+                                    qe.sigs[m2].as_ref().unwrap(),
+                                    e.sigs[m2].as_ref().unwrap(),
+                                );
+                                let mut best = local;
+                                for (_, b) in &q0.parts {
+                                    best = best.min(l1(b, &l0.bag));
+                                }
+                                best
+                            } else {
+                                distance("part0", q0, l0)
+                            };
+                            dist.push(d);
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if *how == "gate" {
+                            let several = qe.sigs[parts[0].0].as_ref().unwrap().parts.len() > 1;
+                            let (m2, d2) = parts[usize::from(several)];
+                            dist.push(distance(
+                                d2,
+                                qe.sigs[m2].as_ref().unwrap(),
+                                e.sigs[m2].as_ref().unwrap(),
+                            ));
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
                         let ds = parts.iter().map(|&(m2, d2)| {
                             distance(
                                 d2,

@@ -38,7 +38,7 @@ use heatseek_descriptor::{
     band, band_union, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    describe_spectrum, distance, shape_distance, Index, IndexParams, PartBag, ShapeBags,
+    describe_spectrum, distance, shape_distance, Index, IndexParams, LocalBags, PartBag, ShapeBags,
     ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
@@ -230,6 +230,8 @@ struct Bagged {
     bags: Vec<Vec<f32>>,
     /// SI-HKS part bags (per component, as the index stores them); HKS has none.
     parts: Vec<PartBag>,
+    /// The index's local-signature bags (queries in several parts), if it has them.
+    local: Option<LocalBags>,
     fits_window: bool,
 }
 
@@ -267,6 +269,7 @@ impl Libraries {
             .map_err(|e| e.to_string())?;
         let mut bags = vec![mb.bag];
         let parts = mb.parts;
+        let local = mb.local;
         if let (Some((_, voc)), Some(h)) = (&self.hks, hk) {
             bags.push(
                 voc.bag_rows(&h.values, &h.vertex_area)
@@ -280,6 +283,7 @@ impl Libraries {
         Ok(Bagged {
             bags,
             parts,
+            local,
             fits_window: mb.fits_window,
         })
     }
@@ -920,10 +924,12 @@ fn rank_protocol(
                                 ShapeBags {
                                     bag: &qb.bags[m],
                                     parts: if m == 0 { &qb.parts } else { &[] },
+                                    local: qb.local.as_ref().filter(|_| m == 0),
                                 },
                                 ShapeBags {
                                     bag: &lb.bags[m],
                                     parts: if m == 0 { &lb.parts } else { &[] },
+                                    local: lb.local.as_ref().filter(|_| m == 0),
                                 },
                                 &idf[m],
                             )

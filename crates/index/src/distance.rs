@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::PartBag;
+use crate::{LocalBags, PartBag};
 
 /// How two bags are compared. L1 between normalised bags is Shape Google's default.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -61,12 +61,33 @@ pub struct ShapeBags<'a> {
     pub bag: &'a [f32],
     /// Its components' bags (empty for one component).
     pub parts: &'a [PartBag],
+    /// Its local-signature bags, if the index has them.
+    pub local: Option<&'a LocalBags>,
 }
 
 impl<'a> ShapeBags<'a> {
     /// A shape without parts.
     pub fn whole(bag: &'a [f32]) -> Self {
-        ShapeBags { bag, parts: &[] }
+        ShapeBags {
+            bag,
+            parts: &[],
+            local: None,
+        }
+    }
+
+    /// Whether this query is compared by its local signature: it comes in several
+    /// parts and both sides have local bags (see [`shape_distance`]).
+    pub fn uses_local(&self, other: &ShapeBags) -> bool {
+        !self.parts.is_empty() && self.local.is_some() && other.local.is_some()
+    }
+}
+
+/// The distance the local bags are compared with: the index's, except tf-idf (its weights
+/// are the SI-HKS words'), for which it is L1.
+pub fn local_distance(distance: Distance) -> Distance {
+    match distance {
+        Distance::TfIdf => Distance::L1,
+        d => d,
     }
 }
 
@@ -77,6 +98,12 @@ impl<'a> ShapeBags<'a> {
 /// library shape matches through that shape's part. Part-vs-part pairs are not compared
 /// (two shapes sharing one small piece must not look identical). Without part matching,
 /// or without parts on either side, this is `distance.eval(q.bag, l.bag, idf)`.
+///
+/// A query in several parts (with part matching) is compared by the same rule over the
+/// local-signature bags instead, when both shapes have them ([`ShapeBags::uses_local`]):
+/// SI-HKS describes each piece as a whole object, so the halves of a shape cut in two look
+/// like nothing in the library, while their local signatures, in units of the whole
+/// query's area, are the source's (DESIGN.md, "parts"; README, ablation).
 pub fn shape_distance(
     distance: Distance,
     part_matching: bool,
@@ -84,6 +111,12 @@ pub fn shape_distance(
     l: ShapeBags,
     idf: &[f32],
 ) -> f32 {
+    if part_matching && q.uses_local(&l) {
+        if let (Some(ql), Some(ll)) = (q.local, l.local) {
+            let d = local_distance(distance);
+            return shape_distance(d, true, ql.as_bags(), ll.as_bags(), &[]);
+        }
+    }
     let mut best = distance.eval(q.bag, l.bag, idf);
     if part_matching {
         for c in q.parts {

@@ -42,7 +42,7 @@ use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, T
 use heatseek_mesh::TriMesh;
 use serde::{Deserialize, Serialize};
 
-pub use distance::{shape_distance, Distance, ShapeBags};
+pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary};
 
@@ -51,8 +51,8 @@ pub use vocab::{VocabError, Vocabulary};
 /// with a message that says how to rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 2,
-    oldest: 2,
+    version: 3,
+    oldest: 3,
     what: "heatseek index",
 };
 
@@ -98,6 +98,7 @@ impl Default for IndexParams {
         Self {
             descriptor: Params {
                 sihks: heatseek_descriptor::SiHksParams::area_normalised(),
+                local: heatseek_descriptor::LocalParams::standard(),
                 ..Params::default()
             },
             vocab_size: 48,
@@ -143,6 +144,29 @@ pub struct PartBag {
     pub bag: Vec<f32>,
 }
 
+/// The local-signature bags of a shape ([`heatseek_descriptor::local`]): its whole bag in
+/// units of the whole shape's area and its part bags in each part's own, over the index's
+/// local vocabulary. Only compared when a query comes in several parts
+/// ([`shape_distance`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LocalBags {
+    /// The whole shape's bag.
+    pub bag: Vec<f32>,
+    /// Its components' bags, as [`ShapeRecord::parts`] (same components, same order).
+    pub parts: Vec<PartBag>,
+}
+
+impl LocalBags {
+    /// These bags as a [`ShapeBags`] (with no local bags of their own).
+    pub fn as_bags(&self) -> ShapeBags<'_> {
+        ShapeBags {
+            bag: &self.bag,
+            parts: &self.parts,
+            local: None,
+        }
+    }
+}
+
 /// One indexed shape.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShapeRecord {
@@ -163,6 +187,8 @@ pub struct ShapeRecord {
     /// Bags of its components, largest first (see [`Index::parts_for_descriptors`]);
     /// empty for a shape with one described component.
     pub parts: Vec<PartBag>,
+    /// Its local-signature bags (indexes with a local vocabulary).
+    pub local: Option<LocalBags>,
     /// The shape's informative τ band (from its spectrum), at the scale of its file.
     pub band: (f64, f64),
     /// Whether its bag is reliable: the band fits the index's τ window (with the margin)
@@ -190,6 +216,8 @@ pub struct Index {
     pub params: IndexParams,
     /// The words.
     pub vocabulary: Vocabulary,
+    /// The words of the local signature (when `params.descriptor.local` is on).
+    pub local_vocabulary: Option<Vocabulary>,
     /// One record per indexed shape, sorted by path.
     pub shapes: Vec<ShapeRecord>,
     /// Files that were skipped, with reasons.
@@ -221,8 +249,20 @@ pub struct Described {
     pub rescaled_by: i32,
     /// Connected components the spectrum saw.
     pub components: u32,
+    /// The local signature, when the parameters ask for it.
+    pub local: Option<LocalDescribed>,
     /// Spectrum and SI-HKS time.
     pub timings: BagTimings,
+}
+
+/// Per-vertex local signatures of a mesh ([`heatseek_descriptor::local`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LocalDescribed {
+    /// In units of the whole shape's area (for the whole bag).
+    pub whole: Descriptors,
+    /// In units of each part's own area (for part bags); `None` for one component,
+    /// where the two are the same.
+    pub parts: Option<Descriptors>,
 }
 
 /// The bag of one mesh, as [`Index::bag_for_mesh`] returns it.
@@ -232,6 +272,8 @@ pub struct MeshBag {
     pub bag: Vec<f32>,
     /// Bags of its components, largest first; empty for one described component.
     pub parts: Vec<PartBag>,
+    /// Its local-signature bags (indexes with a local vocabulary).
+    pub local: Option<LocalBags>,
     /// The mesh's informative τ band, at its own scale.
     pub band: (f64, f64),
     /// k: the bag is that of the mesh scaled by 2^k (0 when its band fits as given).
@@ -338,17 +380,62 @@ pub fn describe_spectrum(s: &ShapeSpectrum, params: &Params) -> Described {
         moved.scale_pow2(k);
         heatseek_descriptor::sihks(&moved, &params.sihks)
     };
+    let local = params.local.is_on().then(|| {
+        use heatseek_descriptor::{local, TimeUnit};
+        let several = s.components.iter().filter(|c| !c.too_small).count() > 1;
+        LocalDescribed {
+            whole: local(s, &params.local, TimeUnit::Whole),
+            parts: several.then(|| local(s, &params.local, TimeUnit::Part)),
+        }
+    });
     Described {
         descriptors,
         band,
         rescaled_by: k,
         components: s.components.len() as u32,
+        local,
         timings: BagTimings {
             spectrum_s: 0.0,
             sihks_s: t.elapsed().as_secs_f64(),
             bag_s: 0.0,
         },
     }
+}
+
+/// [`Index::parts_for_descriptors`] over any vocabulary (SI-HKS or local words).
+fn part_bags(vocabulary: &Vocabulary, d: &Descriptors) -> Result<Vec<PartBag>, IndexError> {
+    let n = d.len();
+    if d.component.len() != n || (!d.valid.is_empty() && d.valid.len() != n) {
+        return Ok(Vec::new());
+    }
+    let valid = |v: usize| d.valid.is_empty() || d.valid[v];
+    let mut area: std::collections::BTreeMap<u32, f64> = Default::default();
+    for v in 0..n {
+        if valid(v) {
+            *area.entry(d.component[v]).or_default() += d.vertex_area[v];
+        }
+    }
+    area.retain(|_, a| *a > 0.0 && a.is_finite());
+    if area.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let total: f64 = area.values().sum();
+    let mut comps: Vec<(u32, f64)> = area
+        .into_iter()
+        .filter(|(_, a)| a / total >= MIN_PART_FRACTION)
+        .collect();
+    comps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    comps.truncate(MAX_PARTS);
+    let mut parts = Vec::with_capacity(comps.len());
+    for (c, a) in comps {
+        let mask: Vec<bool> = (0..n).map(|v| valid(v) && d.component[v] == c).collect();
+        let bag = vocabulary.bag_rows_masked(&d.values, &d.vertex_area, Some(&mask))?;
+        parts.push(PartBag {
+            area_fraction: (a / total) as f32,
+            bag,
+        });
+    }
+    Ok(parts)
 }
 
 fn round_band(x: f64) -> f64 {
@@ -400,6 +487,13 @@ impl Index {
         let t = Instant::now();
         let bag = self.vocabulary.bag(&d.descriptors)?;
         let parts = self.parts_for_descriptors(&d.descriptors)?;
+        let local = match (&self.local_vocabulary, &d.local) {
+            (Some(voc), Some(l)) => Some(LocalBags {
+                bag: voc.bag(&l.whole)?,
+                parts: part_bags(voc, l.parts.as_ref().unwrap_or(&l.whole))?,
+            }),
+            _ => None,
+        };
         let window = &self.params.descriptor.sihks.window;
         let fits_window = fit(d.band, d.rescaled_by, window, (1.0, 1.0));
         let mut timings = d.timings;
@@ -407,6 +501,7 @@ impl Index {
         Ok(MeshBag {
             bag,
             parts,
+            local,
             band: d.band,
             rescaled_by: d.rescaled_by,
             fits_window,
@@ -420,40 +515,7 @@ impl Index {
     /// (ties by component index). Each is the whole bag's computation masked to the
     /// component. Empty when the shape has fewer than two described components.
     pub fn parts_for_descriptors(&self, d: &Descriptors) -> Result<Vec<PartBag>, IndexError> {
-        let n = d.len();
-        if d.component.len() != n || (!d.valid.is_empty() && d.valid.len() != n) {
-            return Ok(Vec::new());
-        }
-        let valid = |v: usize| d.valid.is_empty() || d.valid[v];
-        let mut area: std::collections::BTreeMap<u32, f64> = Default::default();
-        for v in 0..n {
-            if valid(v) {
-                *area.entry(d.component[v]).or_default() += d.vertex_area[v];
-            }
-        }
-        area.retain(|_, a| *a > 0.0 && a.is_finite());
-        if area.len() < 2 {
-            return Ok(Vec::new());
-        }
-        let total: f64 = area.values().sum();
-        let mut comps: Vec<(u32, f64)> = area
-            .into_iter()
-            .filter(|(_, a)| a / total >= MIN_PART_FRACTION)
-            .collect();
-        comps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        comps.truncate(MAX_PARTS);
-        let mut parts = Vec::with_capacity(comps.len());
-        for (c, a) in comps {
-            let mask: Vec<bool> = (0..n).map(|v| valid(v) && d.component[v] == c).collect();
-            let bag = self
-                .vocabulary
-                .bag_rows_masked(&d.values, &d.vertex_area, Some(&mask))?;
-            parts.push(PartBag {
-                area_fraction: (a / total) as f32,
-                bag,
-            });
-        }
-        Ok(parts)
+        part_bags(&self.vocabulary, d)
     }
 
     /// The distance between two shapes under this index's distance and part matching.
@@ -546,6 +608,9 @@ impl Index {
     /// Checks that the parts agree (bag lengths, finite values, unique ids and paths).
     pub fn validate(&self) -> Result<(), String> {
         self.vocabulary.validate().map_err(|e| e.to_string())?;
+        if let Some(v) = &self.local_vocabulary {
+            v.validate().map_err(|e| format!("local vocabulary: {e}"))?;
+        }
         let v = self.vocabulary.len();
         if v != self.params.vocab_size {
             return Err(format!(
@@ -591,6 +656,31 @@ impl Index {
                         "shape {} part {i} has a non-finite or negative bag or area fraction",
                         s.path
                     ));
+                }
+            }
+            match (&s.local, &self.local_vocabulary) {
+                (None, _) => {}
+                (Some(_), None) => {
+                    return Err(format!(
+                        "shape {} has local bags but the index has no local vocabulary",
+                        s.path
+                    ))
+                }
+                (Some(l), Some(voc)) => {
+                    let w = voc.len();
+                    let bags = std::iter::once(&l.bag).chain(l.parts.iter().map(|p| &p.bag));
+                    for b in bags {
+                        if b.len() != w || b.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                            return Err(format!(
+                                "shape {} has a local bag of {} numbers (or non-finite ones) for {w} local words",
+                                s.path,
+                                b.len()
+                            ));
+                        }
+                    }
+                    if l.parts.len() > MAX_PARTS {
+                        return Err(format!("shape {} has too many local part bags", s.path));
+                    }
                 }
             }
             if !ids.insert(s.id) {

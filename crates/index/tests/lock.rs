@@ -31,6 +31,7 @@ fn index(n: usize) -> Index {
                 .bag_rows(&samples[i * 10 * dim..(i + 1) * 10 * dim], &[1.0; 10])
                 .unwrap(),
             parts: Vec::new(),
+            local: None,
             band: (-18.0, -1.5),
             fits_window: true,
             content_hash: format!("{i:064x}"),
@@ -39,6 +40,7 @@ fn index(n: usize) -> Index {
     let mut idx = Index {
         params,
         vocabulary,
+        local_vocabulary: None,
         shapes,
         skipped: Vec::new(),
         idf: Vec::new(),

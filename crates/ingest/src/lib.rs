@@ -40,10 +40,12 @@ use std::time::Instant;
 pub mod cache;
 
 use cache::{cache_path, read_cache, write_cache, CacheEntry};
-use heatseek_descriptor::{choose_window, shift_band, weyl_band, window_fit, TauWindow};
+use heatseek_descriptor::{
+    choose_window, shift_band, weyl_band, window_fit, Descriptors, TauWindow,
+};
 use heatseek_index::{
-    describe_mesh, distance, Described, Index, IndexError, IndexParams, PartBag, ShapeRecord,
-    Skipped, Vocabulary,
+    describe_mesh, distance, Described, Index, IndexError, IndexParams, LocalBags, PartBag,
+    ShapeRecord, Skipped, Vocabulary,
 };
 use heatseek_mesh::TriMesh;
 use rand::{Rng, SeedableRng};
@@ -468,7 +470,46 @@ impl Ord for SampleItem {
     }
 }
 
+/// The samples of pass 1: SI-HKS rows, and local-signature rows for the local words.
+struct Reservoirs {
+    sihks: Mutex<Reservoir>,
+    local: Mutex<Reservoir>,
+}
+
+/// k-means words from one reservoir's sample (rows in (shape, vertex) order, whatever
+/// order the threads offered them in), and the sample size.
+fn train_words(
+    reservoir: Mutex<Reservoir>,
+    params: &IndexParams,
+) -> Result<(Vocabulary, usize), IngestError> {
+    let mut sample: Vec<SampleItem> = reservoir
+        .into_inner()
+        .map(|r| r.heap.into_iter().map(|x| x.0).collect())
+        .unwrap_or_default();
+    sample.sort_by_key(|s| (s.shape, s.vertex));
+    let dim = sample.first().map(|s| s.row.len()).unwrap_or(0);
+    let rows: Vec<f32> = sample.iter().flat_map(|s| s.row.iter().copied()).collect();
+    let taken = sample.len();
+    drop(sample);
+    let n = rows.len().checked_div(dim).unwrap_or(0);
+    let words = Vocabulary::train(
+        &rows,
+        dim.max(1),
+        &vec![1.0; n],
+        params.vocab_size,
+        params.seed,
+    )?;
+    Ok((words, taken))
+}
+
 impl Reservoir {
+    fn new(cap: usize) -> Self {
+        Self {
+            cap,
+            heap: BinaryHeap::new(),
+        }
+    }
+
     fn offer(&mut self, items: Vec<SampleItem>) {
         for it in items {
             if self.heap.len() < self.cap {
@@ -486,13 +527,12 @@ impl Reservoir {
 /// A shape's candidate sample rows: keys from a ChaCha8 stream seeded by the index seed
 /// and the file's content hash, weights = vertex area / shape area.
 fn sample_rows(
-    d: &Described,
+    desc: &Descriptors,
     shape: u32,
     hash: &[u8; 32],
     seed: u64,
     cap: usize,
 ) -> Vec<SampleItem> {
-    let desc = &d.descriptors;
     let valid = |v: usize| desc.valid.get(v).copied().unwrap_or(true);
     let total: f64 = (0..desc.len())
         .filter(|v| valid(*v))
@@ -671,7 +711,7 @@ fn pass1(
     scanned: &[Scanned],
     params: &IndexParams,
     opts: &IngestOptions,
-    reservoir: Option<&Mutex<Reservoir>>,
+    reservoir: Option<&Reservoirs>,
 ) -> Vec<Result<Done, String>> {
     let prog = Progress::new(opts, scanned.len(), "describing");
     let cache = opts.cache_dir.as_deref();
@@ -681,10 +721,17 @@ fn pass1(
         .map(|(i, s)| {
             let r = describe_one(s, params, cache).map(|mut d| {
                 if let (Some(res), Some(desc)) = (reservoir, &d.described) {
-                    let items =
-                        sample_rows(desc, i as u32, &s.hash, params.seed, params.sample_cap);
-                    if let Ok(mut g) = res.lock() {
+                    let (seed, cap) = (params.seed, params.sample_cap);
+                    let items = sample_rows(&desc.descriptors, i as u32, &s.hash, seed, cap);
+                    if let Ok(mut g) = res.sihks.lock() {
                         g.offer(items);
+                    }
+                    if let Some(l) = &desc.local {
+                        // The same keys pick the same vertices for both vocabularies.
+                        let items = sample_rows(&l.whole, i as u32, &s.hash, seed, cap);
+                        if let Ok(mut g) = res.local.lock() {
+                            g.offer(items);
+                        }
                     }
                 }
                 if cache.is_some() {
@@ -745,10 +792,10 @@ fn ingest_in_pool(
 
     // Pass 1.
     let t1 = Instant::now();
-    let reservoir = Mutex::new(Reservoir {
-        cap: params.sample_cap,
-        heap: BinaryHeap::new(),
-    });
+    let reservoir = Reservoirs {
+        sihks: Mutex::new(Reservoir::new(params.sample_cap)),
+        local: Mutex::new(Reservoir::new(params.sample_cap)),
+    };
     let done = pass1(&scanned, &params, opts, Some(&reservoir));
     summary.timings.describe_s = t1.elapsed().as_secs_f64();
 
@@ -767,26 +814,15 @@ fn ingest_in_pool(
         return Err(IngestError::NothingIndexed { skipped });
     }
 
-    // Vocabulary.
+    // Vocabularies.
     let t2 = Instant::now();
-    let mut sample: Vec<SampleItem> = reservoir
-        .into_inner()
-        .map(|r| r.heap.into_iter().map(|x| x.0).collect())
-        .unwrap_or_default();
-    sample.sort_by_key(|s| (s.shape, s.vertex));
-    let dim = sample.first().map(|s| s.row.len()).unwrap_or(0);
-    let rows: Vec<f32> = sample.iter().flat_map(|s| s.row.iter().copied()).collect();
-    summary.sample_size = sample.len();
-    drop(sample);
-    let n = rows.len().checked_div(dim).unwrap_or(0);
-    let vocabulary = Vocabulary::train(
-        &rows,
-        dim.max(1),
-        &vec![1.0; n],
-        params.vocab_size,
-        params.seed,
-    )?;
-    drop(rows);
+    let (vocabulary, n) = train_words(reservoir.sihks, &params)?;
+    summary.sample_size = n;
+    let local_vocabulary = if params.descriptor.local.is_on() {
+        Some(train_words(reservoir.local, &params)?.0)
+    } else {
+        None
+    };
     summary.vocabulary = Some((
         vocabulary.iterations,
         vocabulary.converged,
@@ -797,6 +833,7 @@ fn ingest_in_pool(
     let mut index = Index {
         params,
         vocabulary,
+        local_vocabulary,
         shapes: Vec::new(),
         skipped: Vec::new(),
         idf: Vec::new(),
@@ -820,8 +857,8 @@ fn ingest_in_pool(
     Ok((index, summary))
 }
 
-/// A shape's whole bag and part bags, or why they could not be made.
-type Bags = Result<(Vec<f32>, Vec<PartBag>), String>;
+/// A shape's whole bag, part bags and local bags, or why they could not be made.
+type Bags = Result<(Vec<f32>, Vec<PartBag>, Option<LocalBags>), String>;
 
 /// Pass 2: bags of the good shapes (descriptors from memory or the cache).
 fn bags_for(
@@ -851,7 +888,7 @@ fn bags_for(
                 Some(x) => index.bag_for_descriptors(&x).map_err(|e| e.to_string()),
             };
             prog.tick(s.vertices as u64);
-            r.map(|b| (b.bag, b.parts))
+            r.map(|b| (b.bag, b.parts, b.local))
         })
         .collect();
     prog.finish();
@@ -879,7 +916,7 @@ fn records_from(
                 path: s.rel.clone(),
                 reason,
             }),
-            Ok((bag, parts)) => {
+            Ok((bag, parts, local)) => {
                 let moved = shift_band(d.band, d.rescaled_by);
                 let fit = window_fit(moved, &window, range);
                 if d.rescaled_by != 0 {
@@ -917,6 +954,7 @@ fn records_from(
                     components: d.components,
                     bag,
                     parts,
+                    local,
                     band: d.band,
                     // The bag is reliable when the band fits as described (at the shape's
                     // own scale, or rescaled); the summary names shapes that miss the

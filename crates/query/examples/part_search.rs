@@ -51,6 +51,7 @@ fn library(n: usize, share: f64) -> Index {
             } else {
                 Vec::new()
             },
+            local: None,
             band: (0.0, 1.0),
             fits_window: true,
             content_hash: String::new(),
@@ -60,6 +61,7 @@ fn library(n: usize, share: f64) -> Index {
     Index {
         params,
         vocabulary,
+        local_vocabulary: None,
         shapes,
         skipped: Vec::new(),
         idf,

@@ -21,7 +21,9 @@ use std::path::{Component, Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use heatseek_index::{Distance, Index, IndexError, PartBag, ShapeRecord};
+use heatseek_index::{
+    local_distance, Distance, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
+};
 use heatseek_mesh::TriMesh;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -150,27 +152,61 @@ pub fn bag_matrix(
     distance: Distance,
     idf: &[f32],
 ) -> Result<(BagMatrix, Metric), QueryError> {
-    let dim = shapes.first().map_or(idf.len().max(1), |s| s.bag.len());
+    whole_matrix(shapes, Bags::SiHks, distance, idf)
+}
+
+/// Which bags of a shape record an engine searches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Bags {
+    /// The SI-HKS bags (`bag`, `parts`).
+    SiHks,
+    /// The local-signature bags (`local`), for queries in several parts.
+    Local,
+}
+
+impl Bags {
+    fn of(self, s: &ShapeRecord) -> (&[f32], &[PartBag]) {
+        match (self, &s.local) {
+            (Bags::Local, Some(l)) => (&l.bag, &l.parts),
+            (Bags::Local, None) => (&[], &[]),
+            (Bags::SiHks, _) => (&s.bag, &s.parts),
+        }
+    }
+}
+
+fn whole_matrix(
+    shapes: &[ShapeRecord],
+    which: Bags,
+    distance: Distance,
+    idf: &[f32],
+) -> Result<(BagMatrix, Metric), QueryError> {
+    let dim = shapes
+        .first()
+        .map_or(idf.len().max(1), |s| which.of(s).0.len());
     let mut data = Vec::with_capacity(shapes.len() * dim);
     for s in shapes {
-        if s.bag.len() != dim {
+        let bag = which.of(s).0;
+        if bag.len() != dim {
             return Err(EngineError::Shape {
-                len: s.bag.len(),
+                len: bag.len(),
                 dim,
             }
             .into());
         }
         match distance {
-            Distance::TfIdf => data.extend(tfidf_transform(&s.bag, idf)?),
-            _ => data.extend_from_slice(&s.bag),
+            Distance::TfIdf => data.extend(tfidf_transform(bag, idf)?),
+            _ => data.extend_from_slice(bag),
         }
     }
     let keys = shapes.iter().map(|s| s.id).collect();
-    let metric = match distance {
+    Ok((BagMatrix::new(dim, data, keys)?, metric(distance)))
+}
+
+fn metric(distance: Distance) -> Metric {
+    match distance {
         Distance::L2 => Metric::L2,
         Distance::L1 | Distance::TfIdf => Metric::L1,
-    };
-    Ok((BagMatrix::new(dim, data, keys)?, metric))
+    }
 }
 
 /// The items matrix of part matching: every shape's whole bag followed by its part bags
@@ -181,13 +217,28 @@ pub fn items_matrix(
     distance: Distance,
     idf: &[f32],
 ) -> Result<(BagMatrix, Metric, Vec<u32>), QueryError> {
-    let dim = shapes.first().map_or(idf.len().max(1), |s| s.bag.len());
-    let rows = shapes.iter().map(|s| 1 + s.parts.len()).sum::<usize>();
+    items_of(shapes, Bags::SiHks, distance, idf)
+}
+
+fn items_of(
+    shapes: &[ShapeRecord],
+    which: Bags,
+    distance: Distance,
+    idf: &[f32],
+) -> Result<(BagMatrix, Metric, Vec<u32>), QueryError> {
+    let dim = shapes
+        .first()
+        .map_or(idf.len().max(1), |s| which.of(s).0.len());
+    let rows = shapes
+        .iter()
+        .map(|s| 1 + which.of(s).1.len())
+        .sum::<usize>();
     let mut data = Vec::with_capacity(rows * dim);
     let mut keys = Vec::with_capacity(rows);
     let mut owner = Vec::with_capacity(rows);
     for (i, s) in shapes.iter().enumerate() {
-        for b in std::iter::once(&s.bag).chain(s.parts.iter().map(|p| &p.bag)) {
+        let (bag, parts) = which.of(s);
+        for b in std::iter::once(bag).chain(parts.iter().map(|p| p.bag.as_slice())) {
             if b.len() != dim {
                 return Err(EngineError::Shape { len: b.len(), dim }.into());
             }
@@ -199,14 +250,9 @@ pub fn items_matrix(
             owner.push(i as u32);
         }
     }
-    let metric = match distance {
-        Distance::L2 => Metric::L2,
-        Distance::L1 | Distance::TfIdf => Metric::L1,
-    };
-    Ok((BagMatrix::new(dim, data, keys)?, metric, owner))
+    Ok((BagMatrix::new(dim, data, keys)?, metric(distance), owner))
 }
 
-/// `x ⊙ idf / Σ(x ⊙ idf)`, computed as [`Distance::eval`] does (f32, same operations).
 fn tfidf_transform(bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {
     if idf.len() != bag.len() {
         return Err(QueryError::Idf {
@@ -271,6 +317,11 @@ pub struct Searcher {
     items: [OnceLock<Result<ItemsEngine, String>>; 3],
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
+    /// Whole and whole + part local bags (queries in several parts), built on first use.
+    local: [OnceLock<Result<Engine, String>>; 2],
+    local_items: [OnceLock<Result<ItemsEngine, String>>; 2],
+    /// Every shape has local bags (and the index a local vocabulary).
+    has_local: bool,
     build_s: f64,
 }
 
@@ -319,12 +370,18 @@ impl Searcher {
         } else {
             1
         };
+        let has_local = index.local_vocabulary.is_some()
+            && !index.shapes.is_empty()
+            && index.shapes.iter().all(|s| s.local.is_some());
         let s = Searcher {
             index,
             options,
             engines: Default::default(),
             items: Default::default(),
             rows_per_shape,
+            local: Default::default(),
+            local_items: Default::default(),
+            has_local,
             build_s: 0.0,
         };
         let t = Instant::now();
@@ -375,6 +432,47 @@ impl Searcher {
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
     }
 
+    /// The engines of one kind of bags for distance `d` (local: `d` is already the local
+    /// distance, L1 or L2): whole bags, and whole + part bags when shapes have parts.
+    fn engines_for(
+        &self,
+        which: Bags,
+        d: Distance,
+    ) -> Result<(&Engine, Option<&ItemsEngine>), QueryError> {
+        if which == Bags::SiHks {
+            let items = if self.rows_per_shape > 1 {
+                Some(self.items_engine(d)?)
+            } else {
+                None
+            };
+            return Ok((self.engine(d)?, items));
+        }
+        let shapes = &self.index.shapes;
+        let slot = usize::from(d == Distance::L2);
+        let cell = &self.local[slot];
+        let whole = cell
+            .get_or_init(|| {
+                whole_matrix(shapes, Bags::Local, d, &[])
+                    .map(|(m, metric)| Engine::build(m, metric, self.options.strategy))
+                    .map_err(|e| e.to_string())
+            })
+            .as_ref()
+            .map_err(|e| QueryError::Build(e.clone()))?;
+        let items = if self.rows_per_shape > 1 {
+            let built = self.local_items[slot].get_or_init(|| {
+                items_of(shapes, Bags::Local, d, &[])
+                    .map(|(m, metric, owner)| {
+                        (Engine::build(m, metric, self.options.strategy), owner)
+                    })
+                    .map_err(|e| e.to_string())
+            });
+            Some(built.as_ref().map_err(|e| QueryError::Build(e.clone()))?)
+        } else {
+            None
+        };
+        Ok((whole, items))
+    }
+
     /// Hits for a bag (already made with this index's parameters), best first.
     /// A bag of the wrong length or with non-finite values gives no hits.
     pub fn search_bag(&self, bag: &[f32], k: usize) -> Vec<Hit> {
@@ -394,7 +492,7 @@ impl Searcher {
 
     /// The k nearest shapes to a query given by its whole bag and its part bags (as
     /// `Index::bag_for_mesh` makes them) under the index's shape distance, with exclusions.
-    /// Sorted by (distance, shape id).
+    /// Sorted by (distance, shape id). Without local bags: see [`Searcher::search_bags`].
     pub fn search_shape(
         &self,
         bag: &[f32],
@@ -402,7 +500,33 @@ impl Searcher {
         k: usize,
         exclusion: &Exclusion,
     ) -> Result<Vec<Hit>, QueryError> {
-        let d = self.distance();
+        let q = ShapeBags {
+            bag,
+            parts,
+            local: None,
+        };
+        self.search_bags(q, k, exclusion)
+    }
+
+    /// The k nearest shapes to a query given by all its bags, under the index's shape
+    /// distance ([`heatseek_index::shape_distance`]): a query in several parts, with local
+    /// bags, is ranked by its local-signature bags. Sorted by (distance, shape id).
+    pub fn search_bags(
+        &self,
+        q: ShapeBags,
+        k: usize,
+        exclusion: &Exclusion,
+    ) -> Result<Vec<Hit>, QueryError> {
+        let part_matching = self.index.params.part_matching;
+        let (which, d, bag, parts) = match q.local {
+            Some(l) if part_matching && self.has_local && !q.parts.is_empty() => (
+                Bags::Local,
+                local_distance(self.distance()),
+                l.bag.as_slice(),
+                l.parts.as_slice(),
+            ),
+            _ => (Bags::SiHks, self.distance(), q.bag, q.parts),
+        };
         let idf = &self.index.idf;
         let transform = |b: &[f32]| match d {
             Distance::TfIdf => tfidf_transform(b, idf),
@@ -417,15 +541,11 @@ impl Searcher {
                     .as_deref()
                     .is_some_and(|src| same_source(src, &rec.path))
         };
-        let parts = if self.index.params.part_matching {
-            parts
-        } else {
-            &[]
-        };
-        let engine = self.engine(d)?;
+        let parts = if part_matching { parts } else { &[] };
+        let (engine, items) = self.engines_for(which, d)?;
         let q = transform(bag)?;
         // (shape index, distance), best first.
-        let found: Vec<(u32, f32)> = if self.rows_per_shape == 1 && parts.is_empty() {
+        let found: Vec<(u32, f32)> = if items.is_none() && parts.is_empty() {
             let (neigh, _) = engine.search(&q, k, &exclude)?;
             neigh.iter().map(|n| (n.row, n.distance)).collect()
         } else {
@@ -434,8 +554,7 @@ impl Searcher {
                 let e = best.entry(i).or_insert(dist);
                 *e = e.min(dist);
             };
-            if self.rows_per_shape > 1 {
-                let (items, owner) = self.items_engine(d)?;
+            if let Some((items, owner)) = items {
                 let rows = k.saturating_mul(self.rows_per_shape);
                 let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
                 neigh
@@ -488,7 +607,12 @@ impl Searcher {
         let t0 = Instant::now();
         let mb = self.index.bag_for_mesh(mesh)?;
         let t1 = Instant::now();
-        let hits = self.search_shape(&mb.bag, &mb.parts, k, exclusion)?;
+        let q = ShapeBags {
+            bag: &mb.bag,
+            parts: &mb.parts,
+            local: mb.local.as_ref(),
+        };
+        let hits = self.search_bags(q, k, exclusion)?;
         let t2 = Instant::now();
         let w = &self.index.params.descriptor.sihks.window;
         let mut warnings = Vec::new();

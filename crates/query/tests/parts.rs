@@ -58,6 +58,7 @@ fn index_with_parts(n: usize, part_matching: bool) -> Index {
                 components: 1 + np as u32,
                 bag: bags.row(i).to_vec(),
                 parts,
+                local: None,
                 band: (-10.0, -2.0),
                 fits_window: true,
                 content_hash: String::new(),
@@ -68,6 +69,7 @@ fn index_with_parts(n: usize, part_matching: bool) -> Index {
     let index = Index {
         params,
         vocabulary,
+        local_vocabulary: None,
         shapes,
         skipped: Vec::new(),
         idf,
@@ -118,10 +120,15 @@ fn brute(
             let reference = shape_distance(
                 d,
                 pm,
-                ShapeBags { bag: q, parts: qp },
+                ShapeBags {
+                    bag: q,
+                    parts: qp,
+                    local: None,
+                },
                 ShapeBags {
                     bag: &s.bag,
                     parts: &s.parts,
+                    local: None,
                 },
                 &index.idf,
             );

@@ -27,6 +27,7 @@ fn fake_index(n: usize) -> Index {
             components: 1,
             bag: bags.row(i).to_vec(),
             parts: Vec::new(),
+            local: None,
             band: (-10.0, -2.0),
             fits_window: true,
             content_hash: String::new(),
@@ -36,6 +37,7 @@ fn fake_index(n: usize) -> Index {
     Index {
         params,
         vocabulary,
+        local_vocabulary: None,
         shapes,
         skipped: Vec::new(),
         idf,

@@ -1,0 +1,140 @@
+//! Queries in pieces (issue 12), in the bundled 9-pose library: a pose with a ball added
+//! beside it finds the three poses of its class ahead of every other shape, and poses cut
+//! in two are ranked better (mean average precision) by their local signature than by
+//! SI-HKS alone (the index without local bags) — on these 9 shapes SI-HKS puts the horses
+//! first for every split query. The README's ablation makes the comparison at scale.
+use std::sync::OnceLock;
+
+use heatseek_eval::variants::{make, Kind};
+use heatseek_index::{Index, ShapeBags};
+use heatseek_ingest::{ingest_dir, IngestOptions};
+use heatseek_query::{Exclusion, Searcher};
+use heatseek_suite::fixtures;
+
+fn library() -> &'static Index {
+    static LIB: OnceLock<Index> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let root = fixtures().poses_dir();
+        let (index, _) = ingest_dir(&root, &IngestOptions::default()).expect("ingest");
+        assert_eq!(index.shapes.len(), 9);
+        index
+    })
+}
+
+/// Classes of the hits for the query mesh under `searcher`, best first.
+fn classes(searcher: &Searcher, q: &heatseek_mesh::TriMesh) -> Vec<String> {
+    let r = searcher
+        .search_mesh(q, 9, &Exclusion::default())
+        .expect("query");
+    r.hits.iter().map(|h| h.class.clone()).collect()
+}
+
+/// How many of the first three hits are of `class`.
+fn own_in_top3(c: &[String], class: &str) -> usize {
+    c.iter().take(3).filter(|x| *x == class).count()
+}
+
+/// Average precision of a ranking for `class`.
+fn ap(c: &[String], class: &str) -> f64 {
+    let (mut hits, mut sum) = (0.0, 0.0);
+    for (i, x) in c.iter().enumerate() {
+        if x == class {
+            hits += 1.0;
+            sum += hits / (i + 1) as f64;
+        }
+    }
+    sum / hits.max(1.0)
+}
+
+fn without_local(index: &Index) -> Index {
+    let mut i = index.clone();
+    i.local_vocabulary = None;
+    i.shapes.iter_mut().for_each(|s| s.local = None);
+    i
+}
+
+#[test]
+fn shapes_in_pieces_rank_their_own_object_better_with_the_local_signature() {
+    let index = library();
+    assert!(
+        index.local_vocabulary.is_some(),
+        "the default index has local words"
+    );
+    assert!(index.shapes.iter().all(|s| s.local.is_some()));
+    let with = Searcher::new(index.clone()).unwrap();
+    let without = Searcher::new(without_local(index)).unwrap();
+    let mut split_ap = (0.0, 0.0);
+    for class in ["cat", "horse", "lion"] {
+        let path = fixtures().pose(class, "02");
+        let (mesh, _) = heatseek_mesh::load(&path).unwrap();
+        for (kind, strength) in [(Kind::Split, 3), (Kind::AddPart, 3)] {
+            let v = make(&mesh, kind, strength, 7).unwrap();
+            let (v, _) = heatseek_mesh::clean(v).unwrap();
+            let mb = index.bag_for_mesh(&v).unwrap();
+            assert!(
+                mb.parts.len() >= 2,
+                "{kind:?} of {class}: {} parts",
+                mb.parts.len()
+            );
+            assert!(mb.local.is_some());
+            let (a, b) = (classes(&with, &v), classes(&without, &v));
+            eprintln!("{class} {kind:?}: {a:?} (SI-HKS only: {b:?})");
+            if kind == Kind::Split {
+                split_ap.0 += ap(&a, class) / 3.0;
+                split_ap.1 += ap(&b, class) / 3.0;
+            } else {
+                assert_eq!(own_in_top3(&a, class), 3, "{class} {kind:?}: {a:?}");
+            }
+        }
+    }
+    eprintln!(
+        "split mAP: local {:.3}, SI-HKS only {:.3}",
+        split_ap.0, split_ap.1
+    );
+    assert!(split_ap.0 > split_ap.1 + 0.05, "{split_ap:?}");
+}
+
+#[test]
+fn one_part_queries_ignore_the_local_signature() {
+    // A query of one part is ranked by SI-HKS exactly as an index without local bags.
+    let index = library();
+    let with = Searcher::new(index.clone()).unwrap();
+    let without = Searcher::new(without_local(index)).unwrap();
+    let (mesh, _) = heatseek_mesh::load(&fixtures().pose("horse", "01")).unwrap();
+    let a = with.search_mesh(&mesh, 9, &Exclusion::default()).unwrap();
+    let b = without
+        .search_mesh(&mesh, 9, &Exclusion::default())
+        .unwrap();
+    let key = |r: &heatseek_query::QueryResult| {
+        r.hits
+            .iter()
+            .map(|h| (h.path.clone(), h.distance))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(key(&a), key(&b));
+    // ... and the shape distance agrees with the searcher for a query in pieces.
+    let v = make(&mesh, Kind::Split, 2, 3).unwrap();
+    let (v, _) = heatseek_mesh::clean(v).unwrap();
+    let mb = index.bag_for_mesh(&v).unwrap();
+    let q = ShapeBags {
+        bag: &mb.bag,
+        parts: &mb.parts,
+        local: mb.local.as_ref(),
+    };
+    let hits = with.search_mesh(&v, 9, &Exclusion::default()).unwrap().hits;
+    for h in &hits {
+        let s = index.shapes.iter().find(|s| s.path == h.path).unwrap();
+        let l = ShapeBags {
+            bag: &s.bag,
+            parts: &s.parts,
+            local: s.local.as_ref(),
+        };
+        let d = index.shape_distance(q, l);
+        assert!(
+            (d - h.distance).abs() < 1e-5,
+            "{}: {d} vs {}",
+            h.path,
+            h.distance
+        );
+    }
+}

@@ -6,7 +6,7 @@
 //! and the others still run; the exit code is non-zero if any failed.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -39,7 +39,9 @@ pub enum DistanceArg {
 pub struct Args {
     /// The library file written by `heatseek index`.
     pub library: PathBuf,
-    /// Query mesh files or folders (searched recursively for .obj/.off/.ply/.stl).
+    /// Query mesh files or folders (searched recursively for .obj/.off/.ply/.stl, sorted;
+    /// hidden files and folders skipped; symlinked folders are not followed, symlinked
+    /// files are; each file once).
     #[arg(required = true)]
     pub queries: Vec<PathBuf>,
     /// How many hits per query.
@@ -63,39 +65,18 @@ pub struct Args {
     pub strategy: StrategyArg,
 }
 
-const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
-
-fn is_mesh(p: &Path) -> bool {
-    p.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| MESH_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-}
-
-/// Files first as given; folders expanded recursively, sorted.
+/// Files first as given; folders expanded by the one folder walk that `index` and `eval`
+/// use ([`heatseek_mesh::walk::mesh_files`]: sorted, hidden entries skipped, symlinked
+/// folders not followed, each file once).
 fn expand(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in inputs {
         if p.is_dir() {
-            let mut found = Vec::new();
-            let mut stack = vec![p.clone()];
-            while let Some(d) = stack.pop() {
-                let entries = std::fs::read_dir(&d)
-                    .with_context(|| format!("cannot read {}", d.display()))?;
-                for e in entries {
-                    let e = e.with_context(|| format!("cannot read {}", d.display()))?;
-                    let path = e.path();
-                    if path.is_dir() {
-                        stack.push(path);
-                    } else if is_mesh(&path) {
-                        found.push(path);
-                    }
-                }
-            }
-            found.sort();
+            let found = heatseek_mesh::walk::mesh_files(p)?;
             if found.is_empty() {
                 eprintln!("warning: no mesh files in {}", p.display());
             }
-            out.extend(found);
+            out.extend(found.into_iter().map(|f| f.path));
         } else {
             // A missing file is reported by the query itself (and counts as a failure).
             out.push(p.clone());

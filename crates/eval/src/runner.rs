@@ -54,7 +54,7 @@ use crate::report::{MethodResult, ProtocolReport, QueryRecord, Report, StageTime
 use crate::spectra_cache::SpectraCache;
 
 /// Mesh file extensions a collection scan picks up.
-pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
+pub const MESH_EXTENSIONS: [&str; 4] = heatseek_mesh::walk::MESH_EXTENSIONS;
 
 /// The methods compared, heatseek's own first.
 pub const METHODS: [&str; 2] = ["SI-HKS", "HKS"];

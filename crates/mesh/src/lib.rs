@@ -7,7 +7,8 @@
 //! [`MeshReport`] with the repairs and the facts (counts, boundary, non-manifold edges and
 //! vertices, components, Euler characteristic, area, bounding box). [`io`] has the raw
 //! readers and the writers (OBJ, OFF, PLY with colours and float properties, STL);
-//! [`components`], [`transform`] and [`subdivide`] work on a loaded mesh.
+//! [`components`], [`transform`] and [`subdivide`] work on a loaded mesh; [`walk`] is the
+//! one folder walk (which mesh files a folder holds) that index, query and eval share.
 //!
 //! ```
 //! use heatseek_mesh::{load_bytes, Format, TriMesh};
@@ -30,6 +31,7 @@ pub mod io;
 pub mod subdivide;
 pub mod transform;
 pub mod validate;
+pub mod walk;
 
 use std::path::Path;
 

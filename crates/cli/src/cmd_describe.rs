@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use crate::cmd_spectrum::Mass;
+use crate::cmd_spectrum::{Lap, Mass};
 use crate::npy;
 use anyhow::{bail, Context};
 use heatseek_descriptor::pictures::{
@@ -44,9 +44,12 @@ pub struct Args {
     /// Eigenpairs per connected component.
     #[arg(long, default_value_t = 100)]
     pub k: usize,
-    /// Lumped mass matrix.
+    /// Lumped mass matrix (cotan Laplacian).
     #[arg(long, value_enum, default_value_t = Mass::Barycentric)]
     pub mass: Mass,
+    /// Laplacian: cotan or robust (Sharp & Crane 2020).
+    #[arg(long, value_enum, default_value_t = Lap::Cotan)]
+    pub laplacian: Lap,
     /// First τ sample (τ = log2 t). Without --tau-min/--tau-max the window is chosen from
     /// the mesh's (and OTHER's) informative band widened for --scale-range.
     #[arg(long, allow_hyphen_values = true)]
@@ -85,6 +88,14 @@ struct Shape {
 fn load_shape(path: &Path, sp: &SpectrumParams) -> anyhow::Result<Shape> {
     let (mesh, _report) = heatseek_mesh::load(path).map_err(|e| anyhow::anyhow!("{e}"))?;
     let t0 = Instant::now();
+    // The mesh the descriptors live on: coarse components subdivided (the file's own
+    // vertices first), so the pictures show every described vertex.
+    let (mesh, refinement, _) = heatseek_descriptor::refine::prepare(&mesh, sp)
+        .with_context(|| format!("{}", path.display()))?;
+    if let Some(note) = refinement.note() {
+        eprintln!("note: {}: {note}", path.display());
+    }
+    let mesh = mesh.into_owned();
     let spec = spectrum(&mesh, sp).with_context(|| format!("spectrum of {}", path.display()))?;
     Ok(Shape {
         path: path.to_path_buf(),
@@ -110,6 +121,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let sp = SpectrumParams {
         k: a.k,
         mass: a.mass.into(),
+        laplacian: a.laplacian.into(),
         per_component: !a.shared_spectrum,
         ..Default::default()
     };

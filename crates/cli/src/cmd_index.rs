@@ -45,7 +45,8 @@ Examples:
   heatseek index ../shared/data/poses -o poses.hsx
   heatseek index scans/ -o scans.hsx --labels labels.csv --jobs 2 --json")]
 pub struct IndexArgs {
-    /// Folder of meshes.
+    /// Folder of meshes (.obj/.off/.ply/.stl, recursively, sorted; hidden files and folders
+    /// skipped; symlinked folders are not followed, symlinked files are; each file once).
     #[arg(value_name = "DIR")]
     pub dir: PathBuf,
     /// Output index file.
@@ -77,6 +78,11 @@ pub struct IndexArgs {
     /// Eigenpairs per component K.
     #[arg(long, value_name = "K")]
     pub k: Option<usize>,
+    /// Laplacian: cotan (default) or robust (Sharp & Crane 2020: tufted cover and
+    /// intrinsic Delaunay; for non-manifold meshes, soups and slivers). Stored in the
+    /// index, so queries use the same.
+    #[arg(long, value_enum)]
+    pub laplacian: Option<crate::cmd_spectrum::Lap>,
     /// SI-HKS frequency bins kept (descriptor dimension).
     #[arg(long, value_name = "B")]
     pub bins: Option<usize>,
@@ -290,6 +296,9 @@ fn print_summary(
             if conv { "" } else { " (cap reached)" }
         )?;
     }
+    for (p, n) in &s.notes {
+        writeln!(out, "note: {p}: {n}")?;
+    }
     if !s.rescaled.is_empty() {
         writeln!(
             out,
@@ -362,6 +371,9 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
     if let Some(k) = a.k {
         anyhow::ensure!(k >= 2, "--k must be at least 2");
         params.descriptor.spectrum.k = k;
+    }
+    if let Some(l) = a.laplacian {
+        params.descriptor.spectrum.laplacian = l.into();
     }
     if let Some(b) = a.bins {
         anyhow::ensure!(b >= 1, "--bins must be at least 1");
@@ -562,8 +574,15 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
     )?;
     writeln!(
         o,
-        "spectrum     k = {}, mass {:?}, per component {}, components under {} vertices skipped",
-        d.spectrum.k, d.spectrum.mass, d.spectrum.per_component, d.spectrum.min_component_vertices
+        "spectrum     k = {}, {} Laplacian, mass {:?}, per component {}, coarse parts refined to {} faces × area share, \
+         noise = under {} vertices and {}% of the area",
+        d.spectrum.k,
+        d.spectrum.laplacian.name(),
+        d.spectrum.mass,
+        d.spectrum.per_component,
+        d.spectrum.refine_faces,
+        d.spectrum.min_component_vertices,
+        100.0 * d.spectrum.noise_area_fraction
     )?;
     writeln!(
         o,

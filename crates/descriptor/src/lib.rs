@@ -5,6 +5,8 @@
 //! * [`spectrum`] decomposes the mesh **per connected component** (each part its own K
 //!   eigenpairs, capped by its size, and its own zero mode), so no part's descriptor
 //!   depends on another part's size — the fix for the "disjoint parts" failure in DESIGN.md.
+//! * [`refine`] subdivides components too coarse for a meaningful spectrum (CAD meshes of
+//!   a few dozen vertices) and leaves out only what is noise, before [`spectrum`].
 //! * [`sihks`] turns a [`ShapeSpectrum`] into the scale-invariant heat kernel signature
 //!   (Bronstein & Kokkinos 2010): the analytic log-derivative of the HKS along τ = log_α t,
 //!   then |DFT| along τ, keeping bins `first_bin..first_bin + bins` (default 1..=6).
@@ -29,6 +31,7 @@
 //! at ingest and at query time.
 
 pub mod pictures;
+pub mod refine;
 pub mod signature;
 pub mod spectrum;
 pub mod window;
@@ -38,7 +41,8 @@ pub use signature::{
 };
 pub use spectrum::{
     spectrum, spectrum_from_eigenpairs, whole_eigenspaces, ComponentSpectrum, ShapeSpectrum,
-    SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEGENERATE_GAP_REL,
+    SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEFAULT_NOISE_AREA_FRACTION,
+    DEFAULT_REFINE_FACES, DEGENERATE_GAP_REL,
 };
 pub use window::{
     band, band_alpha, band_union, choose_window, placement, pow2_superscript, readable_factor,
@@ -94,6 +98,10 @@ pub enum DescriptorError {
         #[source]
         source: heatseek_spectral::SpectralError,
     },
+    /// Nothing in the mesh can be described; the message says why (no area, every
+    /// component noise, ...).
+    #[error("{0}")]
+    NoSurface(String),
 }
 
 /// SI-HKS descriptors of a mesh: `sihks(&spectrum(mesh, &p.spectrum)?, &p.sihks)`.

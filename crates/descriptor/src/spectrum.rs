@@ -10,9 +10,10 @@
 //! and its own zero mode — removes that coupling; `tests/disjoint.rs` shows both sides.
 
 use heatseek_mesh::{connected_components, TriMesh};
-use heatseek_spectral::{eigs, laplacian, EigOptions, Eigenpairs, MassKind};
+use heatseek_spectral::{eigs, EigOptions, Eigenpairs, LaplacianKind, MassKind};
 use serde::{Deserialize, Serialize};
 
+use crate::refine::Refinement;
 use crate::DescriptorError;
 
 /// Components with fewer vertices than this get no spectrum (see
@@ -35,8 +36,12 @@ pub struct SpectrumParams {
     /// degenerate eigenspace is cut ([`whole_eigenspaces`]). 100 by default:
     /// the paper's and refpy's choice; more pairs extend the informative τ band to smaller t.
     pub k: usize,
-    /// Lumped mass matrix (barycentric by default, as `igl-bary`).
+    /// Lumped mass matrix (barycentric by default, as `igl-bary`); for the cotangent
+    /// Laplacian only.
     pub mass: MassKind,
+    /// Which Laplacian: the cotangent one of the mesh as given (default), or Sharp &
+    /// Crane's robust Laplacian (non-manifold meshes, soups, slivers; all weights ≥ 0).
+    pub laplacian: LaplacianKind,
     /// Decompose each connected component on its own (default true). Switching it off
     /// reproduces the shared-K behaviour of published pipelines, for the test that shows
     /// why it is on.
@@ -45,15 +50,44 @@ pub struct SpectrumParams {
     /// their vertices' descriptors are all zero and flagged invalid
     /// ([`crate::Descriptors::valid`]), never NaN. See [`DEFAULT_MIN_COMPONENT_VERTICES`].
     pub min_component_vertices: usize,
+    /// Coarse components are subdivided (midpoint, surface unchanged) until they have at
+    /// least `min_component_vertices` vertices and `refine_faces` × (their share of the
+    /// shape's area) faces ([`crate::refine`]); 0 switches refinement off (then a
+    /// component under `min_component_vertices` is simply left out, as before).
+    pub refine_faces: usize,
+    /// With refinement on, a component is noise (left out, and counted in
+    /// [`ShapeSpectrum::refinement`]) only when it is under `min_component_vertices`
+    /// vertices *and* under this share of the shape's area.
+    pub noise_area_fraction: f64,
 }
+
+/// Default [`SpectrumParams::refine_faces`]. Measured (`tests/coarse.rs`, against the same
+/// flat-faced surface subdivided to 24578 / 10242 vertices; max relative error):
+///
+/// | target faces | cube (8 v) → | λ1..10 | λ1..30 | icosahedron (12 v) → | λ1..10 | λ1..30 |
+/// |---|---|---|---|---|---|---|
+/// | 500 | 386 v | 3.1% | 7.2% | 642 v | 1.5% | 4.1% |
+/// | **1000** | 1538 v | 0.75% | 1.8% | 642 v | 1.5% | 4.1% |
+/// | 2000 | 1538 v | 0.75% | 1.8% | 2562 v | 0.30% | 0.82% |
+/// | 4000 | 6146 v | 0.15% | 0.35% | 2562 v | 0.30% | 0.82% |
+///
+/// 1000 keeps a refined shape under ~4000 faces (a 50–250 ms eigensolve) and leaves every
+/// mesh with 1000 faces or more exactly as it was.
+pub const DEFAULT_REFINE_FACES: usize = 1000;
+
+/// Default [`SpectrumParams::noise_area_fraction`]: 1% of the area.
+pub const DEFAULT_NOISE_AREA_FRACTION: f64 = 0.01;
 
 impl Default for SpectrumParams {
     fn default() -> Self {
         Self {
             k: 100,
             mass: MassKind::default(),
+            laplacian: LaplacianKind::default(),
             per_component: true,
             min_component_vertices: DEFAULT_MIN_COMPONENT_VERTICES,
+            refine_faces: DEFAULT_REFINE_FACES,
+            noise_area_fraction: DEFAULT_NOISE_AREA_FRACTION,
         }
     }
 }
@@ -120,6 +154,10 @@ pub struct ShapeSpectrum {
     pub components: Vec<ComponentSpectrum>,
     /// Lumped mass (area) per vertex: the weight of each vertex's descriptor in a bag.
     pub vertex_area: Vec<f64>,
+    /// What [`crate::refine::prepare`] did before the decomposition: coarse components
+    /// subdivided (then `n_vertices` counts the added vertices too, appended after the
+    /// mesh's own), noise components left out.
+    pub refinement: Refinement,
 }
 
 impl ShapeSpectrum {
@@ -199,6 +237,9 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
             });
         }
     }
+    let (mesh, refinement, noise) = crate::refine::prepare(mesh, params)?;
+    let mesh: &TriMesh = &mesh;
+    let n = mesh.vertex_count();
     let opts = EigOptions::default();
     let mut vertex_area = vec![0.0; n];
     let groups: Vec<Vec<u32>> = if params.per_component {
@@ -206,6 +247,7 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
     } else {
         vec![(0..n as u32).collect()]
     };
+    let mut unusable = (0usize, 0usize); // (too small, no area)
     let mut components = Vec::with_capacity(groups.len());
     for (ci, vertices) in groups.into_iter().enumerate() {
         let mut sub = if params.per_component {
@@ -222,7 +264,7 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
         }
         let b2 = beta * beta;
         let lap = if sub.face_count() > 0 {
-            Some(laplacian(&sub, params.mass))
+            Some(params.laplacian.build(&sub, params.mass))
         } else {
             None
         };
@@ -234,9 +276,15 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
             vertex_area[v as usize] = mass[i];
         }
         let area: f64 = mass.iter().sum();
-        let small = params.per_component && nc < params.min_component_vertices;
-        let usable = lap.is_some() && area > 0.0 && area.is_finite() && !small;
-        if !usable {
+        let small = params.per_component
+            && (nc < params.min_component_vertices || noise.get(ci).copied().unwrap_or(false));
+        let has_area = lap.is_some() && area > 0.0 && area.is_finite();
+        if small {
+            unusable.0 += 1;
+        } else if !has_area {
+            unusable.1 += 1;
+        }
+        if small || !has_area {
             components.push(ComponentSpectrum {
                 vertices,
                 values: Vec::new(),
@@ -264,10 +312,34 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
         }
         components.push(c);
     }
+    if components.iter().all(|c| c.too_small) {
+        let (small, flat) = unusable;
+        return Err(DescriptorError::NoSurface(if flat > 0 {
+            format!(
+                "nothing to describe: {flat} component(s) have no usable area (degenerate or \
+                 overflowing faces){}",
+                if small > 0 {
+                    format!(
+                        " and {small} are under {} vertices",
+                        params.min_component_vertices
+                    )
+                } else {
+                    String::new()
+                }
+            )
+        } else {
+            format!(
+                "nothing to describe: all {small} connected component(s) are under {} \
+                 vertices (refinement is off)",
+                params.min_component_vertices
+            )
+        }));
+    }
     Ok(ShapeSpectrum {
         n_vertices: n,
         components,
         vertex_area,
+        refinement,
     })
 }
 
@@ -355,6 +427,7 @@ pub fn spectrum_from_eigenpairs(
             too_small: false,
         }],
         vertex_area,
+        refinement: Refinement::default(),
     }
 }
 

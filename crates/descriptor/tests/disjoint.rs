@@ -131,12 +131,15 @@ fn only_the_sphere_scaled_fails_with_shared_eigenpairs() {
 fn tiny_and_faceless_components_are_zero_and_flagged_never_nan() {
     let (mut m, ns) = sphere_above_box(1.0);
     let n_main = m.vertex_count();
-    let mut tiny = icosphere(0); // 12 vertices, under the 50-vertex threshold
+    // 12 vertices and a tiny share of the area: noise (left out, not refined).
+    let mut tiny = icosphere(0);
+    transform::scale(&mut tiny, 0.01);
     transform::translate(&mut tiny, [5.0, 0.0, 0.0]);
     m.append(&tiny);
     m.positions.push([9.0, 9.0, 9.0]); // a vertex in no face
     let s = spectrum(&m, &SpectrumParams::default()).unwrap();
     assert_eq!(s.components.len(), 4);
+    assert_eq!(s.refinement.noise_components, 2, "{:?}", s.refinement);
     let p = SiHksParams {
         window: choose_window(&[band(&s)], (0.01, 100.0), 0.125),
         ..Default::default()
@@ -151,7 +154,11 @@ fn tiny_and_faceless_components_are_zero_and_flagged_never_nan() {
     // The big parts are unaffected by the debris: bit-identical rows (same window).
     let clean = spectrum(&sphere_above_box(1.0).0, &SpectrumParams::default()).unwrap();
     let d0 = sihks(&clean, &p);
-    assert_eq!(&d.values[..n_main * d.dim], &d0.values[..]);
+    // (The sphere is refined in both: its added vertices follow all of the file's own.)
+    assert_eq!(s.refinement.added_vertices, clean.refinement.added_vertices);
+    let own = m.vertex_count() * d.dim;
+    assert_eq!(&d.values[..n_main * d.dim], &d0.values[..n_main * d.dim]);
+    assert_eq!(&d.values[own..], &d0.values[n_main * d.dim..]);
     assert!(d.vertex_area[ns] > 0.0);
 }
 
@@ -165,6 +172,7 @@ fn small_sphere_resolution() {
             &m,
             &SpectrumParams {
                 min_component_vertices: 0,
+                refine_faces: 0,
                 ..Default::default()
             },
         )

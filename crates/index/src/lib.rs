@@ -38,6 +38,7 @@ pub mod vocab;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use heatseek_descriptor::refine::Refinement;
 use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, TauWindow};
 use heatseek_mesh::TriMesh;
 use serde::{Deserialize, Serialize};
@@ -46,13 +47,14 @@ pub use distance::{shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 2 (version 2 added
-/// per-component part bags and `IndexParams::part_matching`; version 1 files are refused
+/// The index file's container kind: magic `HSXINDEX`, format version 3 (version 2 added
+/// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
+/// coarse meshes and the choice of Laplacian in `SpectrumParams`; older files are refused
 /// with a message that says how to rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 2,
-    oldest: 2,
+    version: 3,
+    oldest: 3,
     what: "heatseek index",
 };
 
@@ -221,6 +223,9 @@ pub struct Described {
     pub rescaled_by: i32,
     /// Connected components the spectrum saw.
     pub components: u32,
+    /// What was refined or left out as noise before the spectrum
+    /// (`heatseek_descriptor::refine`); its `note()` is the per-file line.
+    pub refinement: Refinement,
     /// Spectrum and SI-HKS time.
     pub timings: BagTimings,
 }
@@ -241,6 +246,8 @@ pub struct MeshBag {
     pub fits_window: bool,
     /// Connected components.
     pub components: u32,
+    /// What was refined or left out as noise before the spectrum.
+    pub refinement: Refinement,
     /// Where the time went.
     pub timings: BagTimings,
 }
@@ -343,6 +350,7 @@ pub fn describe_spectrum(s: &ShapeSpectrum, params: &Params) -> Described {
         band,
         rescaled_by: k,
         components: s.components.len() as u32,
+        refinement: s.refinement.clone(),
         timings: BagTimings {
             spectrum_s: 0.0,
             sihks_s: t.elapsed().as_secs_f64(),
@@ -411,6 +419,7 @@ impl Index {
             rescaled_by: d.rescaled_by,
             fits_window,
             components: d.components,
+            refinement: d.refinement.clone(),
             timings,
         })
     }

@@ -148,29 +148,24 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
 }
 
 #[test]
-fn an_index_older_than_version_2_is_refused_with_how_to_rebuild_it() {
-    assert_eq!(INDEX_FORMAT.version, 2);
+fn an_index_older_than_version_3_is_refused_with_how_to_rebuild_it() {
+    assert_eq!(INDEX_FORMAT.version, 3);
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("old.hsx");
-    let mut old = index(3, 3).to_bytes().unwrap();
-    old[8..12].copy_from_slice(&1u32.to_le_bytes());
-    std::fs::write(&p, &old).unwrap();
-    let e = Index::open(&p).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            IndexError::Outdated {
-                found: 1,
-                supported: 2,
-                ..
-            }
-        ),
-        "{e:?}"
-    );
-    let msg = e.to_string();
-    assert!(msg.contains("old.hsx"), "{msg}");
-    assert!(msg.contains("version 1"), "{msg}");
-    assert!(msg.contains("heatseek index DIR -o LIB.hsx"), "{msg}");
+    for found in [1u32, 2] {
+        let mut old = index(3, 3).to_bytes().unwrap();
+        old[8..12].copy_from_slice(&found.to_le_bytes());
+        std::fs::write(&p, &old).unwrap();
+        let e = Index::open(&p).unwrap_err();
+        assert!(
+            matches!(e, IndexError::Outdated { found: f, supported: 3, .. } if f == found),
+            "{e:?}"
+        );
+        let msg = e.to_string();
+        assert!(msg.contains("old.hsx"), "{msg}");
+        assert!(msg.contains(&format!("version {found}")), "{msg}");
+        assert!(msg.contains("heatseek index DIR -o LIB.hsx"), "{msg}");
+    }
 }
 
 #[test]

@@ -13,11 +13,12 @@ use heatseek_index::{format, Described, IndexParams};
 use serde::{Deserialize, Serialize};
 
 /// The descriptor cache's container kind. Version 2: entries record the power-of-two
-/// rescale (`Described::rescaled_by`); version-1 entries are recomputed.
+/// rescale (`Described::rescaled_by`); version 3: and the refinement
+/// (`Described::refinement`). Older entries are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
-    version: 2,
-    oldest: 2,
+    version: 3,
+    oldest: 3,
     what: "heatseek descriptor cache entry",
 };
 
@@ -87,6 +88,7 @@ mod tests {
                 band: (tag as f64, tag as f64),
                 rescaled_by: 0,
                 components: tag,
+                refinement: Default::default(),
                 timings: BagTimings::default(),
             },
             vertices: tag,

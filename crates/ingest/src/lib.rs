@@ -61,7 +61,7 @@ pub const WINDOW_SNAP: f64 = 2.0;
 pub const WEYL_SLACK: f64 = 1.0;
 
 /// File extensions ingest picks up (case-insensitive).
-pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
+pub const MESH_EXTENSIONS: [&str; 4] = heatseek_mesh::walk::MESH_EXTENSIONS;
 
 /// How to ingest.
 #[derive(Clone, Debug)]
@@ -147,6 +147,9 @@ pub struct IngestSummary {
     /// Shapes whose band did not fit the window as given, described as if scaled by 2^k
     /// (path, k): e.g. a mesh in millimetres added to a library in metres.
     pub rescaled: Vec<(String, i32)>,
+    /// Per-file notes (path, note): coarse components refined, noise components left out
+    /// (`heatseek_descriptor::refine`).
+    pub notes: Vec<(String, String)>,
     /// Shapes whose descriptors came from the cache.
     pub cache_hits: usize,
     /// Shapes whose descriptors were computed.
@@ -221,60 +224,30 @@ fn list(s: &[Skipped]) -> String {
 /// One file to ingest: where it is, its path relative to the collection root, its class.
 pub type FileEntry = (PathBuf, String, String);
 
-/// Lists the meshes under `root` (recursively, not following directory symlinks), sorted by
-/// relative path ('/'-separated); class = the parent folder relative to `root`
+/// Lists the meshes under `root` with the one folder walk ([`heatseek_mesh::walk::mesh_files`]:
+/// recursive, sorted by relative path ('/'-separated), hidden entries skipped, symlinked
+/// folders not followed, each file once); class = the parent folder relative to `root`
 /// ("unlabelled" for files directly in `root`).
 pub fn scan_dir(root: &Path) -> Result<Vec<FileEntry>, IngestError> {
-    let mut out = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        let rd = std::fs::read_dir(&dir).map_err(|source| IngestError::Io {
-            path: dir.clone(),
-            source,
-        })?;
-        for e in rd {
-            let e = e.map_err(|source| IngestError::Io {
-                path: dir.clone(),
-                source,
-            })?;
-            let p = e.path();
-            let ft = match e.file_type() {
-                Ok(t) => t,
-                Err(_) => continue,
-            };
-            let name = e.file_name().to_string_lossy().into_owned();
-            if ft.is_dir() {
-                if !name.starts_with('.') {
-                    stack.push(p);
-                }
-                continue;
-            }
-            let is_mesh = p
-                .extension()
-                .and_then(|x| x.to_str())
-                .is_some_and(|x| MESH_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()));
-            if !is_mesh || !(ft.is_file() || (ft.is_symlink() && p.is_file())) {
-                continue;
-            }
-            let rel = relative(root, &p);
-            let class = match rel.rfind('/') {
-                Some(i) => rel[..i].to_string(),
+    let files = heatseek_mesh::walk::mesh_files(root).map_err(|e| IngestError::Io {
+        path: e.path,
+        source: e.source,
+    })?;
+    Ok(files
+        .into_iter()
+        .map(|f| {
+            let class = match f.rel.rfind('/') {
+                Some(i) => f.rel[..i].to_string(),
                 None => "unlabelled".to_string(),
             };
-            out.push((p, rel, class));
-        }
-    }
-    out.sort_by(|a, b| a.1.cmp(&b.1));
-    Ok(out)
+            (f.path, f.rel, class)
+        })
+        .collect())
 }
 
 /// `p` relative to `root`, '/'-separated (the whole path if it is not under `root`).
 pub fn relative(root: &Path, p: &Path) -> String {
-    let r = p.strip_prefix(root).unwrap_or(p);
-    r.components()
-        .map(|c| c.as_os_str().to_string_lossy().into_owned())
-        .collect::<Vec<_>>()
-        .join("/")
+    heatseek_mesh::walk::relative(root, p)
 }
 
 fn normalise_rel(s: &str) -> String {
@@ -377,10 +350,24 @@ fn load_file(file: &Path) -> Result<([u8; 32], TriMesh, Vec<u32>), String> {
     Ok((hash, mesh, labels))
 }
 
-/// Weyl band estimate of a mesh: union over the components the spectrum would describe.
+/// Weyl band estimate of a mesh: union over the components the spectrum would describe
+/// (after the refinement of coarse components, without their noise).
 fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, f64) {
     let sp = &params.descriptor.spectrum;
     let normalised = params.descriptor.sihks.area_normalised;
+    let Ok((refined, _, noise)) = heatseek_descriptor::refine::prepare(mesh, sp) else {
+        return (f64::NAN, f64::NAN); // pass 1 reports why
+    };
+    // `noise` is numbered as `connected_components` numbers the refined mesh (the same
+    // as `labels` for an unrefined one).
+    let relabelled;
+    let (mesh, labels): (&TriMesh, &[u32]) = match &refined {
+        std::borrow::Cow::Borrowed(m) if labels.len() == m.vertex_count() => (m, labels),
+        m => {
+            relabelled = heatseek_mesh::connected_components(m).labels;
+            (m, &relabelled)
+        }
+    };
     let ncomp = labels.iter().map(|l| *l as usize + 1).max().unwrap_or(0);
     let (mut count, mut area) = (vec![0usize; ncomp], vec![0.0f64; ncomp]);
     for l in labels {
@@ -389,6 +376,11 @@ fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, 
     for f in 0..mesh.face_count() {
         let c = labels[mesh.faces[f][0] as usize] as usize;
         area[c] += mesh.face_area(f);
+    }
+    for (c, n) in noise.iter().zip(count.iter_mut()) {
+        if *c {
+            *n = 0;
+        }
     }
     let parts: Vec<(usize, f64)> = if sp.per_component {
         count.into_iter().zip(area).collect()
@@ -583,6 +575,7 @@ struct Done {
     vertices: u32,
     faces: u32,
     hit: bool,
+    note: Option<String>,
     timings: heatseek_index::BagTimings,
 }
 
@@ -597,6 +590,7 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
             vertices: e.vertices,
             faces: e.faces,
             timings: e.described.timings,
+            note: e.described.refinement.note(),
             described: Some(e.described),
             hit: true,
         });
@@ -623,6 +617,7 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
         vertices,
         faces,
         timings: entry.described.timings,
+        note: entry.described.refinement.note(),
         described: Some(entry.described),
         hit: false,
     })
@@ -884,6 +879,9 @@ fn records_from(
                 let fit = window_fit(moved, &window, range);
                 if d.rescaled_by != 0 {
                     summary.rescaled.push((s.rel.clone(), d.rescaled_by));
+                }
+                if let Some(n) = &d.note {
+                    summary.notes.push((s.rel.clone(), n.clone()));
                 }
                 if s.weyl.0.is_finite() && d.band.0.is_finite() {
                     let (lo, hi) = summary.weyl_error.unwrap_or((0.0, f64::NEG_INFINITY));

@@ -36,6 +36,60 @@ pub fn subdivide_midpoint(mesh: &TriMesh) -> TriMesh {
     TriMesh { positions, faces }
 }
 
+/// Midpoint subdivision per connected component: every face of component `c` is split
+/// 1→4 `levels[c]` times (`labels` gives each vertex's component, as
+/// [`crate::connected_components`] numbers them; a face belongs to its first corner's).
+/// Faces of components with level 0 are kept as they are. Components share no edge, so
+/// no T-junction appears. Positions are not smoothed: the surface is unchanged. Old
+/// vertices keep their ids and new ones are appended, so per-vertex data of the input is
+/// the first `vertex_count()` rows of the output's.
+pub fn subdivide_components(mesh: &TriMesh, labels: &[u32], levels: &[u8]) -> TriMesh {
+    let level_of = |f: &[u32; 3]| -> u8 {
+        labels
+            .get(f[0] as usize)
+            .and_then(|&c| levels.get(c as usize))
+            .copied()
+            .unwrap_or(0)
+    };
+    let mut positions = mesh.positions.clone();
+    // (face, remaining levels)
+    let mut faces: Vec<([u32; 3], u8)> = mesh.faces.iter().map(|f| (*f, level_of(f))).collect();
+    let max = faces.iter().map(|f| f.1).max().unwrap_or(0);
+    for _ in 0..max {
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut midpoint = |a: u32, b: u32, positions: &mut Vec<[f64; 3]>| -> u32 {
+            let key = (a.min(b), a.max(b));
+            *mid.entry(key).or_insert_with(|| {
+                let (p, q) = (positions[a as usize], positions[b as usize]);
+                positions.push([
+                    0.5 * (p[0] + q[0]),
+                    0.5 * (p[1] + q[1]),
+                    0.5 * (p[2] + q[2]),
+                ]);
+                (positions.len() - 1) as u32
+            })
+        };
+        let mut next = Vec::with_capacity(faces.len() * 2);
+        for &([a, b, c], l) in &faces {
+            if l == 0 {
+                next.push(([a, b, c], 0));
+                continue;
+            }
+            let ab = midpoint(a, b, &mut positions);
+            let bc = midpoint(b, c, &mut positions);
+            let ca = midpoint(c, a, &mut positions);
+            for f in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+                next.push((f, l - 1));
+            }
+        }
+        faces = next;
+    }
+    TriMesh {
+        positions,
+        faces: faces.into_iter().map(|f| f.0).collect(),
+    }
+}
+
 /// The unit icosphere: an icosahedron subdivided `level` times (midpoint), every vertex
 /// projected onto the unit sphere. Vertex count `10·4^level + 2` (level 4: 2562).
 /// Counter-clockwise seen from outside.
@@ -106,5 +160,23 @@ mod tests {
         let sub = subdivide_midpoint(&s);
         assert_eq!(sub.vertex_count(), 2562 + 3 * 5120 / 2);
         assert!((sub.total_area() - area).abs() < 1e-9);
+    }
+
+    #[test]
+    fn per_component_levels() {
+        let mut m = icosphere(0); // component 0
+        let mut two = icosphere(0);
+        crate::transform::translate(&mut two, [5.0, 0.0, 0.0]);
+        m.append(&two); // component 1
+        let labels = crate::connected_components(&m).labels;
+        let r = subdivide_components(&m, &labels, &[2, 0]);
+        assert_eq!(r.positions[..24], m.positions[..]);
+        assert_eq!(r.face_count(), 20 * 16 + 20);
+        assert_eq!(r.vertex_count(), 162 + 12);
+        assert!((r.total_area() - m.total_area()).abs() < 1e-12);
+        let once = subdivide_components(&m, &labels, &[1, 1]);
+        let whole = subdivide_midpoint(&m);
+        assert_eq!(once.face_count(), whole.face_count());
+        assert_eq!(once.vertex_count(), whole.vertex_count());
     }
 }

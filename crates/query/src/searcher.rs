@@ -493,6 +493,9 @@ impl Searcher {
         let w = &self.index.params.descriptor.sihks.window;
         let mut warnings = Vec::new();
         let mut notes = Vec::new();
+        if let Some(n) = mb.refinement.note() {
+            notes.push(n);
+        }
         if mb.rescaled_by != 0 {
             notes.push(rescale_note(mb.band, mb.rescaled_by));
         }

@@ -79,3 +79,75 @@ fn horse_matches_reference() {
 fn lion_matches_reference() {
     check("lion");
 }
+
+/// The robust Laplacian (Sharp & Crane 2020) against `robust_laplacian` 1.1.0's
+/// eigenvalues (refpy backend `robust`, mollify 1e-5): relative 1e-6, and every
+/// off-diagonal weight ≥ 0 where the cotangent Laplacian has thousands of negative ones.
+fn check_robust(class: &str) {
+    let mesh = read_raw(&heatseek_suite::fixtures().pose(class, "reference"));
+    let refj = reference(class);
+    let want: Vec<f64> = refj["backends"]["robust"]["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(want.len(), 100);
+    let (lap, st) = heatseek_spectral::robust_laplacian_with_stats(
+        &mesh,
+        heatseek_spectral::robust::DEFAULT_MOLLIFY,
+    );
+    let positive = |l: &heatseek_spectral::Laplacian| {
+        l.stiffness
+            .iter()
+            .filter(|(v, (r, c))| r != c && **v > 0.0)
+            .count()
+    };
+    let cot = laplacian(&mesh, MassKind::Barycentric);
+    assert!(
+        positive(&cot) > 1000,
+        "{class}: the cotan Laplacian has negative weights"
+    );
+    assert_eq!(positive(&lap), 0, "{class}: robust weights must all be ≥ 0");
+    let area: f64 = lap.mass.iter().sum();
+    assert!((area - mesh.total_area()).abs() < 1e-9 * area);
+    let (ep, _) = eigs_with_stats(&lap, 100, &EigOptions::default()).unwrap();
+    let (cot_ep, _) = eigs_with_stats(&cot, 100, &EigOptions::default()).unwrap();
+    let floor = 1e-6 * want[99];
+    let (mut worst, mut cot_worst) = (0.0f64, 0.0f64);
+    for i in 0..100 {
+        if want[i] < floor {
+            assert!(ep.values[i] < floor, "{class}: λ_{i} = {}", ep.values[i]);
+            continue;
+        }
+        let rel = (ep.values[i] - want[i]).abs() / want[i];
+        worst = worst.max(rel);
+        cot_worst = cot_worst.max((cot_ep.values[i] - want[i]).abs() / want[i]);
+        assert!(
+            rel <= 1e-6,
+            "{class}/robust: λ_{i} = {} vs reference {} (rel {rel:e})",
+            ep.values[i],
+            want[i]
+        );
+    }
+    eprintln!(
+        "{class}/robust: {} flips, max rel diff to the reference {worst:.2e} (cotan vs the robust \
+         reference: {cot_worst:.2e})",
+        st.flips
+    );
+}
+
+#[test]
+fn robust_cat_matches_reference() {
+    check_robust("cat");
+}
+
+#[test]
+fn robust_horse_matches_reference() {
+    check_robust("horse");
+}
+
+#[test]
+fn robust_lion_matches_reference() {
+    check_robust("lion");
+}

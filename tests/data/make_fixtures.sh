@@ -33,6 +33,7 @@ kept = {
     "checks": full["checks"],
     "backends": {
         "igl": {"eigenvalues": full["backends"]["igl"]["eigenvalues"]},
+        "robust": {"eigenvalues": full["backends"]["robust"]["eigenvalues"]},
         "igl-bary": {
             "eigenvalues": bary["eigenvalues"],
             "vertices": {

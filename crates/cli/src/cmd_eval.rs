@@ -82,7 +82,8 @@ pub struct VariantsArgs {
 pub struct EvalArgs {
     /// A labelled collection folder (class = first sub-folder, or the file name without
     /// its number), or an index file written by `heatseek index` (its parameters and
-    /// labels are used; meshes are read from --root).
+    /// labels are used; meshes are read from --root). Folders are walked as `index` walks
+    /// them: sorted, hidden files and folders skipped, symlinked folders not followed.
     pub collection: std::path::PathBuf,
     /// Folder for report.md, report.json and the plots (created).
     #[arg(long)]
@@ -125,6 +126,10 @@ pub struct EvalArgs {
     /// Vocabulary size (default 48).
     #[arg(long)]
     pub vocab_size: Option<usize>,
+    /// Laplacian of the SI-HKS index and the HKS baseline: cotan (default) or robust
+    /// (Sharp & Crane 2020). Part of the spectra cache key, so both can share a cache.
+    #[arg(long, value_enum)]
+    pub laplacian: Option<crate::cmd_spectrum::Lap>,
     /// Worker threads (default: all cores).
     #[arg(long, short = 'j', default_value_t = 0)]
     pub jobs: usize,
@@ -417,6 +422,9 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(v) = a.vocab_size {
         opts.params.vocab_size = v;
+    }
+    if let Some(l) = a.laplacian {
+        opts.params.descriptor.spectrum.laplacian = l.into();
     }
     if let Some(n) = a.per_class {
         let mut seen = std::collections::BTreeMap::<String, usize>::new();

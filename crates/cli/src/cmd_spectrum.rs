@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use heatseek_spectral::{eigs_with_stats, laplacian, quality, EigOptions, MassKind};
+use heatseek_spectral::{eigs_with_stats, quality, EigOptions, LaplacianKind, MassKind};
 
 /// Flags of `heatseek spectrum`.
 #[derive(clap::Args)]
@@ -20,6 +20,11 @@ pub struct Args {
     /// Lumped mass: barycentric (libigl igl-bary) or voronoi (Meyer mixed, libigl default).
     #[arg(long, value_enum, default_value_t = Mass::Barycentric)]
     pub mass: Mass,
+    /// Laplacian: cotan (the mesh's cotangent weights) or robust (Sharp & Crane 2020:
+    /// tufted cover and intrinsic Delaunay, for non-manifold meshes, soups and slivers;
+    /// its own barycentric mass, --mass does not apply).
+    #[arg(long, value_enum, default_value_t = Lap::Cotan)]
+    pub laplacian: Lap,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -38,6 +43,24 @@ pub enum Mass {
     Voronoi,
 }
 
+/// `--laplacian` values (shared with `describe`, `index` and `eval`).
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Lap {
+    /// Cotangent weights of the mesh as given.
+    Cotan,
+    /// Sharp & Crane's robust Laplacian (intrinsic Delaunay on the tufted cover).
+    Robust,
+}
+
+impl From<Lap> for LaplacianKind {
+    fn from(l: Lap) -> LaplacianKind {
+        match l {
+            Lap::Cotan => LaplacianKind::Cotan,
+            Lap::Robust => LaplacianKind::Robust,
+        }
+    }
+}
+
 impl From<Mass> for MassKind {
     fn from(m: Mass) -> MassKind {
         match m {
@@ -54,7 +77,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let t_load = t0.elapsed().as_secs_f64();
     let kind = MassKind::from(args.mass);
     let t1 = Instant::now();
-    let lap = laplacian(&mesh, kind);
+    let lk = LaplacianKind::from(args.laplacian);
+    let lap = lk.build(&mesh, kind);
     let t_lap = t1.elapsed().as_secs_f64();
     let (ep, stats) = eigs_with_stats(&lap, args.k, &EigOptions::default())
         .with_context(|| format!("{}: eigensolve failed", args.file.display()))?;
@@ -79,7 +103,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "vertices": mesh.vertex_count(),
             "faces": mesh.face_count(),
             "repairs_removed_vertices": report.input_vertices.saturating_sub(mesh.vertex_count()),
-            "mass": match kind { MassKind::Barycentric => "barycentric", MassKind::Voronoi => "voronoi" },
+            "mass": match (lk, kind) {
+                (LaplacianKind::Robust, _) => "intrinsic barycentric",
+                (_, MassKind::Barycentric) => "barycentric",
+                (_, MassKind::Voronoi) => "voronoi",
+            },
+            "laplacian": lk.name(),
             "k": ep.values.len(),
             "eigenvalues": ep.values,
             "timings_s": {
@@ -95,11 +124,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         println!(
-            "{}: {} vertices, {} faces, {} component(s)",
+            "{}: {} vertices, {} faces, {} component(s), {} Laplacian",
             args.file.display(),
             mesh.vertex_count(),
             mesh.face_count(),
-            stats.components
+            stats.components,
+            lk.name()
         );
         println!(
             "timings: load {:.3}s  laplacian {:.3}s  factorization {:.3}s  lanczos {:.3}s  total {:.3}s",

@@ -167,7 +167,7 @@ fn voronoi_quads(l: [f64; 3], l2: [f64; 3], dbla: f64) -> [f64; 3] {
 }
 
 /// CSC from (row, col, value) triplets, duplicates summed in input order, rows sorted.
-fn assemble_csc(n: usize, mut trip: Vec<(u32, u32, f64)>) -> sprs::CsMat<f64> {
+pub(crate) fn assemble_csc(n: usize, mut trip: Vec<(u32, u32, f64)>) -> sprs::CsMat<f64> {
     // Stable sort keeps the summation order of duplicates = face order: deterministic.
     trip.sort_by_key(|&(r, c, _)| (c, r));
     let mut indptr = vec![0usize; n + 1];

@@ -1,6 +1,8 @@
 //! heatseek-spectral: here is a mesh, give me its vibration modes.
 //!
 //! [`laplacian`] builds the cotangent stiffness W and a lumped mass A (libigl conventions);
+//! [`robust_laplacian`] Sharp & Crane's robust Laplacian (tufted cover, intrinsic Delaunay)
+//! for non-manifold meshes, soups and slivers ([`LaplacianKind`] chooses);
 //! [`eigs`] returns the k smallest eigenpairs of `W φ = λ A φ`, ascending, A-orthonormal,
 //! with every connected component's zero mode exactly separated; [`quality`] measures the
 //! result (residual and A-orthogonality).
@@ -21,10 +23,46 @@ mod eigs;
 mod factor;
 mod lanczos;
 pub mod laplacian;
+pub mod robust;
 pub mod simd;
 
 pub use eigs::{eigs, eigs_with_stats, quality, EigOptions, EigStats, Eigenpairs, Quality};
 pub use laplacian::{laplacian, Laplacian, MassKind};
+pub use robust::{robust_laplacian, robust_laplacian_with_stats, RobustStats};
+
+/// Which discrete Laplace–Beltrami operator to build.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum LaplacianKind {
+    /// The cotangent Laplacian of the mesh as given ([`laplacian`], libigl's), with the
+    /// chosen lumped mass. Weights go negative across obtuse pairs of triangles.
+    #[default]
+    Cotan,
+    /// Sharp & Crane's robust Laplacian ([`robust_laplacian`]: tufted cover, intrinsic
+    /// Delaunay, cotangent weights all ≥ 0, barycentric mass of the intrinsic triangles);
+    /// the mass choice does not apply.
+    Robust,
+}
+
+impl LaplacianKind {
+    /// The operator of `mesh` of this kind (`mass` applies to [`LaplacianKind::Cotan`]).
+    pub fn build(self, mesh: &heatseek_mesh::TriMesh, mass: MassKind) -> Laplacian {
+        match self {
+            LaplacianKind::Cotan => laplacian(mesh, mass),
+            LaplacianKind::Robust => robust_laplacian(mesh, robust::DEFAULT_MOLLIFY),
+        }
+    }
+
+    /// "cotan" or "robust".
+    pub fn name(self) -> &'static str {
+        match self {
+            LaplacianKind::Cotan => "cotan",
+            LaplacianKind::Robust => "robust",
+        }
+    }
+}
 
 /// What can go wrong computing a spectrum.
 #[derive(Debug, thiserror::Error)]

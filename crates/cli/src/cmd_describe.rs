@@ -80,6 +80,8 @@ pub struct Args {
 
 struct Shape {
     path: PathBuf,
+    /// Vertices of the file (before any refinement of coarse parts).
+    own_vertices: usize,
     mesh: TriMesh,
     spec: ShapeSpectrum,
     spectrum_s: f64,
@@ -87,6 +89,7 @@ struct Shape {
 
 fn load_shape(path: &Path, sp: &SpectrumParams) -> anyhow::Result<Shape> {
     let (mesh, _report) = heatseek_mesh::load(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let own_vertices = mesh.vertex_count();
     let t0 = Instant::now();
     // The mesh the descriptors live on: coarse components subdivided (the file's own
     // vertices first), so the pictures show every described vertex.
@@ -99,6 +102,7 @@ fn load_shape(path: &Path, sp: &SpectrumParams) -> anyhow::Result<Shape> {
     let spec = spectrum(&mesh, sp).with_context(|| format!("spectrum of {}", path.display()))?;
     Ok(Shape {
         path: path.to_path_buf(),
+        own_vertices,
         mesh,
         spec,
         spectrum_s: t0.elapsed().as_secs_f64(),
@@ -132,13 +136,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         .map(|p| load_shape(p, &sp))
         .transpose()?;
     if let Some(o) = &other {
-        if o.mesh.vertex_count() != main.mesh.vertex_count() {
+        if o.own_vertices != main.own_vertices || o.mesh.vertex_count() != main.mesh.vertex_count()
+        {
             bail!(
                 "--compare needs the same vertex count: {} has {}, {} has {}",
                 main.path.display(),
-                main.mesh.vertex_count(),
+                main.own_vertices,
                 o.path.display(),
-                o.mesh.vertex_count()
+                o.own_vertices
             );
         }
     }

@@ -172,6 +172,7 @@ fn write_table(out: &mut impl Write, r: &MeshReport) -> std::io::Result<()> {
             p.unreferenced_vertices_removed,
         ),
         ("vertices welded", p.welded_vertices),
+        ("near vertices welded (1e-7 diag)", p.near_vertices_welded),
         ("polygons triangulated", p.polygons_triangulated),
     ];
     let done: Vec<_> = repairs.iter().filter(|r| r.1 > 0).collect();

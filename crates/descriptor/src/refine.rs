@@ -113,7 +113,7 @@ pub fn prepare<'a>(
         let n = mesh.vertex_count().max(1) as f64;
         verts.iter().map(|&v| v as f64 / n).collect()
     };
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return Err(DescriptorError::NoSurface(format!(
             "the mesh has no surface area ({} faces, all of zero area)",
             mesh.face_count()

@@ -222,17 +222,28 @@ fn broken_files_are_skipped_and_listed() {
             .unwrap();
     }
     let (idx, s) = ingest_dir(dir.path(), &opts(2, None)).unwrap();
-    assert_eq!(
-        idx.shapes.len(),
-        8,
-        "exactly the good shapes: {:?}",
-        idx.shapes.iter().map(|s| &s.path).collect::<Vec<_>>()
-    );
-    assert!(idx.shapes.iter().all(|r| !r.path.starts_with("broken/")));
+    // A file the loader repairs (a tetrahedron with a duplicate face, a quad, a welded
+    // STL) is a coarse but good mesh: refined and indexed. What the loader refuses is
+    // skipped. Either way, once.
     let listed: Vec<&str> = s.skipped.iter().map(|k| k.path.as_str()).collect();
+    let indexed: Vec<&str> = idx.shapes.iter().map(|r| r.path.as_str()).collect();
+    let mut repaired = 0;
     for b in &bad {
-        assert!(listed.contains(&b.as_str()), "{b} not listed as skipped");
+        let loads = heatseek_mesh::load(&dir.path().join(b)).is_ok();
+        repaired += loads as usize;
+        let (i, k) = (
+            indexed.iter().filter(|p| **p == b).count(),
+            listed.iter().filter(|p| **p == b).count(),
+        );
+        assert_eq!((i, k), (loads as usize, !loads as usize), "{b}");
     }
+    assert!(
+        repaired > 0 && repaired < bad.len(),
+        "{repaired} of {}",
+        bad.len()
+    );
+    assert_eq!(idx.shapes.len(), 8 + repaired);
+    assert!(listed.contains(&"broken/dangling.obj"));
     for k in &s.skipped {
         assert!(!k.reason.is_empty(), "{}: empty reason", k.path);
     }

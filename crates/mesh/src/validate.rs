@@ -37,7 +37,17 @@ pub struct Repairs {
     pub welded_vertices: usize,
     /// Polygons with more than three corners, fan-triangulated by the reader.
     pub polygons_triangulated: usize,
+    /// Vertices merged into an earlier one closer than [`WELD_REL`] × the bounding-box
+    /// diagonal (a triangle soup, or a mesh whose parts were exported separately): the
+    /// faces now share the earlier vertex, and the merged ones are not counted again in
+    /// `unreferenced_vertices_removed`.
+    pub near_vertices_welded: usize,
 }
+
+/// Vertices closer than this times the bounding-box diagonal are merged ([`clean`]): far
+/// below any real feature (the shared poses' shortest edges are ~1e-4 of theirs) and far
+/// above the rounding of a float32 export (6e-8 of a coordinate).
+pub const WELD_REL: f64 = 1e-7;
 
 impl Repairs {
     /// Degenerate faces dropped, all causes (repeated index, zero area, too few corners).
@@ -50,6 +60,7 @@ impl Repairs {
         self.degenerate_faces_dropped()
             + self.duplicate_faces_dropped
             + self.unreferenced_vertices_removed
+            + self.near_vertices_welded
             > 0
     }
 }
@@ -173,7 +184,26 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
         ..Default::default()
     };
     let input_faces = mesh.faces.len();
-    let TriMesh { positions, faces } = mesh;
+    let TriMesh {
+        positions,
+        mut faces,
+    } = mesh;
+    // Weld near-coincident vertices (first in file order kept), before the degenerate
+    // faces are counted: a face whose corners merged has a repeated index.
+    let rep = weld_near(&positions, &faces);
+    let mut merged = vec![false; nv];
+    for (i, &r) in rep.iter().enumerate() {
+        if r as usize != i {
+            merged[i] = true;
+        }
+    }
+    if merged.iter().any(|&m| m) {
+        for f in &mut faces {
+            for i in f.iter_mut() {
+                *i = rep[*i as usize];
+            }
+        }
+    }
 
     // Drop degenerate faces, then duplicates (first one kept).
     let mut seen = BitsMap::default();
@@ -226,8 +256,14 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
             old_to_new.push(None);
         }
     }
-    repairs.unreferenced_vertices_removed = nv - new_positions.len();
-    if repairs.unreferenced_vertices_removed > 0 {
+    repairs.near_vertices_welded = merged.iter().filter(|&&m| m).count();
+    repairs.unreferenced_vertices_removed = nv - new_positions.len() - repairs.near_vertices_welded;
+    for (i, &m) in merged.iter().enumerate() {
+        if m {
+            old_to_new[i] = old_to_new[rep[i] as usize];
+        }
+    }
+    if new_positions.len() < nv {
         for f in &mut kept {
             for i in f.iter_mut() {
                 *i = old_to_new[*i as usize].unwrap_or(0);
@@ -248,6 +284,62 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
         warnings,
     };
     Ok((mesh, report))
+}
+
+/// For every vertex, the first vertex (in file order) within [`WELD_REL`] × the bounding-box
+/// diagonal of it, among those used by a face (itself when there is none). Grid hashing
+/// with cells of the tolerance, so each vertex looks at 27 cells.
+fn weld_near(positions: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<u32> {
+    let n = positions.len();
+    let mut rep: Vec<u32> = (0..n as u32).collect();
+    let mut used = vec![false; n];
+    for f in faces {
+        for &i in f {
+            used[i as usize] = true;
+        }
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for (p, _) in positions.iter().zip(&used).filter(|(_, &u)| u) {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let diag = crate::norm(crate::sub(hi, lo));
+    let tol = WELD_REL * diag;
+    if !(tol > 0.0 && tol.is_finite()) {
+        return rep;
+    }
+    let cell =
+        |p: [f64; 3]| -> [i64; 3] { [0, 1, 2].map(|k| ((p[k] - lo[k]) / tol).floor() as i64) };
+    let mut grid: std::collections::HashMap<[i64; 3], Vec<u32>> = std::collections::HashMap::new();
+    for i in 0..n {
+        if !used[i] {
+            continue;
+        }
+        let p = positions[i];
+        let c = cell(p);
+        let mut found: Option<u32> = None;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
+                        for &j in list {
+                            let d = crate::norm(crate::sub(positions[j as usize], p));
+                            if d <= tol && found.is_none_or(|f| j < f) {
+                                found = Some(j);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        match found {
+            Some(j) => rep[i] = j,
+            None => grid.entry(c).or_default().push(i as u32),
+        }
+    }
+    rep
 }
 
 /// Measures a mesh whose indices are in range. Returns the facts and the per-vertex
@@ -532,5 +624,32 @@ mod tests {
         assert_eq!(r.facts.nonmanifold_vertices, 1);
         assert_eq!(r.facts.boundary_edges, 6);
         assert_eq!(r.facts.boundary_loops, 1);
+    }
+}
+
+#[cfg(test)]
+mod weld_tests {
+    use crate::{load_bytes, Format};
+
+    #[test]
+    fn a_soup_with_near_duplicates_is_welded_and_counted() {
+        // Two triangles of a square, each with its own corners; the shared corners differ
+        // by 1e-9 (far below 1e-7 of the diagonal), so they weld; a third triangle folds
+        // onto a welded edge and loses a corner: dropped as a repeated index.
+        let obj =
+            b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 0 1e-9\nv 1 1 1e-9\nv 0 1 0\nv 1.0000000001 0 0\n\
+f 1 2 3\nf 4 5 6\nf 2 7 3\n";
+        let (m, r) = load_bytes(obj, Format::Obj).unwrap();
+        assert_eq!(r.repairs.near_vertices_welded, 3, "{:?}", r.repairs);
+        assert_eq!(r.repairs.repeated_index_faces_dropped, 1);
+        assert_eq!(r.repairs.unreferenced_vertices_removed, 0);
+        assert_eq!((m.vertex_count(), m.face_count()), (4, 2));
+        assert_eq!(r.facts.boundary_loops, 1);
+        assert_eq!(r.old_to_new[3], r.old_to_new[0]);
+        // Vertices 1e-3 apart stay apart.
+        let far = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0.001 0 0\nv 1 1 0\nf 1 2 3\nf 4 5 3\n";
+        let (m, r) = load_bytes(far, Format::Obj).unwrap();
+        assert_eq!(r.repairs.near_vertices_welded, 0);
+        assert_eq!(m.vertex_count(), 5);
     }
 }

@@ -202,7 +202,7 @@ impl Cover {
     }
 
     fn mollify(&mut self, factor: f64, stats: &mut RobustStats) {
-        if !(factor > 0.0) || self.len.is_empty() {
+        if factor.is_nan() || factor <= 0.0 || self.len.is_empty() {
             return;
         }
         let mean = self.len.iter().sum::<f64>() / self.len.len() as f64;
@@ -258,7 +258,7 @@ impl Cover {
             let ha1 = self.edge_he[e as usize] as usize;
             let hb1 = self.twin[ha1] as usize;
             let w = self.half_cot(ha1) + self.half_cot(hb1);
-            if !(w < -FLIP_EPS) {
+            if w.is_nan() || w >= -FLIP_EPS {
                 continue;
             }
             let (ha2, hb2) = (self.next[ha1] as usize, self.next[hb1] as usize);

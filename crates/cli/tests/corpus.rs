@@ -157,6 +157,7 @@ fn index_and_query_answer_every_corpus_file_once() {
         "{indexed:?} {skipped:?}"
     );
     eprintln!("{table}");
+    let summary = &summary["summary"];
     assert_eq!(
         summary["indexed"],
         EXPECTED.iter().filter(|e| e.1.is_none()).count()

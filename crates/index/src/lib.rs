@@ -38,6 +38,7 @@ pub mod vocab;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use heatseek_descriptor::refine::Refinement;
 use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, TauWindow};
 use heatseek_mesh::TriMesh;
 use serde::{Deserialize, Serialize};
@@ -46,8 +47,10 @@ pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 2 (version 2 added
-/// per-component part bags and `IndexParams::part_matching`; version 1 files are refused
+/// The index file's container kind: magic `HSXINDEX`, format version 3 (version 2 added
+/// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
+/// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
+/// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); older files are refused
 /// with a message that says how to rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
@@ -251,6 +254,9 @@ pub struct Described {
     pub components: u32,
     /// The local signature, when the parameters ask for it.
     pub local: Option<LocalDescribed>,
+    /// What was refined or left out as noise before the spectrum
+    /// (`heatseek_descriptor::refine`); its `note()` is the per-file line.
+    pub refinement: Refinement,
     /// Spectrum and SI-HKS time.
     pub timings: BagTimings,
 }
@@ -283,6 +289,8 @@ pub struct MeshBag {
     pub fits_window: bool,
     /// Connected components.
     pub components: u32,
+    /// What was refined or left out as noise before the spectrum.
+    pub refinement: Refinement,
     /// Where the time went.
     pub timings: BagTimings,
 }
@@ -394,6 +402,7 @@ pub fn describe_spectrum(s: &ShapeSpectrum, params: &Params) -> Described {
         rescaled_by: k,
         components: s.components.len() as u32,
         local,
+        refinement: s.refinement.clone(),
         timings: BagTimings {
             spectrum_s: 0.0,
             sihks_s: t.elapsed().as_secs_f64(),
@@ -506,6 +515,7 @@ impl Index {
             rescaled_by: d.rescaled_by,
             fits_window,
             components: d.components,
+            refinement: d.refinement.clone(),
             timings,
         })
     }

@@ -13,8 +13,9 @@ use heatseek_index::{format, Described, IndexParams};
 use serde::{Deserialize, Serialize};
 
 /// The descriptor cache's container kind. Version 2: entries record the power-of-two
-/// rescale (`Described::rescaled_by`); version 3: and the local signature
-/// (`Described::local`). Older entries are recomputed.
+/// rescale (`Described::rescaled_by`); version 3: and the refinement
+/// (`Described::refinement`) and the local signature (`Described::local`). Older entries
+/// are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
     version: 3,
@@ -89,6 +90,7 @@ mod tests {
                 rescaled_by: 0,
                 components: tag,
                 local: None,
+                refinement: Default::default(),
                 timings: BagTimings::default(),
             },
             vertices: tag,

@@ -1,11 +1,7 @@
-//! Fuzz the OBJ reader and the full load (validation + repair): any bytes must give
-//! Ok or Err, never a panic.
+//! Fuzzes the OBJ reader (the input is the file). The logic and the assertions are in
+//! `fuzz/src/checks.rs` (shared with the stable regression test `tests/fuzz_regressions.rs`).
 #![no_main]
 
-use heatseek_mesh::{io, load_bytes, Format};
 use libfuzzer_sys::fuzz_target;
 
-fuzz_target!(|data: &[u8]| {
-    let _ = io::read_bytes(data, Format::Obj);
-    let _ = load_bytes(data, Format::Obj);
-});
+fuzz_target!(|data: &[u8]| heatseek_fuzz::checks::read_obj(data));

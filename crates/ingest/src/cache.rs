@@ -42,9 +42,13 @@ pub(crate) fn cache_path(dir: &Path, hash: &[u8; 32], params: &IndexParams) -> P
 
 fn load(path: &Path) -> Result<CacheEntry, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    format::decode::<CacheEntry>(&CACHE_FORMAT, &bytes)
+    decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn decode(bytes: &[u8]) -> Result<CacheEntry, String> {
+    format::decode::<CacheEntry>(&CACHE_FORMAT, bytes)
         .map(|(e, _)| e)
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|e| e.to_string())
 }
 
 /// The entry at `path`; `None` when absent or damaged (either way: recompute).
@@ -63,6 +67,12 @@ pub(crate) fn write_cache(path: &Path, e: &CacheEntry) {
 /// also usable by a tool that audits a shared cache folder).
 pub fn check(path: &Path) -> Result<(), String> {
     load(path).map(|_| ())
+}
+
+/// The descriptors stored in an entry's bytes, checked as [`check`] checks a file (what
+/// the `descriptor_cache` fuzz target feeds; ingest turns them into bags).
+pub fn described_from_bytes(bytes: &[u8]) -> Result<Described, String> {
+    decode(bytes).map(|e| e.described)
 }
 
 #[cfg(test)]

@@ -439,6 +439,11 @@ fn read_binary<const BE: bool>(
                 PropKind::List { count, .. } => count.size(),
             })
             .sum();
+        if e.props.is_empty() {
+            // No bytes per element: nothing to read, whatever the count (a loop over a
+            // count of 2^64 - 1 would never end).
+            continue;
+        }
         let room = (body.len() - pos.min(body.len())) / min_size.max(1);
         if e.count > room && min_size > 0 {
             return Err(truncated(room));

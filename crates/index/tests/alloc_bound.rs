@@ -1,0 +1,180 @@
+//! Memory: an index file of N bytes never makes `Index::from_bytes` allocate much more than
+//! a small multiple of N, even when its body (with a correct checksum, as a forged or
+//! buggy writer would make it) carries length prefixes of 2^31 or 2^62 anywhere. A counting
+//! global allocator measures the peak of live heap bytes during each read.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+
+use heatseek_index::{Index, IndexParams, PartBag, ShapeRecord, Skipped, Vocabulary};
+
+/// Peak live bytes allowed per input byte, plus a constant.
+const FACTOR: usize = 16;
+const SLACK: usize = 256 << 10;
+
+struct Counting;
+
+thread_local! {
+    static TRACK: Cell<bool> = const { Cell::new(false) };
+    static LIVE: Cell<isize> = const { Cell::new(0) };
+    static PEAK: Cell<isize> = const { Cell::new(0) };
+}
+
+fn note(delta: isize) {
+    let _ = TRACK.try_with(|t| {
+        if t.get() {
+            let live = LIVE.with(|l| {
+                l.set((l.get() + delta).max(0));
+                l.get()
+            });
+            PEAK.with(|p| p.set(p.get().max(live)));
+        }
+    });
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; the counters are
+// thread-local cells that never allocate.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let p = System.alloc(l);
+        if !p.is_null() {
+            note(l.size() as isize);
+        }
+        p
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        let p = System.alloc_zeroed(l);
+        if !p.is_null() {
+            note(l.size() as isize);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        System.dealloc(p, l);
+        note(-(l.size() as isize));
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        let q = System.realloc(p, l, new);
+        if !q.is_null() {
+            note(new as isize);
+            note(-(l.size() as isize));
+        }
+        q
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+fn peak_of(f: impl FnOnce()) -> usize {
+    LIVE.with(|l| l.set(0));
+    PEAK.with(|p| p.set(0));
+    TRACK.with(|t| t.set(true));
+    f();
+    TRACK.with(|t| t.set(false));
+    PEAK.with(|p| p.get()).max(0) as usize
+}
+
+fn small_index() -> Index {
+    let dim = 6;
+    let v = 4;
+    let samples: Vec<f32> = (0..40 * dim).map(|i| ((i * 7) % 11) as f32).collect();
+    let vocabulary = Vocabulary::train(&samples, dim, &[1.0; 40], v, 1).unwrap();
+    let bag = |k: usize| {
+        let mut b = vec![0.0f32; v];
+        b[k % v] = 1.0;
+        b
+    };
+    let shapes = (0..3)
+        .map(|i| ShapeRecord {
+            id: i,
+            path: format!("class{i}/shape{i}.ply"),
+            class: format!("class{i}"),
+            vertices: 100,
+            faces: 196,
+            components: 2,
+            bag: bag(i as usize),
+            parts: vec![PartBag {
+                area_fraction: 0.5,
+                bag: bag(i as usize + 1),
+            }],
+            band: (-3.0, 4.0),
+            fits_window: true,
+            content_hash: "ab".repeat(32),
+        })
+        .collect();
+    Index {
+        params: IndexParams {
+            vocab_size: v,
+            ..IndexParams::default()
+        },
+        vocabulary,
+        shapes,
+        skipped: vec![Skipped {
+            path: "bad.obj".into(),
+            reason: "no faces".into(),
+        }],
+        idf: vec![1.0; v],
+    }
+}
+
+/// The container around `body` with a correct length and checksum.
+fn wrap(file: &[u8], body: &[u8]) -> Vec<u8> {
+    let version = u32::from_le_bytes(file[8..12].try_into().unwrap());
+    let mut h = crc32fast::Hasher::new();
+    h.update(&version.to_le_bytes());
+    h.update(&(body.len() as u64).to_le_bytes());
+    h.update(body);
+    let mut out = file[..12].to_vec();
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(&h.finalize().to_le_bytes());
+    out.extend_from_slice(body);
+    out
+}
+
+#[test]
+fn hostile_length_prefixes_do_not_allocate_them() {
+    let index = small_index();
+    let file = index.to_bytes().unwrap();
+    let body = &file[24..];
+    // The valid file opens (so the mutations below start from a real body).
+    assert_eq!(Index::from_bytes(&file, Path::new("x.hsx")).unwrap(), index);
+    // bincode varints: 0xFC + u32 (2^31), 0xFD + u64 (2^62).
+    let claims: [&[u8]; 2] = [&[0xFC, 0, 0, 0, 0x80], &[0xFD, 0, 0, 0, 0, 0, 0, 0, 0x40]];
+    let mut tried = 0;
+    let mut failures = Vec::new();
+    let mut worst = 0usize;
+    for claim in claims {
+        for at in 0..body.len() {
+            for insert in [false, true] {
+                let mut b = body.to_vec();
+                if insert {
+                    b.splice(at..at, claim.iter().copied());
+                } else {
+                    let end = (at + claim.len()).min(b.len());
+                    b.splice(at..end, claim.iter().copied());
+                }
+                let data = wrap(&file, &b);
+                let peak = peak_of(|| {
+                    let _ = Index::from_bytes(&data, Path::new("x.hsx"));
+                });
+                tried += 1;
+                worst = worst.max(peak);
+                if peak > FACTOR * data.len() + SLACK {
+                    failures.push(format!(
+                        "claim {claim:x?} {} at {at}: peak {peak} bytes for {} bytes",
+                        if insert { "inserted" } else { "written" },
+                        data.len()
+                    ));
+                }
+            }
+        }
+    }
+    assert!(tried > 1000, "{tried}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    eprintln!(
+        "{tried} hostile bodies of ~{} bytes: largest peak {worst} bytes",
+        body.len()
+    );
+}

@@ -1,0 +1,7 @@
+//! Fuzzes the binary PLY reader (first byte: endianness; the rest follows the `format` line). The logic and the assertions are in
+//! `fuzz/src/checks.rs` (shared with the stable regression test `tests/fuzz_regressions.rs`).
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| heatseek_fuzz::checks::read_ply_binary(data));

@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# Runs every fuzz target (or the ones named) for TIME seconds each, one after the other, with
+# AddressSanitizer, debug assertions and overflow checks, at low priority (nice 15; the
+# machines are shared), and prints executions and coverage per target.
+#
+#   fuzz/run.sh TIME [TARGET...]
+#
+# Needs `cargo +nightly` and cargo-fuzz (`cargo +nightly install cargo-fuzz --locked`).
+# Corpus: fuzz/corpus/TARGET (kept between runs, git-ignored), started from the committed
+# fuzz/seeds/TARGET. Logs: fuzz/logs/TARGET.log. A crash, leak, timeout (> 10 s for one
+# input) or an over-allocation (one malloc > 64 MB, or RSS > 2 GB, on inputs of at most
+# 4 kB) stops that target, leaves the input in fuzz/artifacts/TARGET/ and makes the script
+# exit 1 after the other targets ran. Minimise one with
+#   cargo +nightly fuzz tmin -O -a TARGET fuzz/artifacts/TARGET/crash-...
+# and add the minimised input to fuzz/regressions/TARGET/ (run on stable by
+# tests/fuzz_regressions.rs).
+#
+# Environment: FUZZ_JOBS=N runs N workers per target (default 1), FUZZ_NICE (default 15).
+set -uo pipefail
+cd "$(dirname "$0")/.."
+
+usage() { echo "usage: fuzz/run.sh TIME_SECONDS [TARGET...]" >&2; exit 2; }
+[ $# -ge 1 ] || usage
+time_s="$1"; shift
+[[ "$time_s" =~ ^[0-9]+$ ]] || usage
+
+all=(read_obj read_off read_ply_ascii read_ply_binary read_stl_ascii read_stl_binary
+     clean index_file descriptor_cache pipeline)
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=("${all[@]}")
+
+dict_for() {
+  case "$1" in
+    read_obj) echo fuzz/dict/obj.dict ;;
+    read_off) echo fuzz/dict/off.dict ;;
+    read_ply_*) echo fuzz/dict/ply.dict ;;
+    read_stl_ascii) echo fuzz/dict/stl.dict ;;
+    *) echo "" ;;
+  esac
+}
+
+flags=(-O -a -s address)
+nice_n="${FUZZ_NICE:-15}"
+echo "== building the fuzz targets (nightly, ASan)"
+nice -n "$nice_n" cargo +nightly fuzz build "${flags[@]}" || exit 1
+
+mkdir -p fuzz/logs
+failed=()
+printf '%-18s %12s %8s %8s %10s %s\n' target executions exec/s cov ft corpus >fuzz/logs/summary.txt
+for t in "${targets[@]}"; do
+  mkdir -p "fuzz/corpus/$t" "fuzz/artifacts/$t"
+  args=(-max_total_time="$time_s" -rss_limit_mb=2048 -malloc_limit_mb=64 -timeout=10
+        -max_len="$( [ "$t" = descriptor_cache ] && echo 8192 || echo 4096 )" -print_final_stats=1 -artifact_prefix="fuzz/artifacts/$t/")
+  d="$(dict_for "$t")"
+  [ -n "$d" ] && args+=(-dict="$d")
+  if [ "${FUZZ_JOBS:-1}" -gt 1 ]; then
+    args+=(-fork="$FUZZ_JOBS")
+  fi
+  log="fuzz/logs/$t.log"
+  echo "== $t for ${time_s}s (log: $log)"
+  ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1}" \
+    nice -n "$nice_n" cargo +nightly fuzz run "${flags[@]}" "$t" "fuzz/corpus/$t" "fuzz/seeds/$t" \
+      -- "${args[@]}" >"$log" 2>&1
+  rc=$?
+  execs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$')"
+  rate="$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$')"
+  last="$(grep -E '^#[0-9]+' "$log" | tail -1)"
+  cov="$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<<"$last")"
+  ft="$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$last")"
+  corp="$(sed -n 's/.* corp: \([0-9]*\/[0-9a-zA-Z]*\).*/\1/p' <<<"$last")"
+  if [ -z "$execs" ]; then # -fork mode prints no final stats: take the last status line.
+    execs="$(sed -n 's/^#\([0-9]*\).*/\1/p' <<<"$last")"
+  fi
+  printf '%-18s %12s %8s %8s %10s %s\n' "$t" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" \
+    | tee -a fuzz/logs/summary.txt
+  if [ $rc -ne 0 ]; then
+    echo "   FAILED (exit $rc): $(grep -m1 -E 'ERROR|panicked|SUMMARY|out-of-memory|timeout' "$log")"
+    ls "fuzz/artifacts/$t" | sed 's/^/   artifact: /'
+    failed+=("$t")
+  fi
+done
+echo "== summary (fuzz/logs/summary.txt)"
+cat fuzz/logs/summary.txt
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "error: fuzz targets failed: ${failed[*]}" >&2
+  exit 1
+fi

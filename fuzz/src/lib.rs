@@ -1,0 +1,3 @@
+//! Shared logic of the fuzz targets (see `checks`).
+
+pub mod checks;

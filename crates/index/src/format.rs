@@ -14,7 +14,8 @@
 //! Opening checks, in this order, and names the first problem: too short for a header
 //! (truncated), wrong magic, newer version, body shorter than announced (truncated), extra
 //! bytes after the body, checksum mismatch, undecodable body. Nothing here panics on any
-//! input: every length is checked before it is used and the decoder has a size limit.
+//! input: every length is checked before it is used, and the decoder may claim at most 8
+//! bytes of memory per body byte (so a forged length prefix cannot allocate gigabytes).
 //!
 //! Writing is atomic: [`write_atomic`] writes a temporary file in the destination's folder,
 //! flushes and syncs it, then renames it over the destination, so a crash mid-write leaves
@@ -31,9 +32,15 @@ use serde::Serialize;
 /// Size of the fixed header in bytes.
 pub const HEADER_LEN: usize = 24;
 
-/// The decoder refuses to allocate more than this for one body (4 GiB), so a hostile
-/// length prefix cannot exhaust memory.
+/// The decoder never claims more than this for one body (4 GiB), whatever its size.
 const DECODE_LIMIT: usize = 1 << 32;
+
+/// Bytes of memory the decoder may claim per body byte. bincode claims `size_of` of each
+/// value it decodes (8 for a `u64`/`usize` varint that takes 1 byte, the length of a string
+/// before allocating it), and no type in these files has a wider integer, so a real body
+/// never claims more than 8 per byte; a forged length prefix (a string of 2^31 bytes in a
+/// 600-byte file) is refused before its allocation.
+const CLAIM_PER_BYTE: usize = 8;
 
 /// What is wrong with a container's bytes. Each case has its own message, because the user
 /// needs to know whether to re-index (corrupt, truncated) or upgrade heatseek (newer).
@@ -194,9 +201,8 @@ pub fn decode<T: DeserializeOwned>(kind: &Kind, bytes: &[u8]) -> Result<(T, u32)
     if computed != stored {
         return Err(FormatError::Checksum { stored, computed });
     }
-    let cfg = bincode::config::standard().with_limit::<DECODE_LIMIT>();
-    let (value, used) = bincode::serde::decode_from_slice::<T, _>(body, cfg)
-        .map_err(|e| FormatError::Decode(e.to_string()))?;
+    let (value, used) =
+        decode_limited::<T>(body).map_err(|e| FormatError::Decode(e.to_string()))?;
     if used != body.len() {
         return Err(FormatError::Decode(format!(
             "{} bytes left over after the body",
@@ -204,6 +210,29 @@ pub fn decode<T: DeserializeOwned>(kind: &Kind, bytes: &[u8]) -> Result<(T, u32)
         )));
     }
     Ok((value, version))
+}
+
+/// Decodes `body` with a claim limit of [`CLAIM_PER_BYTE`] × its length (rounded up to a
+/// power of four, at least 64 KiB, at most [`DECODE_LIMIT`]): bincode's limit is a
+/// compile-time constant, so one is picked from a ladder. Memory for a hostile body thus
+/// stays within a small multiple of its size.
+fn decode_limited<T: DeserializeOwned>(
+    body: &[u8],
+) -> Result<(T, usize), bincode::error::DecodeError> {
+    let need = body.len().saturating_mul(CLAIM_PER_BYTE);
+    macro_rules! ladder {
+        ($($bits:literal),*) => {
+            $(
+                if need <= 1usize << $bits {
+                    let cfg = bincode::config::standard().with_limit::<{ 1usize << $bits }>();
+                    return bincode::serde::decode_from_slice::<T, _>(body, cfg);
+                }
+            )*
+        };
+    }
+    ladder!(16, 18, 20, 22, 24, 26, 28, 30);
+    let cfg = bincode::config::standard().with_limit::<DECODE_LIMIT>();
+    bincode::serde::decode_from_slice::<T, _>(body, cfg)
 }
 
 /// Where a test wants the writer to fail: after this many bytes of the temporary file are

@@ -9,9 +9,11 @@ use std::path::Path;
 
 use heatseek_index::{Index, IndexParams, PartBag, ShapeRecord, Skipped, Vocabulary};
 
-/// Peak live bytes allowed per input byte, plus a constant.
-const FACTOR: usize = 16;
-const SLACK: usize = 256 << 10;
+/// Peak live bytes allowed per input byte, plus a constant. The decoder may claim up to 8
+/// bytes per body byte, rounded up to a power of four (so up to 32 per byte), at least
+/// 64 KiB; serde preallocates at most 1 MiB for a sequence whatever its claimed length.
+const FACTOR: usize = 32;
+const SLACK: usize = (1 << 20) + (128 << 10);
 
 struct Counting;
 

@@ -24,8 +24,11 @@ use heatseek_index::{Index, IndexError, IndexParams, Vocabulary, INDEX_FORMAT};
 use heatseek_mesh::io::{self, Format};
 use heatseek_mesh::{load_bytes, validate, ErrorKind, MeshError, MeshReport, TriMesh};
 
+/// What a target does with one input.
+pub type Target = fn(&[u8]);
+
 /// All targets, by name (the names of `fuzz/fuzz_targets/*.rs` and of the seed folders).
-pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+pub const TARGETS: &[(&str, Target)] = &[
     ("read_obj", read_obj),
     ("read_off", read_off),
     ("read_ply_ascii", read_ply_ascii),

@@ -195,7 +195,7 @@ fn valid_and_truncated() -> Vec<(String, Format, Vec<u8>)> {
     s.push_str("endsolid s\n");
     v.push(("stl ascii level 3".into(), Format::Stl, s.into_bytes()));
     // The densest OBJ: bare vertices and one face.
-    let mut obj = "v 0 0 0\n".repeat(1);
+    let mut obj = String::from("v 0 0 0\n");
     for i in 0..20_000 {
         obj.push_str(&format!("v {} 0 0\n", i % 10));
     }
@@ -230,7 +230,7 @@ fn no_reader_allocates_much_more_than_its_input() {
         .chain(bad_corpus())
         .collect();
     assert!(inputs.len() > 200, "{} inputs", inputs.len());
-    for (name, format, data) in &inputs {
+    for (name, _format, data) in &inputs {
         // Every input through the reader of its own format, and through every other one
         // (a file with the wrong extension is read by that reader).
         for f in FORMATS {
@@ -251,7 +251,6 @@ fn no_reader_allocates_much_more_than_its_input() {
                     worst = (ratio, format!("{name} as {f}"));
                 }
             }
-            let _ = format;
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

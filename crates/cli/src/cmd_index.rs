@@ -10,7 +10,8 @@ use heatseek_descriptor::{placement, TauWindow};
 use heatseek_index::lock::{LibraryWriter, LockError, Wait};
 use heatseek_index::{Distance, Index, IndexParams, INDEX_FORMAT};
 use heatseek_ingest::{
-    add_files, ingest_dir, relative, remove_paths, IngestError, IngestOptions, IngestSummary,
+    add_files, default_cache_dir, file_entries, ingest_dir, remove_paths, IngestError,
+    IngestOptions, IngestSummary,
 };
 
 /// Exit status when `--strict` is given and something was skipped (the index is written).
@@ -218,11 +219,7 @@ fn parse_distance(s: &str) -> Result<Distance, String> {
 }
 
 fn default_cache(index: &Path) -> PathBuf {
-    let name = index
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "library".into());
-    index.with_file_name(format!("{name}.cache"))
+    default_cache_dir(index)
 }
 
 /// How a writer meets a held lock: print who holds it once and wait, or fail at once.
@@ -390,6 +387,7 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         labels: a.labels.clone(),
         quiet: a.quiet,
         progress: !a.quiet && !a.json,
+        cancel: None,
     };
     // Locked before the work: a concurrent add/remove/index waits for this one to finish.
     let writer = LibraryWriter::create(&a.output, wait(a.no_wait)).map_err(lock_error)?;
@@ -429,22 +427,7 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
 pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
     let (writer, mut index) =
         LibraryWriter::open(&a.library, wait(a.no_wait)).map_err(lock_error)?;
-    let files: Vec<(PathBuf, String, String)> = a
-        .files
-        .iter()
-        .map(|f| {
-            let rel = match &a.root {
-                Some(r) => relative(r, f),
-                None => relative(Path::new(""), f),
-            };
-            let rel = rel.trim_start_matches("./").to_string();
-            let class = a.class.clone().unwrap_or_else(|| match rel.rfind('/') {
-                Some(i) => rel[..i].to_string(),
-                None => "unlabelled".into(),
-            });
-            (f.clone(), rel, class)
-        })
-        .collect();
+    let files = file_entries(&a.files, a.root.as_deref(), a.class.as_deref());
     let opts = IngestOptions {
         params: index.params.clone(),
         tau: None,
@@ -453,6 +436,7 @@ pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
         labels: None,
         quiet: a.quiet,
         progress: !a.quiet && !a.json,
+        cancel: None,
     };
     let summary = add_files(&mut index, &files, &opts)?;
     if summary.indexed > 0 || !summary.skipped.is_empty() {

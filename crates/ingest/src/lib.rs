@@ -33,8 +33,8 @@
 use std::collections::{BTreeMap, BinaryHeap};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 pub mod cache;
@@ -81,6 +81,27 @@ pub struct IngestOptions {
     pub quiet: bool,
     /// Show a progress bar (only when stderr is a terminal and not `quiet`).
     pub progress: bool,
+    /// Set to true (from any thread) to stop the run between shapes: it then returns
+    /// [`IngestError::Cancelled`] and nothing is indexed. For front ends that must stay
+    /// interruptible (Ctrl-C in the Python package); `None` = never cancelled.
+    pub cancel: Option<Arc<AtomicBool>>,
+}
+
+impl IngestOptions {
+    /// True once [`IngestOptions::cancel`] was set.
+    pub fn cancelled(&self) -> bool {
+        self.cancel
+            .as_ref()
+            .is_some_and(|c| c.load(Ordering::Relaxed))
+    }
+
+    fn check_cancel(&self) -> Result<(), IngestError> {
+        if self.cancelled() {
+            Err(IngestError::Cancelled)
+        } else {
+            Ok(())
+        }
+    }
 }
 
 impl Default for IngestOptions {
@@ -93,6 +114,7 @@ impl Default for IngestOptions {
             labels: None,
             quiet: true,
             progress: false,
+            cancel: None,
         }
     }
 }
@@ -210,6 +232,9 @@ pub enum IngestError {
     /// An index-level error (bag of an added shape, etc.).
     #[error("{0}")]
     Index(#[from] IndexError),
+    /// [`IngestOptions::cancel`] was set: the run stopped between shapes.
+    #[error("cancelled")]
+    Cancelled,
 }
 
 fn list(s: &[Skipped]) -> String {
@@ -275,6 +300,36 @@ pub fn relative(root: &Path, p: &Path) -> String {
         .map(|c| c.as_os_str().to_string_lossy().into_owned())
         .collect::<Vec<_>>()
         .join("/")
+}
+
+/// Entries for mesh files given one by one (`heatseek add`, the Python package): the stored
+/// path is the file relative to `root` (the path as given without one, less a leading
+/// `./`), the class is `class`, else the parent folder of that relative path
+/// ("unlabelled" for none).
+pub fn file_entries(files: &[PathBuf], root: Option<&Path>, class: Option<&str>) -> Vec<FileEntry> {
+    files
+        .iter()
+        .map(|f| {
+            let rel = relative(root.unwrap_or(Path::new("")), f);
+            let rel = rel.trim_start_matches("./").to_string();
+            let class = class
+                .map(str::to_string)
+                .unwrap_or_else(|| match rel.rfind('/') {
+                    Some(i) => rel[..i].to_string(),
+                    None => "unlabelled".into(),
+                });
+            (f.clone(), rel, class)
+        })
+        .collect()
+}
+
+/// The descriptor cache a library uses unless told otherwise: `LIB.hsx.cache` beside it.
+pub fn default_cache_dir(library: &Path) -> PathBuf {
+    let name = library
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "library".into());
+    library.with_file_name(format!("{name}.cache"))
 }
 
 fn normalise_rel(s: &str) -> String {
@@ -638,6 +693,12 @@ fn pass0(
     let res: Vec<Result<Scanned, Skipped>> = files
         .par_iter()
         .map(|(file, rel, class)| {
+            if opts.cancelled() {
+                return Err(Skipped {
+                    path: rel.clone(),
+                    reason: "cancelled".into(),
+                });
+            }
             let r = load_file(file).map(|(hash, mesh, labels)| Scanned {
                 file: file.clone(),
                 rel: rel.clone(),
@@ -679,6 +740,9 @@ fn pass1(
         .par_iter()
         .enumerate()
         .map(|(i, s)| {
+            if opts.cancelled() {
+                return Err("cancelled".to_string());
+            }
             let r = describe_one(s, params, cache).map(|mut d| {
                 if let (Some(res), Some(desc)) = (reservoir, &d.described) {
                     let items =
@@ -728,6 +792,7 @@ fn ingest_in_pool(
 
     // Pass 0.
     let (scanned, mut skipped) = pass0(files, &params, opts);
+    opts.check_cancel()?;
     summary.timings.scan_s = t0.elapsed().as_secs_f64();
     let window = match opts.tau {
         Some(w) => {
@@ -750,6 +815,7 @@ fn ingest_in_pool(
         heap: BinaryHeap::new(),
     });
     let done = pass1(&scanned, &params, opts, Some(&reservoir));
+    opts.check_cancel()?;
     summary.timings.describe_s = t1.elapsed().as_secs_f64();
 
     let mut good: Vec<(usize, Done)> = Vec::new();
@@ -805,6 +871,7 @@ fn ingest_in_pool(
     // Pass 2.
     let t3 = Instant::now();
     let bags = bags_for(&index, &scanned, &mut good, opts);
+    opts.check_cancel()?;
     let (records, more_skipped) = records_from(&index, &scanned, good, bags, 0, &mut summary);
     skipped.extend(more_skipped);
     skipped.sort_by(|a, b| a.path.cmp(&b.path));
@@ -836,6 +903,9 @@ fn bags_for(
         .par_iter_mut()
         .map(|(i, d)| {
             let s = &scanned[*i];
+            if opts.cancelled() {
+                return Err("cancelled".to_string());
+            }
             let described = match d.described.take() {
                 Some(x) => Some(x),
                 None => cache
@@ -954,9 +1024,11 @@ pub fn add_files(
         };
         let params = index.params.clone();
         let (scanned, mut skipped) = pass0(files, &params, opts);
+        opts.check_cancel()?;
         summary.timings.scan_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let done = pass1(&scanned, &params, opts, None);
+        opts.check_cancel()?;
         summary.timings.describe_s = t1.elapsed().as_secs_f64();
         let mut good = Vec::new();
         for (i, r) in done.into_iter().enumerate() {
@@ -970,6 +1042,7 @@ pub fn add_files(
         }
         let t3 = Instant::now();
         let bags = bags_for(index, &scanned, &mut good, opts);
+        opts.check_cancel()?;
         let first = index.next_id();
         let (records, more) = records_from(index, &scanned, good, bags, first, &mut summary);
         skipped.extend(more);

@@ -343,3 +343,37 @@ fn area_normalised_window_is_what_ingest_chooses_at_any_scale() {
         }
     }
 }
+
+#[test]
+fn a_set_cancel_flag_stops_index_and_add() {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let dir = tempfile::tempdir().unwrap();
+    let files = make_library(dir.path());
+    let flag = Arc::new(AtomicBool::new(true));
+    let o = IngestOptions {
+        cancel: Some(flag.clone()),
+        ..opts(2, None)
+    };
+    assert!(matches!(
+        ingest_dir(dir.path(), &o),
+        Err(IngestError::Cancelled)
+    ));
+    // Not set: the same options index, and a later add with the flag set is refused
+    // without touching the index.
+    flag.store(false, std::sync::atomic::Ordering::Relaxed);
+    let (mut index, _) = ingest_dir(dir.path(), &o).unwrap();
+    let before = index.shapes.len();
+    index.shapes.retain(|s| !s.path.ends_with("round-0.obj"));
+    flag.store(true, std::sync::atomic::Ordering::Relaxed);
+    let entry = (
+        files[0].clone(),
+        "round/round-0.obj".to_string(),
+        "round".to_string(),
+    );
+    assert!(matches!(
+        add_files(&mut index, &[entry], &o),
+        Err(IngestError::Cancelled)
+    ));
+    assert_eq!(index.shapes.len(), before - 1);
+}

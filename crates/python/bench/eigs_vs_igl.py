@@ -2,7 +2,11 @@
 
     python eigs_vs_igl.py MESH... [--k 100] [--repeat 5]
 
-For each mesh (read once with heatseek.read_mesh), times per repeat, interleaved:
+MESH is a mesh file, or a name of benches/vs_refpy.sh: cat-reference, horse-reference
+(the shared data's OBJ, HEATSEEK_SHARED_DATA or ../shared/data) and horse-sub1,
+horse-sub2 (the horse reference subdivided once and twice, midpoint 1→4: the same meshes
+as heatseek's subdivide, up to vertex order). For each mesh (read once with
+heatseek.read_mesh), times per repeat, interleaved:
   * scipy: L = -igl.cotmatrix(V, F); M = igl.massmatrix(V, F, BARYCENTRIC);
            eigsh(L, k, M=M, sigma=-1e-8, which="LM")   (the Python reference's pipeline)
   * heatseek: heatseek.eigs(V, F, k)                    (Laplacian assembly included)
@@ -24,6 +28,31 @@ import numpy as np
 import scipy.sparse.linalg as sla
 
 import heatseek
+
+
+def midpoint(V, F):
+    """Midpoint 1→4 subdivision: one new vertex per edge."""
+    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    edges, inv = np.unique(e, axis=0, return_inverse=True)
+    inv = inv.reshape(3, -1) + len(V)
+    a, b, c = F.T
+    ab, bc, ca = inv
+    V2 = np.vstack([V, (V[edges[:, 0]] + V[edges[:, 1]]) / 2])
+    F2 = np.concatenate([np.stack(t, axis=1) for t in
+                         ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return V2, F2
+
+
+def load(name):
+    if os.path.exists(name):
+        return Path(name).stem, heatseek.read_mesh(name)
+    shared = Path(os.environ.get("HEATSEEK_SHARED_DATA",
+                                 Path(__file__).resolve().parents[3] / ".." / "shared" / "data"))
+    cls, _, kind = name.partition("-")
+    V, F = heatseek.read_mesh(shared / "poses" / cls / f"{cls}-reference.obj")
+    for _ in range(int(kind[3:]) if kind.startswith("sub") else 0):
+        V, F = midpoint(V, F)
+    return name, (np.ascontiguousarray(V), np.ascontiguousarray(F))
 
 
 def scipy_eigs(V, F, k):
@@ -50,9 +79,7 @@ def main():
     load = os.getloadavg()
     rows = []
     for path in a.meshes:
-        V, F = heatseek.read_mesh(path)
-        V = np.ascontiguousarray(V)
-        F32 = np.ascontiguousarray(F.astype(np.int64))
+        name, (V, F32) = load(path)
         ts, th = [], []
         ref = ours = None
         for r in range(a.repeat):
@@ -62,12 +89,12 @@ def main():
             t0 = time.perf_counter()
             ours, _ = heatseek.eigs(V, F32, k=a.k)
             th.append(time.perf_counter() - t0)
-            print(f"{Path(path).stem} repeat {r + 1}: scipy {ts[-1]:.3f} s, heatseek {th[-1]:.3f} s",
+            print(f"{name} repeat {r + 1}: scipy {ts[-1]:.3f} s, heatseek {th[-1]:.3f} s",
                   file=sys.stderr)
         big = ref >= 1e-6 * ref.max()
         d = float(np.max(np.abs(ours[big] - ref[big]) / ref[big]))
         s, h = statistics.median(ts), statistics.median(th)
-        rows.append((Path(path).stem, len(V), s, h, s / h, d))
+        rows.append((name, len(V), s, h, s / h, d))
     load_after = os.getloadavg()
     print(f"| mesh | vertices | igl + eigsh s | heatseek.eigs s | ratio | max rel dλ |")
     print("|---|---:|---:|---:|---:|---:|")

@@ -76,7 +76,7 @@ def main():
         blas = "threadpoolctl not installed"
     print(f"BLAS/OpenMP thread pools: {blas}; RAYON_NUM_THREADS={os.environ.get('RAYON_NUM_THREADS')}",
           file=sys.stderr)
-    load = os.getloadavg()
+    load_before = os.getloadavg()
     rows = []
     for path in a.meshes:
         name, (V, F32) = load(path)
@@ -101,7 +101,7 @@ def main():
     for m, n, s, h, r, d in rows:
         print(f"| {m} | {n} | {s:.3f} | {h:.3f} | {r:.1f}x | {d:.1e} |")
     print(f"\nk = {a.k}, medians of {a.repeat} interleaved repeats, one thread each side; "
-          f"load average {load[0]:.1f} before, {load_after[0]:.1f} after (2-core machine).")
+          f"load average {load_before[0]:.1f} before, {load_after[0]:.1f} after (2-core machine).")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use heatseek_descriptor::{placement, TauWindow};
+use heatseek_descriptor::TauWindow;
 use heatseek_index::lock::{LibraryWriter, LockError, Wait};
 use heatseek_index::{Distance, Index, IndexParams, INDEX_FORMAT};
 use heatseek_ingest::{
@@ -515,34 +515,11 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
         .map(|s| s.path.as_str())
         .collect();
     if a.json {
-        let mut v = serde_json::json!({
-            "library": a.library.display().to_string(),
-            "format_version": INDEX_FORMAT.version,
-            "params": p,
-            "vocabulary": {
-                "words": index.vocabulary.len(),
-                "dim": index.vocabulary.dim,
-                "sigma": index.vocabulary.sigma,
-                "iterations": index.vocabulary.iterations,
-                "converged": index.vocabulary.converged,
-            },
-            "shapes": index.shapes.len(),
-            "classes": index.class_counts().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
-            "out_of_window": out_of_window,
-            "skipped": index.skipped,
-        });
-        if a.shapes {
-            v["shape_list"] = serde_json::json!(index
-                .shapes
-                .iter()
-                .map(
-                    |s| serde_json::json!({"id": s.id, "path": s.path, "class": s.class,
-                    "vertices": s.vertices, "faces": s.faces, "components": s.components,
-                    "band": s.band, "fits_window": s.fits_window,
-                    "rescaled_by": placement(s.band, &d.sihks.window).exponent})
-                )
-                .collect::<Vec<_>>());
-        }
+        let v = heatseek_query::report::library_json(
+            &a.library.display().to_string(),
+            &index,
+            a.shapes,
+        );
         println!("{v}");
         return Ok(ExitCode::SUCCESS);
     }

@@ -167,18 +167,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     eprintln!("warning: {}: {w}", file.display());
                 }
                 if args.json {
-                    let v = serde_json::json!({
-                        "query": file.display().to_string(),
-                        "ok": true,
-                        "distance": r.distance,
-                        "timings": r.timings,
-                        "band": r.band,
-                        "rescaled_by": (r.rescaled_by != 0).then(|| format!("2^{}", r.rescaled_by)),
-                        "rescale_exponent": r.rescaled_by,
-                        "hits": r.hits,
-                        "notes": r.notes,
-                        "warnings": r.warnings,
-                    });
+                    let v = heatseek_query::report::query_json(&file.display().to_string(), &r);
                     writeln!(out, "{v}")?;
                 } else {
                     if i > 0 {
@@ -203,11 +192,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 };
                 eprintln!("error: {msg}");
                 if args.json {
-                    let v = serde_json::json!({
-                        "query": file.display().to_string(),
-                        "ok": false,
-                        "error": msg,
-                    });
+                    let v =
+                        heatseek_query::report::query_error_json(&file.display().to_string(), &msg);
                     writeln!(out, "{v}")?;
                 }
             }

@@ -12,6 +12,8 @@
 //!   branch and bound, and a u8-quantised filter-and-refine scan (the default: fastest as
 //!   measured by `benches/search.rs`). All three return the same hits, distances to the
 //!   bit, ties broken by shape id. Nothing is approximate.
+//! * [`report`]: the JSON objects of an answer and of a library, the same for every front
+//!   end (CLI `--json`, HTTP).
 //! * [`synthetic`]: synthetic bag matrices for tests and benchmarks.
 //!
 //! ```
@@ -28,6 +30,7 @@
 //! ```
 
 pub mod engine;
+pub mod report;
 pub mod searcher;
 pub mod synthetic;
 

@@ -541,6 +541,27 @@ impl Searcher {
         Ok(r)
     }
 
+    /// [`Searcher::search_file`] for the bytes of a mesh file already in memory (an upload):
+    /// `name` labels the query and its errors (it is never opened), `format` is the file's
+    /// format. Nothing is excluded.
+    pub fn search_bytes(
+        &self,
+        data: &[u8],
+        format: heatseek_mesh::Format,
+        name: &str,
+        k: usize,
+    ) -> Result<QueryResult, QueryError> {
+        let t0 = Instant::now();
+        let (mesh, _report) = heatseek_mesh::load_bytes(data, format)
+            .map_err(|e| e.with_path(Path::new(name)))?;
+        let load_s = t0.elapsed().as_secs_f64();
+        let mut r = self.search_mesh(&mesh, k, &Exclusion::default())?;
+        r.query = Some(name.to_string());
+        r.timings.load_s = load_s;
+        r.timings.total_s += load_s;
+        Ok(r)
+    }
+
     /// [`Searcher::search_file`] for many files in parallel (rayon); results in input order.
     pub fn search_many<P: AsRef<Path> + Sync>(
         &self,

@@ -11,6 +11,7 @@ mod cmd_eval;
 mod cmd_index;
 mod cmd_inspect;
 mod cmd_query;
+mod cmd_serve;
 mod cmd_spectrum;
 mod npy;
 
@@ -40,6 +41,8 @@ enum Command {
     Info(cmd_index::InfoArgs),
     /// Rank a library's shapes for example meshes.
     Query(cmd_query::Args),
+    /// Serve the library over HTTP: a query API and a search page.
+    Serve(cmd_serve::Args),
     /// Generate synthetic shape families (watertight meshes in posed classes).
     Synth(cmd_eval::SynthArgs),
     /// Generate variants (scaled, bent, noisy, remeshed, split...) of a collection.
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Remove(a) => cmd_index::run_remove(a),
         Command::Info(a) => cmd_index::run_info(a),
         Command::Query(a) => cmd_query::run(a),
+        Command::Serve(a) => cmd_serve::run(a),
         Command::Synth(a) => cmd_eval::run_synth(a),
         Command::Variants(a) => cmd_eval::run_variants(a),
         Command::Eval(a) => cmd_eval::run_eval(a),

@@ -31,7 +31,13 @@ fn library(dir: &Path) -> (PathBuf, PathBuf) {
     }
     let lib = dir.join("lib.hsx");
     let o = bin()
-        .args(["index", meshes.to_str().unwrap(), "-o", lib.to_str().unwrap(), "-q"])
+        .args([
+            "index",
+            meshes.to_str().unwrap(),
+            "-o",
+            lib.to_str().unwrap(),
+            "-q",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -43,7 +49,13 @@ fn serve_answers_like_query_and_info_and_stops_on_sigterm() {
     let dir = tempfile::tempdir().unwrap();
     let (lib, meshes) = library(dir.path());
     let mut child = bin()
-        .args(["serve", lib.to_str().unwrap(), "--addr", "127.0.0.1:0", "--meshes"])
+        .args([
+            "serve",
+            lib.to_str().unwrap(),
+            "--addr",
+            "127.0.0.1:0",
+            "--meshes",
+        ])
         .arg(&meshes)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -64,7 +76,14 @@ fn serve_answers_like_query_and_info_and_stops_on_sigterm() {
 
     let q = repo().join("queries/biped/biped-02--articulation-5.ply");
     let o = bin()
-        .args(["query", lib.to_str().unwrap(), q.to_str().unwrap(), "--json", "-k", "7"])
+        .args([
+            "query",
+            lib.to_str().unwrap(),
+            q.to_str().unwrap(),
+            "--json",
+            "-k",
+            "7",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success());
@@ -81,7 +100,16 @@ fn serve_answers_like_query_and_info_and_stops_on_sigterm() {
     let http: Value = r.json().unwrap();
     let keys = |v: &Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
     assert_eq!(keys(&http), keys(&cli));
-    for k in ["ok", "distance", "band", "rescaled_by", "rescale_exponent", "hits", "notes", "warnings"] {
+    for k in [
+        "ok",
+        "distance",
+        "band",
+        "rescaled_by",
+        "rescale_exponent",
+        "hits",
+        "notes",
+        "warnings",
+    ] {
         assert_eq!(http[k], cli[k], "{k}");
     }
     assert_eq!(keys(&http["timings"]), keys(&cli["timings"]));
@@ -111,7 +139,10 @@ fn serve_answers_like_query_and_info_and_stops_on_sigterm() {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "serve did not stop on SIGTERM");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "serve did not stop on SIGTERM"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     let mut err = String::new();

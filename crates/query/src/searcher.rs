@@ -552,8 +552,8 @@ impl Searcher {
         k: usize,
     ) -> Result<QueryResult, QueryError> {
         let t0 = Instant::now();
-        let (mesh, _report) = heatseek_mesh::load_bytes(data, format)
-            .map_err(|e| e.with_path(Path::new(name)))?;
+        let (mesh, _report) =
+            heatseek_mesh::load_bytes(data, format).map_err(|e| e.with_path(Path::new(name)))?;
         let load_s = t0.elapsed().as_secs_f64();
         let mut r = self.search_mesh(&mesh, k, &Exclusion::default())?;
         r.query = Some(name.to_string());

@@ -17,6 +17,9 @@ use heatseek_ingest::{ingest_dir, IngestOptions};
 use heatseek_serve::client::{get, multipart, request};
 use heatseek_serve::{start, Config};
 
+/// (request kind, status, seconds).
+type Sample = (&'static str, u16, f64);
+
 fn arg(name: &str, default: usize) -> usize {
     let args: Vec<String> = std::env::args().collect();
     args.iter()
@@ -67,7 +70,11 @@ fn main() {
     .unwrap();
     let lib = work.join("library.hsx");
     index.save(&lib).unwrap();
-    eprintln!("indexed index/ ({} shapes) in {:.1} s", index.shapes.len(), t0.elapsed().as_secs_f64());
+    eprintln!(
+        "indexed index/ ({} shapes) in {:.1} s",
+        index.shapes.len(),
+        t0.elapsed().as_secs_f64()
+    );
     let ids: Vec<u32> = index.shapes.iter().map(|s| s.id).collect();
     let classes: Vec<String> = index.class_counts().into_iter().map(|(c, _)| c).collect();
 
@@ -84,8 +91,8 @@ fn main() {
     let bodies: Vec<(String, Vec<u8>)> = queries
         .iter()
         .map(|q| {
-            let (ct, b) = multipart("mesh", q.file_name().unwrap().to_str().unwrap(), &std::fs::read(q).unwrap());
-            (ct, b)
+            let name = q.file_name().unwrap().to_str().unwrap();
+            multipart("mesh", name, &std::fs::read(q).unwrap())
         })
         .collect();
 
@@ -114,14 +121,19 @@ fn main() {
     assert_eq!(get(addr, "/api/library").unwrap().status, 200);
 
     let next = Arc::new(AtomicUsize::new(0));
-    let samples: Arc<Mutex<Vec<(&'static str, u16, f64)>>> = Arc::new(Mutex::new(Vec::new()));
+    let samples: Arc<Mutex<Vec<Sample>>> = Arc::new(Mutex::new(Vec::new()));
     let bodies = Arc::new(bodies);
     let (ids, classes) = (Arc::new(ids), Arc::new(classes));
     let t_load = Instant::now();
     let threads: Vec<_> = (0..clients)
         .map(|_| {
-            let (next, samples, bodies, ids, classes) =
-                (next.clone(), samples.clone(), bodies.clone(), ids.clone(), classes.clone());
+            let (next, samples, bodies, ids, classes) = (
+                next.clone(),
+                samples.clone(),
+                bodies.clone(),
+                ids.clone(),
+                classes.clone(),
+            );
             std::thread::spawn(move || loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 if i >= requests {
@@ -133,17 +145,32 @@ fn main() {
                 let (kind, r) = match i % 8 {
                     0 => {
                         let (ct, b) = &bodies[(i / 8) % bodies.len()];
-                        ("query", request(addr, "POST", "/api/query?k=10", &[("Content-Type", ct)], b))
+                        (
+                            "query",
+                            request(addr, "POST", "/api/query?k=10", &[("Content-Type", ct)], b),
+                        )
                     }
                     1 => ("library", get(addr, "/api/library")),
-                    2 => ("shapes page", get(addr, &format!("/api/shapes?class={}", classes[i % classes.len()]))),
-                    3 | 4 => ("thumbnail", get(addr, &format!("/api/shapes/{id}/thumbnail.png"))),
+                    2 => (
+                        "shapes page",
+                        get(
+                            addr,
+                            &format!("/api/shapes?class={}", classes[i % classes.len()]),
+                        ),
+                    ),
+                    3 | 4 => (
+                        "thumbnail",
+                        get(addr, &format!("/api/shapes/{id}/thumbnail.png")),
+                    ),
                     5 => ("shape mesh", get(addr, &format!("/api/shapes/{id}/mesh"))),
                     6 => ("shape", get(addr, &format!("/api/shapes/{id}"))),
                     _ => ("healthz", get(addr, "/healthz")),
                 };
                 let status = r.map(|r| r.status).unwrap_or(0);
-                samples.lock().unwrap().push((kind, status, t.elapsed().as_secs_f64()));
+                samples
+                    .lock()
+                    .unwrap()
+                    .push((kind, status, t.elapsed().as_secs_f64()));
             })
         })
         .collect();

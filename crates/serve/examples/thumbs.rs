@@ -58,6 +58,9 @@ fn main() {
     let mut enc = ::png::Encoder::new(std::io::BufWriter::new(file), w as u32, h as u32);
     enc.set_color(::png::ColorType::Rgb);
     enc.set_depth(::png::BitDepth::Eight);
-    enc.write_header().unwrap().write_image_data(&sheet).unwrap();
+    enc.write_header()
+        .unwrap()
+        .write_image_data(&sheet)
+        .unwrap();
     println!("wrote {}", out.display());
 }

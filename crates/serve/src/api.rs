@@ -46,8 +46,14 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/api/shapes/{id}", get(shape))
         .route("/api/shapes/{id}/mesh", get(shape_mesh))
         .route("/api/shapes/{id}/thumbnail.png", get(thumbnail))
-        .route("/api/query", post(query).layer(DefaultBodyLimit::max(limit)))
-        .route("/api/preview", post(preview).layer(DefaultBodyLimit::max(limit)))
+        .route(
+            "/api/query",
+            post(query).layer(DefaultBodyLimit::max(limit)),
+        )
+        .route(
+            "/api/preview",
+            post(preview).layer(DefaultBodyLimit::max(limit)),
+        )
         .fallback(not_found)
         .layer(middleware::from_fn_with_state(app.clone(), track))
         .with_state(app)
@@ -70,7 +76,7 @@ async fn track(State(app): AppState, req: Request, next: Next) -> Response {
     res
 }
 
-/// An error answer: `{"ok": false, "error": message}` (plus any fields of `extra`).
+/// An error answer: `{"ok": false, "error": message}`.
 fn error(status: StatusCode, message: impl Into<String>) -> Response {
     (status, Json(json!({"ok": false, "error": message.into()}))).into_response()
 }
@@ -162,7 +168,13 @@ async fn library(State(app): AppState) -> Response {
 }
 
 /// Parses a decimal parameter in `lo..=hi`, naming it in the error.
-fn number(params: &HashMap<String, String>, name: &str, default: usize, lo: usize, hi: usize) -> Result<usize, Response> {
+fn number(
+    params: &HashMap<String, String>,
+    name: &str,
+    default: usize,
+    lo: usize,
+    hi: usize,
+) -> Result<usize, Response> {
     match params.get(name) {
         None => Ok(default),
         Some(v) => match v.parse::<usize>() {
@@ -258,15 +270,13 @@ async fn shapes(State(app): AppState, uri: axum::http::Uri) -> Response {
 
 /// A shape id from the URL: decimal digits only, present in the snapshot.
 fn shape_id(snap: &Snapshot, raw: &str) -> Result<u32, Response> {
-    let id = (!raw.is_empty() && raw.len() <= 10 && raw.bytes().all(|b| b.is_ascii_digit()))
-        .then(|| raw.parse::<u32>().ok())
-        .flatten()
-        .ok_or_else(|| {
-            error(
-                StatusCode::BAD_REQUEST,
-                format!("a shape id is a whole number, not {raw:?}"),
-            )
-        })?;
+    let digits = !raw.is_empty() && raw.len() <= 10 && raw.bytes().all(|b| b.is_ascii_digit());
+    let id = raw.parse::<u32>().ok().filter(|_| digits).ok_or_else(|| {
+        error(
+            StatusCode::BAD_REQUEST,
+            format!("a shape id is a whole number, not {raw:?}"),
+        )
+    })?;
     match snap.shape(id) {
         Some(_) => Ok(id),
         None => Err(error(
@@ -276,7 +286,10 @@ fn shape_id(snap: &Snapshot, raw: &str) -> Result<u32, Response> {
     }
 }
 
-async fn shape(State(app): AppState, axum::extract::Path(raw): axum::extract::Path<String>) -> Response {
+async fn shape(
+    State(app): AppState,
+    axum::extract::Path(raw): axum::extract::Path<String>,
+) -> Response {
     let snap = app.library.snapshot();
     let id = match shape_id(&snap, &raw) {
         Ok(id) => id,
@@ -299,7 +312,9 @@ pub(crate) fn shape_file(root: &Path, rel: &str) -> Option<PathBuf> {
     }
     let p = Path::new(rel);
     if !p.components().all(|c| matches!(c, Component::Normal(_)))
-        || rel.split('/').any(|c| c.is_empty() || c == "." || c == "..")
+        || rel
+            .split('/')
+            .any(|c| c.is_empty() || c == "." || c == "..")
     {
         return None;
     }
@@ -310,7 +325,9 @@ pub(crate) fn shape_file(root: &Path, rel: &str) -> Option<PathBuf> {
 async fn load_shape(app: &Arc<App>, raw: &str) -> Result<(Arc<Snapshot>, u32, TriMesh), Response> {
     let snap = app.library.snapshot();
     let id = shape_id(&snap, raw)?;
-    let rec = snap.shape(id).ok_or_else(|| error(StatusCode::NOT_FOUND, "gone"))?;
+    let rec = snap
+        .shape(id)
+        .ok_or_else(|| error(StatusCode::NOT_FOUND, "gone"))?;
     let rel = rec.path.clone();
     let file = shape_file(app.meshes(), &rel).ok_or_else(|| {
         error(
@@ -367,7 +384,10 @@ fn octets(bytes: Vec<u8>) -> Response {
         .into_response()
 }
 
-async fn shape_mesh(State(app): AppState, axum::extract::Path(raw): axum::extract::Path<String>) -> Response {
+async fn shape_mesh(
+    State(app): AppState,
+    axum::extract::Path(raw): axum::extract::Path<String>,
+) -> Response {
     match load_shape(&app, &raw).await {
         Ok((_, _, mesh)) => octets(compact_mesh(&mesh)),
         Err(r) => r,
@@ -378,13 +398,19 @@ fn is_hex(s: &str) -> bool {
     (16..=128).contains(&s.len()) && s.bytes().all(|b| b.is_ascii_hexdigit())
 }
 
-async fn thumbnail(State(app): AppState, axum::extract::Path(raw): axum::extract::Path<String>) -> Response {
+async fn thumbnail(
+    State(app): AppState,
+    axum::extract::Path(raw): axum::extract::Path<String>,
+) -> Response {
     let snap = app.library.snapshot();
     let id = match shape_id(&snap, &raw) {
         Ok(id) => id,
         Err(r) => return r,
     };
-    let hash = snap.shape(id).map(|s| s.content_hash.clone()).unwrap_or_default();
+    let hash = snap
+        .shape(id)
+        .map(|s| s.content_hash.clone())
+        .unwrap_or_default();
     // Cached by the source file's content hash (from the library, checked to be hex).
     let cached = is_hex(&hash).then(|| app.thumbnails().join(format!("{hash}.png")));
     if let Some(p) = &cached {
@@ -429,7 +455,10 @@ fn png_response(bytes: Vec<u8>) -> Response {
     (
         [
             (header::CONTENT_TYPE, HeaderValue::from_static("image/png")),
-            (header::CACHE_CONTROL, HeaderValue::from_static("max-age=300")),
+            (
+                header::CACHE_CONTROL,
+                HeaderValue::from_static("max-age=300"),
+            ),
         ],
         bytes,
     )
@@ -452,12 +481,23 @@ fn format_named(s: &str) -> Option<Format> {
 }
 
 fn format_of_type(ct: &str) -> Option<Format> {
-    let ct = ct.split(';').next().unwrap_or("").trim().to_ascii_lowercase();
+    let ct = ct
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
     Some(match ct.as_str() {
         "model/obj" | "text/x-obj" | "application/x-tgif" => Format::Obj,
         "model/x-off" | "model/off" | "application/x-off" => Format::Off,
-        "model/x-ply" | "model/ply" | "application/ply" | "application/x-ply" | "text/x-ply" => Format::Ply,
-        "model/stl" | "model/x.stl-binary" | "model/x.stl-ascii" | "application/sla" | "application/vnd.ms-pki.stl" => Format::Stl,
+        "model/x-ply" | "model/ply" | "application/ply" | "application/x-ply" | "text/x-ply" => {
+            Format::Ply
+        }
+        "model/stl"
+        | "model/x.stl-binary"
+        | "model/x.stl-ascii"
+        | "application/sla"
+        | "application/vnd.ms-pki.stl" => Format::Stl,
         _ => return None,
     })
 }
@@ -515,18 +555,36 @@ async fn upload(app: &Arc<App>, req: Request) -> Result<Upload, Response> {
             let field = match mp.next_field().await {
                 Ok(Some(f)) => f,
                 Ok(None) => break,
-                Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => return Err(too_large(app)),
-                Err(e) => return Err(error(e.status(), format!("bad multipart form: {}", e.body_text()))),
+                Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                    return Err(too_large(app))
+                }
+                Err(e) => {
+                    return Err(error(
+                        e.status(),
+                        format!("bad multipart form: {}", e.body_text()),
+                    ))
+                }
             };
             if field.file_name().is_none() && field.name() != Some("mesh") {
                 continue;
             }
-            let name = field.file_name().or(field.name()).unwrap_or("upload").to_string();
+            let name = field
+                .file_name()
+                .or(field.name())
+                .unwrap_or("upload")
+                .to_string();
             let part_type = field.content_type().map(str::to_string);
             let data = match field.bytes().await {
                 Ok(d) => d,
-                Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => return Err(too_large(app)),
-                Err(e) => return Err(error(e.status(), format!("bad multipart form: {}", e.body_text()))),
+                Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                    return Err(too_large(app))
+                }
+                Err(e) => {
+                    return Err(error(
+                        e.status(),
+                        format!("bad multipart form: {}", e.body_text()),
+                    ))
+                }
             };
             found = Some((name, data, part_type));
             break;
@@ -542,14 +600,20 @@ async fn upload(app: &Arc<App>, req: Request) -> Result<Upload, Response> {
             if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
                 too_large(app)
             } else {
-                error(e.status(), format!("cannot read the upload: {}", e.body_text()))
+                error(
+                    e.status(),
+                    format!("cannot read the upload: {}", e.body_text()),
+                )
             }
         })?;
         let name = p.get("name").cloned().unwrap_or_else(|| "upload".into());
         (name, data, None)
     };
     if data.is_empty() {
-        return Err(error(StatusCode::BAD_REQUEST, "the upload is empty: send a mesh file (OBJ, OFF, PLY or STL)"));
+        return Err(error(
+            StatusCode::BAD_REQUEST,
+            "the upload is empty: send a mesh file (OBJ, OFF, PLY or STL)",
+        ));
     }
     let name = label(&name);
     let format = explicit
@@ -566,6 +630,17 @@ async fn upload(app: &Arc<App>, req: Request) -> Result<Upload, Response> {
     Ok(Upload { name, data, format })
 }
 
+/// [`upload`] within the server's timeout (a client that sends too slowly gets 503).
+async fn read_upload(app: &Arc<App>, req: Request) -> Result<Upload, Response> {
+    match app.config.timeout {
+        Some(t) => match tokio::time::timeout(t, upload(app, req)).await {
+            Ok(r) => r,
+            Err(_) => Err(refused(app, Refused::Timeout)),
+        },
+        None => upload(app, req).await,
+    }
+}
+
 async fn query(State(app): AppState, req: Request) -> Response {
     let p = match params(req.uri()) {
         Ok(p) => p,
@@ -575,14 +650,19 @@ async fn query(State(app): AppState, req: Request) -> Response {
         Ok(k) => k,
         Err(r) => return r,
     };
-    let up = match upload(&app, req).await {
+    // A place in the queue before the upload is read: at most workers + queue uploads
+    // are in memory at once, and the deadline covers reading it too.
+    let ticket = match app.queries.admit() {
+        Ok(t) => t,
+        Err(r) => return refused(&app, r),
+    };
+    let up = match read_upload(&app, req).await {
         Ok(u) => u,
         Err(r) => return r,
     };
     let snap = app.library.snapshot();
     let name = up.name.clone();
-    let answer = app
-        .queries
+    let answer = ticket
         .run(app.config.timeout, move || {
             snap.searcher.search_bytes(&up.data, up.format, &up.name, k)
         })
@@ -597,19 +677,26 @@ async fn query(State(app): AppState, req: Request) -> Response {
                 QueryError::Mesh(_) | QueryError::Index(_) => StatusCode::BAD_REQUEST,
                 _ => StatusCode::INTERNAL_SERVER_ERROR,
             };
-            (status, Json(report::query_error_json(&name, &e.to_string()))).into_response()
+            (
+                status,
+                Json(report::query_error_json(&name, &e.to_string())),
+            )
+                .into_response()
         }
         Err(r) => refused(&app, r),
     }
 }
 
 async fn preview(State(app): AppState, req: Request) -> Response {
-    let up = match upload(&app, req).await {
+    let ticket = match app.assets.admit() {
+        Ok(t) => t,
+        Err(r) => return refused(&app, r),
+    };
+    let up = match read_upload(&app, req).await {
         Ok(u) => u,
         Err(r) => return r,
     };
-    let loaded = app
-        .assets
+    let loaded = ticket
         .run(app.config.timeout, move || {
             heatseek_mesh::load_bytes(&up.data, up.format)
                 .map_err(|e| e.with_path(Path::new(&up.name)).to_string())
@@ -629,8 +716,20 @@ mod tests {
     #[test]
     fn only_plain_relative_paths_are_joined() {
         let root = Path::new("/srv/lib");
-        assert_eq!(shape_file(root, "a/b.ply"), Some(PathBuf::from("/srv/lib/a/b.ply")));
-        for bad in ["", "/etc/passwd", "../x.ply", "a/../../x", "a//b", "./a", "a\\..\\b", "a\0b"] {
+        assert_eq!(
+            shape_file(root, "a/b.ply"),
+            Some(PathBuf::from("/srv/lib/a/b.ply"))
+        );
+        for bad in [
+            "",
+            "/etc/passwd",
+            "../x.ply",
+            "a/../../x",
+            "a//b",
+            "./a",
+            "a\\..\\b",
+            "a\0b",
+        ] {
             assert_eq!(shape_file(root, bad), None, "{bad:?}");
         }
     }
@@ -650,12 +749,18 @@ mod tests {
 
     #[test]
     fn compact_mesh_layout() {
-        let m = TriMesh::new(vec![[0.0, 1.0, 2.0], [3.0, 4.0, 5.0], [6.0, 7.0, 8.0]], vec![[0, 1, 2]]);
+        let m = TriMesh::new(
+            vec![[0.0, 1.0, 2.0], [3.0, 4.0, 5.0], [6.0, 7.0, 8.0]],
+            vec![[0, 1, 2]],
+        );
         let b = compact_mesh(&m);
         assert_eq!(&b[..4], b"HSM1");
         assert_eq!(u32::from_le_bytes(b[4..8].try_into().unwrap()), 3);
         assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 1);
         assert_eq!(b.len(), 12 + 36 + 12);
-        assert_eq!(f32::from_le_bytes(b[12 + 4 * 4..12 + 5 * 4].try_into().unwrap()), 4.0);
+        assert_eq!(
+            f32::from_le_bytes(b[12 + 4 * 4..12 + 5 * 4].try_into().unwrap()),
+            4.0
+        );
     }
 }

@@ -185,7 +185,10 @@ mod tests {
     #[test]
     fn parses_plain_and_chunked_answers() {
         let r = super::parse(b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\nX-A: b\r\n\r\nhi").unwrap();
-        assert_eq!((r.status, r.text().as_str(), r.header("x-a")), (200, "hi", Some("b")));
+        assert_eq!(
+            (r.status, r.text().as_str(), r.header("x-a")),
+            (200, "hi", Some("b"))
+        );
         let r = super::parse(
             b"HTTP/1.1 404 Not Found\r\nTransfer-Encoding: chunked\r\n\r\n3\r\nabc\r\n2\r\nde\r\n0\r\n\r\n",
         )

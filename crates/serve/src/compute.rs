@@ -75,29 +75,67 @@ impl Pool {
         (self.workers, self.queue)
     }
 
-    /// Runs `job` on a worker, waiting in the queue if needed, within `deadline` of now.
-    pub async fn run<T, F>(&self, deadline: Option<Duration>, job: F) -> Result<T, Refused>
-    where
-        T: Send + 'static,
-        F: FnOnce() -> T + Send + 'static,
-    {
-        let start = Instant::now();
+    /// A place in the system (running or waiting), or `Busy` when workers and queue are
+    /// all taken. Taken before a request's upload is read, so at most workers + queue
+    /// uploads are held in memory at once.
+    pub fn admit(&self) -> Result<Ticket, Refused> {
         let before = self.in_system.fetch_add(1, Ordering::SeqCst);
         let slot = Slot(self.in_system.clone());
         if before >= self.workers + self.queue {
             return Err(Refused::Busy);
         }
-        let acquire = self.permits.clone().acquire_owned();
+        Ok(Ticket {
+            slot,
+            permits: self.permits.clone(),
+            running: self.running.clone(),
+            start: Instant::now(),
+        })
+    }
+
+    /// [`Pool::admit`], then [`Ticket::run`].
+    pub async fn run<T, F>(&self, deadline: Option<Duration>, job: F) -> Result<T, Refused>
+    where
+        T: Send + 'static,
+        F: FnOnce() -> T + Send + 'static,
+    {
+        self.admit()?.run(deadline, job).await
+    }
+}
+
+/// A place in a [`Pool`], released when the job ends (or the ticket is dropped).
+pub struct Ticket {
+    slot: Slot,
+    permits: Arc<Semaphore>,
+    running: Arc<AtomicUsize>,
+    start: Instant,
+}
+
+impl Ticket {
+    /// Runs `job` on a worker, waiting in the queue if needed, within `deadline` of the
+    /// admission.
+    pub async fn run<T, F>(self, deadline: Option<Duration>, job: F) -> Result<T, Refused>
+    where
+        T: Send + 'static,
+        F: FnOnce() -> T + Send + 'static,
+    {
+        let Ticket {
+            slot,
+            permits,
+            running,
+            start,
+        } = self;
+        let acquire = permits.acquire_owned();
         let permit = match deadline {
-            Some(d) => match tokio::time::timeout(d, acquire).await {
+            Some(d) => match tokio::time::timeout(d.saturating_sub(start.elapsed()), acquire).await
+            {
                 Ok(p) => p,
                 Err(_) => return Err(Refused::Timeout),
             },
             None => acquire.await,
         }
         .map_err(|_| Refused::Busy)?;
-        self.running.fetch_add(1, Ordering::SeqCst);
-        let running = Slot(self.running.clone());
+        running.fetch_add(1, Ordering::SeqCst);
+        let running = Slot(running);
         let handle = tokio::task::spawn_blocking(move || {
             // Held until the job ends, even when nobody waits for it any more.
             let _permit = permit;
@@ -160,7 +198,11 @@ mod tests {
             })
             .await;
         assert_eq!(r, Err(Refused::Timeout));
-        assert_eq!(pool.running(), 1, "the timed-out job still holds its worker");
+        assert_eq!(
+            pool.running(),
+            1,
+            "the timed-out job still holds its worker"
+        );
         assert_eq!(pool.run(None, || 5).await, Err(Refused::Busy));
         tokio::time::sleep(Duration::from_millis(400)).await;
         assert_eq!(pool.running(), 0);

@@ -109,7 +109,10 @@ impl Metrics {
     pub fn render(&self, g: &Gauges) -> String {
         let m = self.lock();
         let mut s = String::new();
-        let _ = writeln!(s, "# HELP heatseek_http_requests_total HTTP requests answered, by route and status.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_http_requests_total HTTP requests answered, by route and status."
+        );
         let _ = writeln!(s, "# TYPE heatseek_http_requests_total counter");
         for ((route, status), n) in &m.requests {
             let _ = writeln!(
@@ -122,16 +125,32 @@ impl Metrics {
             for (c, b) in h.counts.iter().zip(BUCKETS) {
                 let _ = writeln!(s, "{name}_bucket{{{label}=\"{value}\",le=\"{b}\"}} {c}");
             }
-            let _ = writeln!(s, "{name}_bucket{{{label}=\"{value}\",le=\"+Inf\"}} {}", h.n);
+            let _ = writeln!(
+                s,
+                "{name}_bucket{{{label}=\"{value}\",le=\"+Inf\"}} {}",
+                h.n
+            );
             let _ = writeln!(s, "{name}_sum{{{label}=\"{value}\"}} {}", h.sum);
             let _ = writeln!(s, "{name}_count{{{label}=\"{value}\"}} {}", h.n);
         };
-        let _ = writeln!(s, "# HELP heatseek_http_request_seconds Time to answer a request, by route.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_http_request_seconds Time to answer a request, by route."
+        );
         let _ = writeln!(s, "# TYPE heatseek_http_request_seconds histogram");
         for (route, h) in &m.request_seconds {
-            hist(&mut s, "heatseek_http_request_seconds", "route", &escape(route), h);
+            hist(
+                &mut s,
+                "heatseek_http_request_seconds",
+                "route",
+                &escape(route),
+                h,
+            );
         }
-        let _ = writeln!(s, "# HELP heatseek_query_stage_seconds Time per stage of answered queries.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_query_stage_seconds Time per stage of answered queries."
+        );
         let _ = writeln!(s, "# TYPE heatseek_query_stage_seconds histogram");
         for (stage, h) in &m.stages {
             hist(&mut s, "heatseek_query_stage_seconds", "stage", stage, h);
@@ -146,28 +165,52 @@ impl Metrics {
         let _ = writeln!(s, "# TYPE heatseek_library_reloads_total counter");
         for result in ["ok", "refused"] {
             let n = m.reloads.get(result).copied().unwrap_or(0);
-            let _ = writeln!(s, "heatseek_library_reloads_total{{result=\"{result}\"}} {n}");
+            let _ = writeln!(
+                s,
+                "heatseek_library_reloads_total{{result=\"{result}\"}} {n}"
+            );
         }
-        let _ = writeln!(s, "# HELP heatseek_queue_depth Jobs waiting for a worker, by pool.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_queue_depth Jobs waiting for a worker, by pool."
+        );
         let _ = writeln!(s, "# TYPE heatseek_queue_depth gauge");
         for (p, _, waiting, _, _) in &g.pools {
             let _ = writeln!(s, "heatseek_queue_depth{{pool=\"{p}\"}} {waiting}");
         }
-        let _ = writeln!(s, "# HELP heatseek_jobs_running Jobs running on a worker, by pool.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_jobs_running Jobs running on a worker, by pool."
+        );
         let _ = writeln!(s, "# TYPE heatseek_jobs_running gauge");
         for (p, running, _, _, _) in &g.pools {
             let _ = writeln!(s, "heatseek_jobs_running{{pool=\"{p}\"}} {running}");
         }
-        let _ = writeln!(s, "# HELP heatseek_pool_capacity Workers and queue places, by pool.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_pool_capacity Workers and queue places, by pool."
+        );
         let _ = writeln!(s, "# TYPE heatseek_pool_capacity gauge");
         for (p, _, _, workers, queue) in &g.pools {
-            let _ = writeln!(s, "heatseek_pool_capacity{{pool=\"{p}\",kind=\"workers\"}} {workers}");
-            let _ = writeln!(s, "heatseek_pool_capacity{{pool=\"{p}\",kind=\"queue\"}} {queue}");
+            let _ = writeln!(
+                s,
+                "heatseek_pool_capacity{{pool=\"{p}\",kind=\"workers\"}} {workers}"
+            );
+            let _ = writeln!(
+                s,
+                "heatseek_pool_capacity{{pool=\"{p}\",kind=\"queue\"}} {queue}"
+            );
         }
-        let _ = writeln!(s, "# HELP heatseek_library_shapes Shapes in the served library.");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_library_shapes Shapes in the served library."
+        );
         let _ = writeln!(s, "# TYPE heatseek_library_shapes gauge");
         let _ = writeln!(s, "heatseek_library_shapes {}", g.library_shapes);
-        let _ = writeln!(s, "# HELP heatseek_library_generation Snapshot generation (1 + accepted reloads).");
+        let _ = writeln!(
+            s,
+            "# HELP heatseek_library_generation Snapshot generation (1 + accepted reloads)."
+        );
         let _ = writeln!(s, "# TYPE heatseek_library_generation gauge");
         let _ = writeln!(s, "heatseek_library_generation {}", g.library_generation);
         s

@@ -56,11 +56,7 @@ fn camera(mesh: &TriMesh) -> [[f64; 3]; 3] {
             ax[2] * x + ay[2] * y + az[2] * z,
         ]
     };
-    let towards = dir(
-        az_r.sin() * el_r.cos(),
-        el_r.sin(),
-        az_r.cos() * el_r.cos(),
-    );
+    let towards = dir(az_r.sin() * el_r.cos(), el_r.sin(), az_r.cos() * el_r.cos());
     let right = normalise(cross(ay, towards));
     let up = normalise(cross(towards, right));
     [right, up, normalise(towards)]
@@ -70,17 +66,17 @@ fn bounds(mesh: &TriMesh) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in &mesh.positions {
-        for i in 0..3 {
-            if p[i].is_finite() {
-                lo[i] = lo[i].min(p[i]);
-                hi[i] = hi[i].max(p[i]);
+        for ((l, h), &c) in lo.iter_mut().zip(hi.iter_mut()).zip(p) {
+            if c.is_finite() {
+                *l = l.min(c);
+                *h = h.max(c);
             }
         }
     }
-    for i in 0..3 {
-        if lo[i] > hi[i] {
-            lo[i] = 0.0;
-            hi[i] = 0.0;
+    for (l, h) in lo.iter_mut().zip(hi.iter_mut()) {
+        if *l > *h {
+            *l = 0.0;
+            *h = 0.0;
         }
     }
     (lo, hi)
@@ -100,9 +96,9 @@ pub fn render(mesh: &TriMesh, size: usize) -> Vec<u8> {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in &proj {
         if p.iter().all(|c| c.is_finite()) {
-            for i in 0..2 {
-                lo[i] = lo[i].min(p[i]);
-                hi[i] = hi[i].max(p[i]);
+            for ((l, h), &c) in lo.iter_mut().zip(hi.iter_mut()).zip(&p[..2]) {
+                *l = l.min(c);
+                *h = h.max(c);
             }
         }
     }
@@ -184,8 +180,8 @@ pub fn render(mesh: &TriMesh, size: usize) -> Vec<u8> {
             for dy in 0..ss {
                 for dx in 0..ss {
                     let c = colour[(y * ss + dy) * n + x * ss + dx];
-                    for k in 0..3 {
-                        acc[k] += c[k];
+                    for (a, c) in acc.iter_mut().zip(c) {
+                        *a += c;
                     }
                 }
             }
@@ -252,7 +248,10 @@ mod tests {
         let px = render(&cube(), SIZE);
         assert_eq!(px.len(), SIZE * SIZE * 3);
         let at = |x: usize, y: usize| &px[(y * SIZE + x) * 3..(y * SIZE + x) * 3 + 3];
-        let bg: Vec<u8> = BACKGROUND.iter().map(|c| (c * 255.0).round() as u8).collect();
+        let bg: Vec<u8> = BACKGROUND
+            .iter()
+            .map(|c| (c * 255.0).round() as u8)
+            .collect();
         assert_eq!(at(0, 0), &bg[..], "corner is background");
         assert_ne!(at(64, 64), &bg[..], "centre is the shape");
         // At least three shades of the faces are visible (three faces of a cube).
@@ -274,7 +273,10 @@ mod tests {
             TriMesh::default(),
             TriMesh::new(vec![[f64::NAN, 0.0, 0.0]; 3], vec![[0, 1, 2]]),
             TriMesh::new(vec![[1.0, 1.0, 1.0]; 3], vec![[0, 1, 2], [0, 1, 7]]),
-            TriMesh::new(vec![[0.0; 3], [1e300, 0.0, 0.0], [0.0, 1e300, 0.0]], vec![[0, 1, 2]]),
+            TriMesh::new(
+                vec![[0.0; 3], [1e300, 0.0, 0.0], [0.0, 1e300, 0.0]],
+                vec![[0, 1, 2]],
+            ),
         ] {
             assert_eq!(render(&m, 16).len(), 16 * 16 * 3);
         }

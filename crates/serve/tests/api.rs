@@ -36,11 +36,17 @@ fn every_read_route_answers() {
     let h = get(a, "/healthz").unwrap();
     assert_eq!(h.status, 200);
     let hv = json(&h);
-    assert_eq!((hv["ok"].as_bool(), hv["shapes"].as_u64()), (Some(true), Some(12)));
+    assert_eq!(
+        (hv["ok"].as_bool(), hv["shapes"].as_u64()),
+        (Some(true), Some(12))
+    );
 
     let lib = json(&get(a, "/api/library").unwrap());
     assert_eq!(lib["shapes"], 12);
-    assert_eq!(lib["library"], "a.hsx", "the file name only, no server path");
+    assert_eq!(
+        lib["library"], "a.hsx",
+        "the file name only, no server path"
+    );
     assert_eq!(lib["classes"]["hand"], 3);
     // The same object `heatseek info --json` prints (plus the generation).
     let mut expected = report::library_json("a.hsx", Searcher::open(&l.a).unwrap().index(), false);
@@ -48,7 +54,10 @@ fn every_read_route_answers() {
     assert_eq!(lib, expected);
 
     let page = json(&get(a, "/api/shapes?per_page=5&page=3").unwrap());
-    assert_eq!((page["total"].as_u64(), page["pages"].as_u64()), (Some(12), Some(3)));
+    assert_eq!(
+        (page["total"].as_u64(), page["pages"].as_u64()),
+        (Some(12), Some(3))
+    );
     assert_eq!(page["shapes"].as_array().unwrap().len(), 2);
     let hands = json(&get(a, "/api/shapes?class=hand").unwrap());
     let list = hands["shapes"].as_array().unwrap();
@@ -68,11 +77,20 @@ fn every_read_route_answers() {
     assert_eq!(&b[..4], b"HSM1");
     let n = u32::from_le_bytes(b[4..8].try_into().unwrap()) as u64;
     let m = u32::from_le_bytes(b[8..12].try_into().unwrap()) as u64;
-    assert_eq!((n, m), (meta["vertices"].as_u64().unwrap(), meta["faces"].as_u64().unwrap()));
+    assert_eq!(
+        (n, m),
+        (
+            meta["vertices"].as_u64().unwrap(),
+            meta["faces"].as_u64().unwrap()
+        )
+    );
     assert_eq!(b.len() as u64, 12 + 12 * n + 12 * m);
 
     let t = get(a, &format!("/api/shapes/{id}/thumbnail.png")).unwrap();
-    assert_eq!((t.status, t.header("content-type")), (200, Some("image/png")));
+    assert_eq!(
+        (t.status, t.header("content-type")),
+        (200, Some("image/png"))
+    );
     assert_eq!(&t.body[..8], b"\x89PNG\r\n\x1a\n");
     let cached: Vec<_> = std::fs::read_dir(s.app.thumbnails()).unwrap().collect();
     assert_eq!(cached.len(), 1, "one cached thumbnail beside the library");
@@ -83,7 +101,10 @@ fn every_read_route_answers() {
     assert_eq!(page.status, 200);
     let html = page.text();
     assert!(html.contains("<canvas") && html.contains("type=\"file\""));
-    assert!(!html.contains("http://") && !html.contains("https://"), "no CDN");
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "no CDN"
+    );
     for asset in ["/app.js", "/viewer.js", "/style.css"] {
         let r = get(a, asset).unwrap();
         assert_eq!(r.status, 200, "{asset}");
@@ -92,8 +113,16 @@ fn every_read_route_answers() {
 
     let missing = get(a, "/api/nothing").unwrap();
     assert_eq!(missing.status, 404);
-    assert!(json(&missing)["error"].as_str().unwrap().contains("/api/nothing"));
-    assert_eq!(request(a, "DELETE", "/api/library", &[], &[]).unwrap().status, 405);
+    assert!(json(&missing)["error"]
+        .as_str()
+        .unwrap()
+        .contains("/api/nothing"));
+    assert_eq!(
+        request(a, "DELETE", "/api/library", &[], &[])
+            .unwrap()
+            .status,
+        405
+    );
 
     let metrics = get(a, "/metrics").unwrap();
     assert_eq!(metrics.status, 200);
@@ -133,10 +162,16 @@ fn a_query_answers_what_the_library_call_answers() {
     ] {
         let r = request(s.addr, "POST", path, &[("Content-Type", ct)], &data).unwrap();
         assert_eq!(r.status, 200, "{path} {ct}: {}", r.text());
-        assert_eq!(json(&r)["hits"], Value::Array(want["hits"].as_array().unwrap()[..3].to_vec()));
+        assert_eq!(
+            json(&r)["hits"],
+            Value::Array(want["hits"].as_array().unwrap()[..3].to_vec())
+        );
     }
     let metrics = get(s.addr, "/metrics").unwrap().text();
-    assert!(metrics.contains("heatseek_query_stage_seconds_count{stage=\"spectrum\"} 5"), "{metrics}");
+    assert!(
+        metrics.contains("heatseek_query_stage_seconds_count{stage=\"spectrum\"} 5"),
+        "{metrics}"
+    );
 }
 
 #[test]
@@ -147,27 +182,65 @@ fn bad_requests_get_400_with_the_reason() {
     let post = |path: &str, ct: &str, body: &[u8]| {
         let r = request(a, "POST", path, &[("Content-Type", ct)], body).unwrap();
         let v = json(&r);
-        (r.status, v["error"].as_str().unwrap_or_default().to_string())
+        (
+            r.status,
+            v["error"].as_str().unwrap_or_default().to_string(),
+        )
     };
     let bad_off = b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n";
-    let (st, msg) = post("/api/query?name=broken.off", "application/octet-stream", bad_off);
+    let (st, msg) = post(
+        "/api/query?name=broken.off",
+        "application/octet-stream",
+        bad_off,
+    );
     assert_eq!(st, 400);
-    assert_eq!(msg, "broken.off: line 6: face index 7 out of range (the file has 3 vertices)");
+    assert_eq!(
+        msg,
+        "broken.off: line 6: face index 7 out of range (the file has 3 vertices)"
+    );
     let (ct, body) = multipart("mesh", "broken.off", bad_off);
     let (st, msg) = post("/api/query", &ct, &body);
-    assert_eq!((st, msg.contains("face index 7 out of range")), (400, true), "{msg}");
-    let (st, msg) = post("/api/preview?name=broken.off", "application/octet-stream", bad_off);
+    assert_eq!(
+        (st, msg.contains("face index 7 out of range")),
+        (400, true),
+        "{msg}"
+    );
+    let (st, msg) = post(
+        "/api/preview?name=broken.off",
+        "application/octet-stream",
+        bad_off,
+    );
     assert_eq!((st, msg.contains("line 6")), (400, true), "{msg}");
 
     let (st, msg) = post("/api/query", "application/octet-stream", b"");
     assert_eq!((st, msg.contains("empty")), (400, true), "{msg}");
-    let (st, msg) = post("/api/query", "application/octet-stream", b"\x00\x01 what is this");
-    assert_eq!((st, msg.contains("cannot tell the mesh format")), (400, true), "{msg}");
+    let (st, msg) = post(
+        "/api/query",
+        "application/octet-stream",
+        b"\x00\x01 what is this",
+    );
+    assert_eq!(
+        (st, msg.contains("cannot tell the mesh format")),
+        (400, true),
+        "{msg}"
+    );
     let (st, msg) = post("/api/query?format=exe", "application/octet-stream", bad_off);
-    assert_eq!((st, msg.contains("obj, off, ply or stl")), (400, true), "{msg}");
+    assert_eq!(
+        (st, msg.contains("obj, off, ply or stl")),
+        (400, true),
+        "{msg}"
+    );
     for k in ["0", "abc", "1001", "-3"] {
-        let (st, msg) = post(&format!("/api/query?k={k}"), "application/octet-stream", bad_off);
-        assert_eq!((st, msg.starts_with("k must be")), (400, true), "k={k}: {msg}");
+        let (st, msg) = post(
+            &format!("/api/query?k={k}"),
+            "application/octet-stream",
+            bad_off,
+        );
+        assert_eq!(
+            (st, msg.starts_with("k must be")),
+            (400, true),
+            "k={k}: {msg}"
+        );
     }
     let (st, msg) = post("/api/query?k=%zz", "application/octet-stream", bad_off);
     assert_eq!((st, msg.contains("percent-encoded")), (400, true), "{msg}");
@@ -179,7 +252,11 @@ fn bad_requests_get_400_with_the_reason() {
     let (st, msg) = post("/api/query", &ct, body.as_bytes());
     assert_eq!((st, msg.contains("no file field")), (400, true), "{msg}");
     // A mesh that reads but cannot be described (one triangle) is the client's problem too.
-    let (st, msg) = post("/api/query?name=tri.off", "text/plain", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+    let (st, msg) = post(
+        "/api/query?name=tri.off",
+        "text/plain",
+        b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+    );
     assert_eq!(st, 400, "{msg}");
     assert!(!msg.is_empty());
 
@@ -210,16 +287,25 @@ fn a_missing_mesh_file_is_a_clear_error_not_a_crash() {
     let l = libs("serve-api");
     let mut c = config(l, &l.a);
     c.meshes = Some(std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("no-such-folder"));
-    c.thumbnails = Some(std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("serve-api-no-thumbs"));
+    c.thumbnails =
+        Some(std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("serve-api-no-thumbs"));
     let s = serve(c);
     assert!(s.app.meshes_warning().unwrap().contains("--meshes"));
-    let id = json(&get(s.addr, "/api/shapes").unwrap())["shapes"][0]["id"].as_u64().unwrap();
+    let id = json(&get(s.addr, "/api/shapes").unwrap())["shapes"][0]["id"]
+        .as_u64()
+        .unwrap();
     for route in ["mesh", "thumbnail.png"] {
         let r = get(s.addr, &format!("/api/shapes/{id}/{route}")).unwrap();
         assert_eq!(r.status, 404, "{}", r.text());
         let msg = json(&r)["error"].as_str().unwrap().to_string();
-        assert!(msg.contains("not available under the --meshes folder"), "{msg}");
-        assert!(!msg.contains(env!("CARGO_TARGET_TMPDIR")), "no server path: {msg}");
+        assert!(
+            msg.contains("not available under the --meshes folder"),
+            "{msg}"
+        );
+        assert!(
+            !msg.contains(env!("CARGO_TARGET_TMPDIR")),
+            "no server path: {msg}"
+        );
     }
 }
 
@@ -235,7 +321,14 @@ fn uploads_over_the_limit_get_413() {
     assert_eq!(r.status, 413, "{}", r.text());
     assert!(json(&r)["error"].as_str().unwrap().contains("4096"));
     let (ct, body) = multipart("mesh", "q.ply", &data);
-    let r = request(s.addr, "POST", "/api/query", &[("Content-Type", &ct)], &body).unwrap();
+    let r = request(
+        s.addr,
+        "POST",
+        "/api/query",
+        &[("Content-Type", &ct)],
+        &body,
+    )
+    .unwrap();
     assert_eq!(r.status, 413, "{}", r.text());
     // Under the limit still works.
     let small = b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n";
@@ -282,7 +375,7 @@ fn a_full_queue_gets_503_with_retry_after_and_the_rest_are_answered() {
     let ok = answers.iter().filter(|r| r.status == 200).count();
     let busy: Vec<_> = answers.iter().filter(|r| r.status == 503).collect();
     assert_eq!(ok + busy.len(), 6, "only 200 and 503");
-    assert!(ok >= 1 && ok <= 4, "{ok} answered");
+    assert!((1..=4).contains(&ok), "{ok} answered");
     assert!(busy.len() >= 2, "{} refused", busy.len());
     for r in &busy {
         assert_eq!(r.header("retry-after"), Some("1"));
@@ -290,7 +383,10 @@ fn a_full_queue_gets_503_with_retry_after_and_the_rest_are_answered() {
     }
     // The server is still responsive, and the queue drained.
     assert_eq!(get(addr, "/healthz").unwrap().status, 200);
-    assert_eq!(post_file(addr, "/api/query?k=3", &biped_query()).status, 200);
+    assert_eq!(
+        post_file(addr, "/api/query?k=3", &biped_query()).status,
+        200
+    );
 }
 
 #[test]
@@ -301,35 +397,67 @@ fn the_library_reloads_atomically_and_a_corrupt_file_is_refused() {
     c.workers = 1;
     let s = serve(c);
     let a = s.addr;
-    let shapes = || json(&get(a, "/healthz").unwrap())["shapes"].as_u64().unwrap();
+    let shapes = || {
+        json(&get(a, "/healthz").unwrap())["shapes"]
+            .as_u64()
+            .unwrap()
+    };
     assert_eq!(shapes(), 12);
 
     // A corrupt new file: refused, the old library kept and still answering.
     replace(&file, b"HEATSEEK but not an index");
-    assert!(eventually(5.0, || !json(&get(a, "/healthz").unwrap())["reload_error"].is_null()));
+    assert!(eventually(5.0, || !json(&get(a, "/healthz").unwrap())
+        ["reload_error"]
+        .is_null()));
     let h = json(&get(a, "/healthz").unwrap());
-    assert_eq!((h["shapes"].as_u64(), h["generation"].as_u64()), (Some(12), Some(1)));
-    assert!(h["reload_error"].as_str().unwrap().contains("library.hsx"), "{h}");
+    assert_eq!(
+        (h["shapes"].as_u64(), h["generation"].as_u64()),
+        (Some(12), Some(1))
+    );
+    assert!(
+        h["reload_error"].as_str().unwrap().contains("library.hsx"),
+        "{h}"
+    );
     assert_eq!(post_file(a, "/api/query?k=12", &biped_query()).status, 200);
-    assert!(get(a, "/metrics").unwrap().text().contains("heatseek_library_reloads_total{result=\"refused\"} 1"));
+    assert!(get(a, "/metrics")
+        .unwrap()
+        .text()
+        .contains("heatseek_library_reloads_total{result=\"refused\"} 1"));
 
     // In flight across a swap: a slow query holds the one worker, a second waits in the
     // queue with the old snapshot; the file is replaced (B: 6 shapes) while both are in
     // flight; both answer from A; a query after the swap answers from B.
     let slow = std::thread::spawn(move || post_file(a, "/api/query?k=12", &slow_query()));
-    assert!(eventually(5.0, || get(a, "/metrics").unwrap().text().contains("heatseek_jobs_running{pool=\"query\"} 1")));
+    assert!(eventually(5.0, || get(a, "/metrics")
+        .unwrap()
+        .text()
+        .contains("heatseek_jobs_running{pool=\"query\"} 1")));
     let queued = std::thread::spawn(move || post_file(a, "/api/query?k=12", &biped_query()));
-    assert!(eventually(5.0, || get(a, "/metrics").unwrap().text().contains("heatseek_queue_depth{pool=\"query\"} 1")));
+    assert!(eventually(5.0, || get(a, "/metrics")
+        .unwrap()
+        .text()
+        .contains("heatseek_queue_depth{pool=\"query\"} 1")));
     replace(&file, &std::fs::read(&l.b).unwrap());
     assert!(eventually(5.0, || shapes() == 6), "B was not loaded");
     let (r1, r2) = (slow.join().unwrap(), queued.join().unwrap());
     assert_eq!((r1.status, r2.status), (200, 200));
-    assert_eq!(json(&r1)["hits"].as_array().unwrap().len(), 12, "running across the swap: old snapshot");
-    assert_eq!(json(&r2)["hits"].as_array().unwrap().len(), 12, "queued before the swap: old snapshot");
+    assert_eq!(
+        json(&r1)["hits"].as_array().unwrap().len(),
+        12,
+        "running across the swap: old snapshot"
+    );
+    assert_eq!(
+        json(&r2)["hits"].as_array().unwrap().len(),
+        12,
+        "queued before the swap: old snapshot"
+    );
     let after = json(&post_file(a, "/api/query?k=12", &biped_query()));
     assert_eq!(after["hits"].as_array().unwrap().len(), 6, "new snapshot");
     let h = json(&get(a, "/healthz").unwrap());
-    assert_eq!((h["generation"].as_u64(), h["reload_error"].is_null()), (Some(2), true));
+    assert_eq!(
+        (h["generation"].as_u64(), h["reload_error"].is_null()),
+        (Some(2), true)
+    );
 }
 
 #[test]
@@ -340,7 +468,10 @@ fn shutdown_finishes_the_requests_in_flight_and_refuses_new_ones() {
     let s = serve(c);
     let a = s.addr;
     let inflight = std::thread::spawn(move || post_file(a, "/api/query?k=4", &slow_query()));
-    assert!(eventually(5.0, || get(a, "/metrics").unwrap().text().contains("heatseek_jobs_running{pool=\"query\"} 1")));
+    assert!(eventually(5.0, || get(a, "/metrics")
+        .unwrap()
+        .text()
+        .contains("heatseek_jobs_running{pool=\"query\"} 1")));
     s.stop().unwrap();
     let r = inflight.join().unwrap();
     assert_eq!(r.status, 200, "{}", r.text());

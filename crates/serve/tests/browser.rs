@@ -50,7 +50,9 @@ impl Driver {
             session: String::new(),
         };
         assert!(
-            eventually(20.0, || d.call("GET", "/status", None).is_ok_and(|v| v["ready"] == true)),
+            eventually(20.0, || d
+                .call("GET", "/status", None)
+                .is_ok_and(|v| v["ready"] == true)),
             "chromedriver did not become ready"
         );
         let caps = json!({"capabilities": {"alwaysMatch": {
@@ -102,13 +104,20 @@ impl Driver {
             if !v.is_null() && v != false {
                 return v;
             }
-            assert!(t0.elapsed().as_secs_f64() < secs, "timed out waiting for: {js}");
+            assert!(
+                t0.elapsed().as_secs_f64() < secs,
+                "timed out waiting for: {js}"
+            );
             std::thread::sleep(Duration::from_millis(100));
         }
     }
 
     fn upload(&self, file: &Path) {
-        let el = self.cmd("POST", "/element", json!({"using": "css selector", "value": "#file"}));
+        let el = self.cmd(
+            "POST",
+            "/element",
+            json!({"using": "css selector", "value": "#file"}),
+        );
         let id = el[ELEMENT].as_str().expect("element id").to_string();
         self.cmd(
             "POST",
@@ -135,7 +144,10 @@ fn browser_present() -> bool {
     let msg = format!(
         "the browser test needs {CHROMIUM} and {DRIVER} (Debian: apt-get install -y chromium chromium-driver; .ci/run installs them)"
     );
-    assert!(std::env::var_os("CI").is_none(), "{msg}, and CI is set: it must run there");
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{msg}, and CI is set: it must run there"
+    );
     eprintln!("NOT RUN: {msg}");
     false
 }
@@ -150,8 +162,15 @@ fn the_page_searches_with_a_real_browser() {
     let l = libs("serve-browser-libs");
     let s = serve(config(l, &l.a));
     let d = Driver::start();
-    d.cmd("POST", "/url", json!({"url": format!("http://{}/", s.addr)}));
-    d.wait_for(20.0, "return document.getElementById('library-summary').textContent.includes('12 shapes')");
+    d.cmd(
+        "POST",
+        "/url",
+        json!({"url": format!("http://{}/", s.addr)}),
+    );
+    d.wait_for(
+        20.0,
+        "return document.getElementById('library-summary').textContent.includes('12 shapes')",
+    );
 
     let query = biped_query();
     d.upload(&query);
@@ -186,7 +205,10 @@ fn the_page_searches_with_a_real_browser() {
         20.0,
         "const t = document.getElementById('viewer-caption').textContent; return t.startsWith('query:') ? t : null",
     );
-    assert!(caption.as_str().unwrap().contains("biped-02--articulation-5.ply"));
+    assert!(caption
+        .as_str()
+        .unwrap()
+        .contains("biped-02--articulation-5.ply"));
     let shot = d.cmd("GET", "/screenshot", Value::Null);
     let png = base64::engine::general_purpose::STANDARD
         .decode(shot.as_str().unwrap())
@@ -200,7 +222,10 @@ fn the_page_searches_with_a_real_browser() {
         20.0,
         "const t = document.getElementById('viewer-caption').textContent; return t.startsWith('query:') ? null : t",
     );
-    assert!(cap.as_str().unwrap().contains(&expected.hits[1].path), "{cap}");
+    assert!(
+        cap.as_str().unwrap().contains(&expected.hits[1].path),
+        "{cap}"
+    );
 
     // A broken mesh through the same input: the reader's message on the page.
     let broken = out.join("broken.off");
@@ -211,7 +236,9 @@ fn the_page_searches_with_a_real_browser() {
         "const e = document.getElementById('error'); return e.hidden ? null : e.textContent",
     );
     assert!(
-        msg.as_str().unwrap().contains("line 6: face index 7 out of range"),
+        msg.as_str()
+            .unwrap()
+            .contains("line 6: face index 7 out of range"),
         "{msg}"
     );
     let shot = d.cmd("GET", "/screenshot", Value::Null);

@@ -108,12 +108,57 @@ fn main() {
         .collect();
     drop(searcher);
 
-    let mut c = Config::new(&lib);
+    // Two runs: a queue with room for every client (no 503 expected), then the default
+    // (4 per worker), where the excess queries get the intended 503.
+    let mut errors = 0;
+    for queue in [clients, 4 * workers] {
+        errors += load(
+            &lib,
+            &repo,
+            &work,
+            requests,
+            clients,
+            workers,
+            queue,
+            bodies.clone(),
+            ids.clone(),
+            classes.clone(),
+        );
+        println!();
+    }
+    println!(
+        "query baseline in the same run: direct library call (one at a time) p50 {:.1} ms",
+        pct(&mut direct, 0.5) * 1e3
+    );
+    println!(
+        "peak RSS {:.0} MiB over both runs (server + clients + the index build, one process)",
+        peak_rss_mib()
+    );
+    if errors > 0 {
+        eprintln!("error: {errors} requests failed with a status other than 200 or 503");
+        std::process::exit(1);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn load(
+    lib: &Path,
+    repo: &Path,
+    work: &Path,
+    requests: usize,
+    clients: usize,
+    workers: usize,
+    queue: usize,
+    bodies: Vec<(String, Vec<u8>)>,
+    ids: Vec<u32>,
+    classes: Vec<String>,
+) -> usize {
+    let mut c = Config::new(lib);
     c.addr = "127.0.0.1:0".parse().unwrap();
     c.meshes = Some(repo.join("index"));
-    c.thumbnails = Some(work.join("thumbs"));
+    c.thumbnails = Some(work.join(format!("thumbs-{queue}")));
     c.workers = workers;
-    c.queue = 4 * workers;
+    c.queue = queue;
     c.reload_every = Duration::ZERO;
     let server = start(c).unwrap();
     let addr = server.addr;
@@ -193,7 +238,7 @@ fn main() {
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
         "serve_load: {requests} requests, {clients} clients, {workers} workers, queue {}; load average {}",
-        4 * workers,
+        queue,
         load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
     );
     println!();
@@ -221,17 +266,10 @@ fn main() {
         wall,
         peak_rss_mib()
     );
-    println!(
-        "query baseline in the same run: direct library call (one at a time) p50 {:.1} ms",
-        pct(&mut direct, 0.5) * 1e3
-    );
     let refused_metric = metrics
         .lines()
         .find(|l| l.starts_with("heatseek_refused_total{reason=\"busy\"}"))
         .unwrap_or("");
     println!("server's own count: {refused_metric}");
-    if errors > 0 {
-        eprintln!("error: {errors} requests failed with a status other than 200 or 503");
-        std::process::exit(1);
-    }
+    errors
 }

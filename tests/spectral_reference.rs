@@ -115,14 +115,14 @@ fn check_robust(class: &str) {
     let (cot_ep, _) = eigs_with_stats(&cot, 100, &EigOptions::default()).unwrap();
     let floor = 1e-6 * want[99];
     let (mut worst, mut cot_worst) = (0.0f64, 0.0f64);
-    for i in 0..100 {
-        if want[i] < floor {
+    for (i, &w) in want.iter().enumerate().take(100) {
+        if w < floor {
             assert!(ep.values[i] < floor, "{class}: λ_{i} = {}", ep.values[i]);
             continue;
         }
-        let rel = (ep.values[i] - want[i]).abs() / want[i];
+        let rel = (ep.values[i] - w).abs() / w;
         worst = worst.max(rel);
-        cot_worst = cot_worst.max((cot_ep.values[i] - want[i]).abs() / want[i]);
+        cot_worst = cot_worst.max((cot_ep.values[i] - w).abs() / w);
         assert!(
             rel <= 1e-6,
             "{class}/robust: λ_{i} = {} vs reference {} (rel {rel:e})",

@@ -494,6 +494,7 @@ fn pipeline_indexes() -> &'static [Index; 2] {
         let make = |params: IndexParams| Index {
             params,
             vocabulary: vocabulary.clone(),
+            local_vocabulary: None,
             shapes: Vec::new(),
             skipped: Vec::new(),
             idf: vec![1.0; 8],

@@ -30,17 +30,15 @@ pub struct LocalParams {
 }
 
 impl LocalParams {
-    /// Six times log-spaced over 0.009..0.0135 of the area: just above what K = 100
+    /// Six times log-spaced over 0.009..0.0135 of the area (ratio 1.085): just above what K = 100
     /// eigenpairs resolve (16 / (λ_K·A) ≈ 0.0135 at the median λ_K·A ≈ 1190 of the
     /// development collections; Weyl: 4πK ≈ 1257), up to 1.5× that. Chosen on the synthetic
     /// development collection (`explore`: split 0.23 → 0.69 at the same overall mAP for
     /// 0.0091..0.0135; a single time 0.01: 0.66; 0.008..0.016: 0.59; 0.012..0.05: 0.47).
+    /// The times are written to 4 digits so they survive a decimal round trip (JSON).
     pub fn standard() -> Self {
-        let (lo, hi, n) = (0.009f64, 0.0135f64, 6);
         Self {
-            times: (0..n)
-                .map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64))
-                .collect(),
+            times: vec![0.009, 0.00976, 0.01058, 0.01148, 0.01245, 0.0135],
         }
     }
 
@@ -174,5 +172,16 @@ mod tests {
         assert!((first(&q, 0) - first(&q, 1)).abs() < 1e-3);
         assert!(first(&w, 0) != first(&w, 1));
         assert!(!LocalParams::default().is_on());
+    }
+}
+
+#[cfg(test)]
+mod standard_times {
+    #[test]
+    fn are_log_spaced() {
+        let t = super::LocalParams::standard().times;
+        for w in t.windows(2) {
+            assert!((w[1] / w[0] / 1.5f64.powf(0.2) - 1.0).abs() < 1e-3, "{w:?}");
+        }
     }
 }

@@ -101,6 +101,7 @@ fn small_index() -> Index {
                 area_fraction: 0.5,
                 bag: bag(i as usize + 1),
             }],
+            local: None,
             band: (-3.0, 4.0),
             fits_window: true,
             content_hash: "ab".repeat(32),
@@ -112,6 +113,7 @@ fn small_index() -> Index {
             ..IndexParams::default()
         },
         vocabulary,
+        local_vocabulary: None,
         shapes,
         skipped: vec![Skipped {
             path: "bad.obj".into(),

@@ -186,6 +186,7 @@ fn spectrum(
         mass: parse_mass(mass)?,
         per_component,
         min_component_vertices,
+        ..SpectrumParams::default()
     };
     let mesh = mesh_from_arrays(&v, &f)?;
     let inner = py

@@ -251,11 +251,13 @@ fn bad_requests_get_400_with_the_reason() {
     let body = String::from_utf8_lossy(&body).replace("; filename=\"\"", "");
     let (st, msg) = post("/api/query", &ct, body.as_bytes());
     assert_eq!((st, msg.contains("no file field")), (400, true), "{msg}");
-    // A mesh that reads but cannot be described (one triangle) is the client's problem too.
+    // A mesh that parses but has no surface to describe (one triangle with collinear
+    // corners) is the client's problem too. (A single proper triangle is refined and
+    // answered since coarse meshes are refined, issue 13.)
     let (st, msg) = post(
         "/api/query?name=tri.off",
         "text/plain",
-        b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+        b"OFF\n3 1 0\n0 0 0\n1 0 0\n2 0 0\n3 0 1 2\n",
     );
     assert_eq!(st, 400, "{msg}");
     assert!(!msg.is_empty());

@@ -2,14 +2,13 @@
 //! heatseek-index (the writer lock) and heatseek-query, called as `heatseek index / add /
 //! remove / query / info` call them.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, RwLock};
 use std::time::Duration;
 
-use heatseek_descriptor::placement;
 use heatseek_index::lock::{LibraryWriter, LockError, Wait};
-use heatseek_index::{Distance, Index, IndexParams, INDEX_FORMAT};
+use heatseek_index::{Distance, Index, IndexParams};
 use heatseek_ingest::{
     add_files, default_cache_dir, file_entries, ingest_dir, remove_paths, IngestError,
     IngestOptions,
@@ -399,48 +398,15 @@ impl Library {
     #[pyo3(signature = (shapes=false))]
     fn info<'py>(&self, py: Python<'py>, shapes: bool) -> PyResult<Bound<'py, PyAny>> {
         let s = self.snapshot();
-        to_py(py, &info_json(s.index(), &self.path, shapes))
+        to_py(
+            py,
+            &heatseek_query::report::library_json(
+                &self.path.display().to_string(),
+                s.index(),
+                shapes,
+            ),
+        )
     }
-}
-
-fn info_json(index: &Index, path: &Path, shapes: bool) -> serde_json::Value {
-    let p = &index.params;
-    let out_of_window: Vec<&str> = index
-        .shapes
-        .iter()
-        .filter(|s| !s.fits_window)
-        .map(|s| s.path.as_str())
-        .collect();
-    let mut v = serde_json::json!({
-        "library": path.display().to_string(),
-        "format_version": INDEX_FORMAT.version,
-        "params": p,
-        "vocabulary": {
-            "words": index.vocabulary.len(),
-            "dim": index.vocabulary.dim,
-            "sigma": index.vocabulary.sigma,
-            "iterations": index.vocabulary.iterations,
-            "converged": index.vocabulary.converged,
-        },
-        "shapes": index.shapes.len(),
-        "classes": index.class_counts().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
-        "out_of_window": out_of_window,
-        "skipped": index.skipped,
-    });
-    if shapes {
-        let w = &p.descriptor.sihks.window;
-        v["shape_list"] = serde_json::json!(index
-            .shapes
-            .iter()
-            .map(
-                |s| serde_json::json!({"id": s.id, "path": s.path, "class": s.class,
-                "vertices": s.vertices, "faces": s.faces, "components": s.components,
-                "band": s.band, "fits_window": s.fits_window,
-                "rescaled_by": placement(s.band, w).exponent})
-            )
-            .collect::<Vec<_>>());
-    }
-    v
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

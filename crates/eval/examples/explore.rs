@@ -35,6 +35,76 @@ struct Sig {
     ss: Vec<Vec<f32>>,
 }
 
+/// One implicit smoothing step (Desbrun et al. 1999): (M + h W) x' = M x per coordinate,
+/// W the cotangent stiffness and M the lumped mass of `mesh` itself, h = `h_frac` × the
+/// mesh's area (a diffusion length that is a fixed share of the shape's size, whatever
+/// its resolution or scale). Solved by Jacobi-preconditioned conjugate gradients.
+fn smooth_implicit(mesh: &heatseek_mesh::TriMesh, h_frac: f64) -> heatseek_mesh::TriMesh {
+    let lap = heatseek_spectral::laplacian(mesh, heatseek_spectral::MassKind::Barycentric);
+    let area: f64 = lap.mass.iter().sum();
+    let h = h_frac * area;
+    let n = lap.mass.len();
+    let w = &lap.stiffness;
+    let apply = |x: &[f64], y: &mut [f64]| {
+        for (i, yi) in y.iter_mut().enumerate() {
+            *yi = lap.mass[i] * x[i];
+        }
+        for (col, v) in w.outer_iterator().enumerate() {
+            for (row, &a) in v.iter() {
+                y[row] += h * a * x[col];
+            }
+        }
+    };
+    let mut diag = lap.mass.clone();
+    for (col, v) in w.outer_iterator().enumerate() {
+        for (row, &a) in v.iter() {
+            if row == col {
+                diag[col] += h * a;
+            }
+        }
+    }
+    let mut out = mesh.clone();
+    for c in 0..3 {
+        let x0: Vec<f64> = mesh.positions.iter().map(|p| p[c]).collect();
+        let b: Vec<f64> = x0.iter().zip(&lap.mass).map(|(x, m)| x * m).collect();
+        let mut x = x0.clone();
+        let mut ax = vec![0.0; n];
+        apply(&x, &mut ax);
+        let mut r: Vec<f64> = b.iter().zip(&ax).map(|(b, a)| b - a).collect();
+        let mut z: Vec<f64> = r.iter().zip(&diag).map(|(r, d)| r / d).collect();
+        let mut p = z.clone();
+        let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+        let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
+        let mut ap = vec![0.0; n];
+        for _ in 0..500 {
+            if r.iter().map(|v| v * v).sum::<f64>().sqrt() <= 1e-10 * bn {
+                break;
+            }
+            apply(&p, &mut ap);
+            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
+            if !(pap > 0.0) {
+                break;
+            }
+            let alpha = rz / pap;
+            for i in 0..n {
+                x[i] += alpha * p[i];
+                r[i] -= alpha * ap[i];
+                z[i] = r[i] / diag[i];
+            }
+            let rz2: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+            let beta = rz2 / rz;
+            rz = rz2;
+            for i in 0..n {
+                p[i] = z[i] + beta * p[i];
+            }
+        }
+        for (pos, v) in out.positions.iter_mut().zip(&x) {
+            pos[c] = *v;
+        }
+    }
+    out
+}
+
 /// Times of the spatially-sensitive bags, in units of each component's area.
 const SS_TIMES: [f64; 3] = [0.005, 0.02, 0.08];
 
@@ -122,6 +192,9 @@ fn ssbof(voc: &Vocabulary, d: &Descriptors, s: &ShapeSpectrum) -> Vec<Vec<f32>> 
 enum Desc {
     /// The product: SI-HKS on the library window.
     Product,
+    /// The product's descriptors with a vocabulary of its own: `size` words, soft
+    /// assignment width `sigma` × the trained one.
+    ProductVocab { size: usize, sigma: f32 },
     /// The product's descriptors with each vertex's bag weight capped at this multiple of
     /// the median vertex area of its component (a spike's long triangles must not
     /// dominate a bag).
@@ -243,7 +316,7 @@ fn log_rows(mut d: Descriptors) -> Descriptors {
 impl Method {
     fn describe(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Descriptors {
         match &self.desc {
-            Desc::Product => sihks(s, &lib.descriptor.sihks),
+            Desc::Product | Desc::ProductVocab { .. } => sihks(s, &lib.descriptor.sihks),
             Desc::Capped(f) => cap_areas(sihks(s, &lib.descriptor.sihks), *f),
             Desc::Absolute => sihks(s, self.abs_sihks.as_ref().expect("absolute params")),
             Desc::Lambda1Sihks { .. } => {
@@ -385,6 +458,7 @@ impl Method {
                 return;
             }
             Desc::Product
+            | Desc::ProductVocab { .. }
             | Desc::Capped(_)
             | Desc::Absolute
             | Desc::Conv { .. }
@@ -415,6 +489,7 @@ impl Method {
                 self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
             }
             Desc::Product
+            | Desc::ProductVocab { .. }
             | Desc::Capped(_)
             | Desc::Absolute
             | Desc::Lambda1Sihks { .. }
@@ -573,6 +648,7 @@ fn main() {
     let mut strengths: Vec<u8> = vec![1, 2, 3, 4, 5];
     let mut only: Option<Vec<String>> = None;
     let mut seed = 1u64;
+    let mut smooth: Option<f64> = None;
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -590,6 +666,10 @@ fn main() {
             }
             "--methods" => {
                 only = Some(args[i + 1].split(',').map(String::from).collect());
+                i += 1;
+            }
+            "--smooth" => {
+                smooth = Some(args[i + 1].parse().unwrap());
                 i += 1;
             }
             "--seed" => {
@@ -637,14 +717,19 @@ fn main() {
                 .to_string()
         })
         .collect();
+    let smooth_tag = smooth.map_or(String::new(), |f| format!("-smooth{f}"));
     let coll_spec: Vec<ShapeSpectrum> = shapes
         .par_iter()
         .zip(&hashes)
         .map(|(s, h)| {
-            let key = SpectraCache::shape_key(h, &sp);
+            let key = SpectraCache::shape_key(h, &sp) + &smooth_tag;
             cache
                 .get_or_compute(&key, || {
                     let (m, _) = heatseek_mesh::load(&s.file).map_err(|e| e.to_string())?;
+                    let m = match smooth {
+                        Some(f) => smooth_implicit(&m, f),
+                        None => m,
+                    };
                     heatseek_descriptor::spectrum(&m, &sp).map_err(|e| e.to_string())
                 })
                 .unwrap()
@@ -666,6 +751,22 @@ fn main() {
     add("absolute", Desc::Absolute);
     add("lambda1-sihks", Desc::Lambda1Sihks { margin: 3.0 });
     add("product", Desc::Product);
+    for size in [24, 48, 96, 192] {
+        add(
+            &format!("pv{size}"),
+            Desc::ProductVocab { size, sigma: 1.0 },
+        );
+    }
+    for sigma in [0.5, 0.25] {
+        add(
+            &format!("pv48s{sigma}"),
+            Desc::ProductVocab { size: 48, sigma },
+        );
+        add(
+            &format!("pv96s{sigma}"),
+            Desc::ProductVocab { size: 96, sigma },
+        );
+    }
     add("capped-2", Desc::Capped(2.0));
     add("capped-1.25", Desc::Capped(1.25));
     add(
@@ -735,7 +836,13 @@ fn main() {
         }
         let d: Vec<Descriptors> = coll_spec.par_iter().map(|s| m.describe(s, &lib)).collect();
         let (x, w) = training_sample(&d.iter().collect::<Vec<_>>(), lib.sample_cap, lib.seed);
-        m.vocab = Some(Vocabulary::train(&x, d[0].dim, &w, lib.vocab_size, lib.seed).unwrap());
+        let (size, sigma) = match m.desc {
+            Desc::ProductVocab { size, sigma } => (size, sigma),
+            _ => (lib.vocab_size, 1.0),
+        };
+        let mut voc = Vocabulary::train(&x, d[0].dim, &w, size, lib.seed).unwrap();
+        voc.sigma *= sigma;
+        m.vocab = Some(voc);
         eprintln!(
             "{}: window {:?} hks {:?}",
             m.name,
@@ -769,12 +876,17 @@ fn main() {
                 Some(k) => {
                     let kind = &kinds[k];
                     let vs = variant_seed(seed, &shapes[si].path);
-                    let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp);
+                    let key =
+                        SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp) + &smooth_tag;
                     let r = cache.get_or_compute(&key, || {
                         let (m, _) =
                             heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
                         let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?;
                         let (v, _) = heatseek_mesh::clean(v).map_err(|e| e.to_string())?;
+                        let v = match smooth {
+                            Some(f) => smooth_implicit(&v, f),
+                            None => v,
+                        };
                         heatseek_descriptor::spectrum(&v, &sp).map_err(|e| e.to_string())
                     });
                     match r {
@@ -869,6 +981,16 @@ fn main() {
                     vec![(a, "part0"), (b, dn)],
                     "gate3",
                 ));
+                evals.push((
+                    format!("gate4({other})"),
+                    vec![(a, "part0"), (b, dn)],
+                    "gate4",
+                ));
+                evals.push((
+                    format!("gate5({other})"),
+                    vec![(a, "part0"), (b, dn)],
+                    "gate5",
+                ));
             }
         }
     }
@@ -958,6 +1080,28 @@ fn main() {
                                 best
                             } else {
                                 distance("part0", q0, l0)
+                            };
+                            dist.push(d);
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if *how == "gate4" || *how == "gate5" {
+                            // gate4: either side in pieces; gate5: every pair —
+                            // min(local whole vs whole, SI-HKS part-aware).
+                            let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
+                            let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            let si = distance("part0", q0, l0);
+                            let several = q0.parts.len() > 1 || l0.parts.len() > 1;
+                            let d = if several || *how == "gate5" {
+                                let (m2, d2) = parts[1];
+                                let local = distance(
+                                    if d2 == "part0" { "l1" } else { "contain" },
+                                    qe.sigs[m2].as_ref().unwrap(),
+                                    e.sigs[m2].as_ref().unwrap(),
+                                );
+                                si.min(local)
+                            } else {
+                                si
                             };
                             dist.push(d);
                             rel.push(e.class == qe.class);

@@ -45,7 +45,7 @@ use serde::{Deserialize, Serialize};
 
 pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
-pub use vocab::{VocabError, Vocabulary};
+pub use vocab::{VocabError, Vocabulary, SIGMA_FACTOR};
 
 /// The index file's container kind: magic `HSXINDEX`, format version 3 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of

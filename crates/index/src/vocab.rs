@@ -47,6 +47,16 @@ pub enum VocabError {
     NoArea,
 }
 
+/// The soft-assignment width σ as a multiple of the median distance from a training
+/// descriptor to its nearest word. Shape Google's (and heatseek's first) 2 spreads each
+/// vertex over so many words that every bag looks alike; 1 keeps the soft assignment
+/// (neighbouring words share a vertex near their border) and lets the bag tell classes
+/// apart. Measured on the development data (explore, poses cat + horse, strengths 1 and
+/// 5, part-aware L1, 48 words): σ factor 2 → 1 → 0.5: mAP 0.888 → 0.916 → 0.920, noise
+/// 0.75 → 0.80, shot noise 0.85 → 0.87; 1 is the smaller step of the two (README,
+/// ablation).
+pub const SIGMA_FACTOR: f32 = 1.0;
+
 /// V words in a `dim`-dimensional descriptor space, with the soft-assignment width σ.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Vocabulary {
@@ -54,8 +64,8 @@ pub struct Vocabulary {
     pub dim: usize,
     /// Words, row-major `V x dim`.
     pub words: Vec<f32>,
-    /// Soft-assignment width: 2 x the (weighted) median distance from the training
-    /// samples to their nearest word.
+    /// Soft-assignment width: [`SIGMA_FACTOR`] × the (weighted) median distance from the
+    /// training samples to their nearest word.
     pub sigma: f32,
     /// Lloyd iterations run when training (informative).
     pub iterations: u32,
@@ -404,7 +414,7 @@ impl Vocabulary {
         for p in parts {
             dist.extend(p);
         }
-        let sigma = 2.0 * weighted_median(&mut dist);
+        let sigma = SIGMA_FACTOR * weighted_median(&mut dist);
         let sigma = if sigma > 0.0 && sigma.is_finite() {
             sigma
         } else {

@@ -9,31 +9,8 @@ use crate::TriMesh;
 /// unchanged; the vertex count grows to `V + E` (about 4× for closed meshes). Old vertices keep
 /// their ids; new ones follow in order of first appearance.
 pub fn subdivide_midpoint(mesh: &TriMesh) -> TriMesh {
-    let mut positions = mesh.positions.clone();
-    let mut faces = Vec::with_capacity(mesh.faces.len() * 4);
-    let mut mid: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 2);
-    let mut midpoint = |a: u32, b: u32, positions: &mut Vec<[f64; 3]>| -> u32 {
-        let key = (a.min(b), a.max(b));
-        *mid.entry(key).or_insert_with(|| {
-            let (p, q) = (positions[a as usize], positions[b as usize]);
-            positions.push([
-                0.5 * (p[0] + q[0]),
-                0.5 * (p[1] + q[1]),
-                0.5 * (p[2] + q[2]),
-            ]);
-            (positions.len() - 1) as u32
-        })
-    };
-    for &[a, b, c] in &mesh.faces {
-        let ab = midpoint(a, b, &mut positions);
-        let bc = midpoint(b, c, &mut positions);
-        let ca = midpoint(c, a, &mut positions);
-        faces.push([a, ab, ca]);
-        faces.push([ab, b, bc]);
-        faces.push([ca, bc, c]);
-        faces.push([ab, bc, ca]);
-    }
-    TriMesh { positions, faces }
+    // One component (every vertex labelled 0), one level.
+    subdivide_components(mesh, &vec![0; mesh.vertex_count()], &[1])
 }
 
 /// Midpoint subdivision per connected component: every face of component `c` is split

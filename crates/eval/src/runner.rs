@@ -41,7 +41,7 @@ use heatseek_index::{
     describe_spectrum, distance, shape_distance, Index, IndexParams, LocalBags, PartBag, ShapeBags,
     ShapeRecord, Vocabulary,
 };
-use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
+use heatseek_ingest::{ingest_files_with_spectra, FileEntry, IngestOptions, KnownSpectra};
 use heatseek_mesh::TriMesh;
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -382,6 +382,16 @@ pub fn run(
     pool.install(|| run_in_pool(shapes, index, opts, variants, progress))
 }
 
+/// A file's bytes' blake3 (hex, as ingest records it) and its mesh, loaded as ingest loads it.
+fn load_hashed(file: &Path) -> Result<(String, TriMesh), String> {
+    let data = std::fs::read(file).map_err(|e| format!("{}: cannot read: {e}", file.display()))?;
+    let hash = blake3::hash(&data).to_hex().to_string();
+    let format = heatseek_mesh::io::detect(file, &data).map_err(|e| e.to_string())?;
+    let (mesh, _) =
+        heatseek_mesh::load_bytes(&data, format).map_err(|e| e.with_path(file).to_string())?;
+    Ok((hash, mesh))
+}
+
 fn tick(progress: Option<Progress<'_>>, stage: &str, done: &AtomicUsize, total: usize) {
     let d = done.fetch_add(1, Ordering::Relaxed) + 1;
     if let Some(p) = progress {
@@ -424,8 +434,56 @@ fn run_in_pool(
         }
     }
 
-    // 1. The SI-HKS index: given, or built by ingest exactly as `heatseek index` builds it
-    //    (its τ window, its vocabulary sample, its bags).
+    // 1. Every shape loaded and eigensolved once, before indexing: ingest describes the
+    //    collection from these spectra (`ingest_files_with_spectra`, no second
+    //    eigensolve), and the baseline and the variants use them too. Loaded as ingest
+    //    loads (the bytes, their blake3, the detected format), so the spectrum is the one
+    //    ingest would compute.
+    let spectrum_params = index
+        .as_ref()
+        .map_or(&opts.params, |ix| &ix.params)
+        .descriptor
+        .spectrum
+        .clone();
+    let wanted: Vec<&LabelledShape> = match &index {
+        Some(ix) => {
+            let paths: std::collections::BTreeSet<&str> =
+                ix.shapes.iter().map(|r| r.path.as_str()).collect();
+            shapes
+                .iter()
+                .filter(|s| paths.contains(s.path.as_str()))
+                .collect()
+        }
+        None => shapes.iter().collect(),
+    };
+    let t = Instant::now();
+    let done = AtomicUsize::new(0);
+    let cache = SpectraCache::new(opts.cache_dir.as_deref());
+    type Solved = (String, TriMesh, ShapeSpectrum);
+    let solved: Vec<(&str, Result<Solved, String>)> = wanted
+        .par_iter()
+        .map(|s| {
+            let r = load_hashed(&s.file).and_then(|(hash, m)| {
+                let key = SpectraCache::shape_key(&hash, &spectrum_params);
+                cache
+                    .get_or_compute(&key, || spectrum(&m, &spectrum_params))
+                    .map(|(sp, _)| (hash, m, sp))
+                    .map_err(|e| e.to_string())
+            });
+            tick(progress, "eigenpairs (collection)", &done, wanted.len());
+            (s.path.as_str(), r)
+        })
+        .collect();
+    stage(
+        &mut timings,
+        "load + eigenpairs (collection, once: for ingest, HKS and variants)",
+        t,
+        wanted.len(),
+    );
+    let mut solved: BTreeMap<&str, Result<Solved, String>> = solved.into_iter().collect();
+
+    // 2. The SI-HKS index: given, or built by ingest exactly as `heatseek index` builds it
+    //    (its τ window, its vocabulary sample, its bags), from the spectra above.
     let t = Instant::now();
     let (index, summary) = match index {
         Some(ix) => (ix, None),
@@ -445,7 +503,12 @@ fn run_in_pool(
             if let Some(p) = progress {
                 p("indexing the collection (ingest)", 0, shapes.len());
             }
-            let (ix, sum) = ingest_files(&files, &io)?;
+            let known: KnownSpectra = solved
+                .values()
+                .filter_map(|r| r.as_ref().ok())
+                .map(|(hash, _, sp)| (hash.clone(), sp))
+                .collect();
+            let (ix, sum) = ingest_files_with_spectra(&files, &io, Some(&known))?;
             (ix, Some(sum))
         }
     };
@@ -495,42 +558,19 @@ fn run_in_pool(
             shapes.len()
         )));
     }
-
-    // 2. Load the indexed shapes and eigensolve them once more, for the baseline and the
-    //    variants (ingest keeps SI-HKS descriptors, not eigenpairs).
-    let t = Instant::now();
-    let done = AtomicUsize::new(0);
-    let cache = SpectraCache::new(opts.cache_dir.as_deref());
-    let loaded: Vec<Result<(TriMesh, ShapeSpectrum), String>> = records
-        .par_iter()
-        .map(|(rec, s)| {
-            let r = heatseek_mesh::load(&s.file)
-                .map_err(|e| e.to_string())
-                .and_then(|(m, _)| {
-                    let key =
-                        SpectraCache::shape_key(&rec.content_hash, &params.descriptor.spectrum);
-                    cache
-                        .get_or_compute(&key, || spectrum(&m, &params.descriptor.spectrum))
-                        .map(|(sp, _)| (m, sp))
-                        .map_err(|e| e.to_string())
-                });
-            tick(progress, "eigenpairs (collection)", &done, records.len());
-            r
-        })
-        .collect();
-    stage(
-        &mut timings,
-        "load + eigenpairs (collection, for HKS and variants)",
-        t,
-        records.len(),
-    );
     let mut kept: Vec<(usize, TriMesh, ShapeSpectrum)> = Vec::new();
-    for (i, r) in loaded.into_iter().enumerate() {
-        match r {
-            Ok((m, sp)) => kept.push((i, m, sp)),
-            Err(e) => skipped.push((records[i].0.path.clone(), e)),
+    for (i, (rec, s)) in records.iter().enumerate() {
+        match solved.remove(s.path.as_str()) {
+            Some(Ok((hash, m, sp))) if hash == rec.content_hash => kept.push((i, m, sp)),
+            Some(Ok(_)) => skipped.push((
+                rec.path.clone(),
+                "the file changed while it was being evaluated".into(),
+            )),
+            Some(Err(e)) => skipped.push((rec.path.clone(), e)),
+            None => skipped.push((rec.path.clone(), "not loaded".into())),
         }
     }
+    drop(solved);
 
     // 3. The HKS baseline's times and vocabulary, from the same spectra.
     let t = Instant::now();

@@ -41,10 +41,10 @@ pub mod cache;
 
 use cache::{cache_path, read_cache, write_cache, CacheEntry};
 use heatseek_descriptor::{
-    choose_window, shift_band, weyl_band, window_fit, Descriptors, TauWindow,
+    choose_window, shift_band, weyl_band, window_fit, Descriptors, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    describe_mesh, distance, Described, Index, IndexError, IndexParams, LocalBags, PartBag,
+    describe_mesh, describe_spectrum, distance, Described, Index, IndexError, IndexParams, LocalBags, PartBag,
     ShapeRecord, Skipped, Vocabulary,
 };
 use heatseek_mesh::TriMesh;
@@ -674,8 +674,18 @@ struct Done {
     timings: heatseek_index::BagTimings,
 }
 
-/// Descriptors of one scanned file, from the cache or computed (and cached).
-fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Result<Done, String> {
+/// Spectra a caller already has, by the file's content hash (blake3 of its bytes, hex, as
+/// in [`ShapeRecord::content_hash`]): see [`ingest_files_with_spectra`].
+pub type KnownSpectra<'a> = std::collections::HashMap<String, &'a ShapeSpectrum>;
+
+/// Descriptors of one scanned file, from the cache or computed (and cached); from the
+/// caller's spectrum when `known` has one for the file's content.
+fn describe_one(
+    s: &Scanned,
+    params: &IndexParams,
+    cache: Option<&Path>,
+    known: Option<&KnownSpectra<'_>>,
+) -> Result<Done, String> {
     let cp = cache.map(|d| cache_path(d, &s.hash, params));
     if let Some(e) = cp.as_deref().and_then(read_cache) {
         return Ok(Done {
@@ -694,7 +704,13 @@ fn describe_one(s: &Scanned, params: &IndexParams, cache: Option<&Path>) -> Resu
     if hash != s.hash {
         return Err("file changed while it was being indexed".into());
     }
-    let d = describe_mesh(&mesh, &params.descriptor).map_err(|e| e.to_string())?;
+    let hex = blake3::Hash::from_bytes(s.hash).to_hex();
+    let d = match known.and_then(|k| k.get(hex.as_str())) {
+        // No eigensolve: the same spectrum `describe_mesh` would compute (the caller's
+        // promise), so the same descriptors.
+        Some(sp) => describe_spectrum(sp, &params.descriptor),
+        None => describe_mesh(&mesh, &params.descriptor).map_err(|e| e.to_string())?,
+    };
     let (vertices, faces) = (mesh.vertex_count() as u32, mesh.face_count() as u32);
     drop(mesh);
     let entry = CacheEntry {
@@ -768,6 +784,7 @@ fn pass1(
     params: &IndexParams,
     opts: &IngestOptions,
     reservoir: Option<&Reservoirs>,
+    known: Option<&KnownSpectra<'_>>,
 ) -> Vec<Result<Done, String>> {
     let prog = Progress::new(opts, scanned.len(), "describing");
     let cache = opts.cache_dir.as_deref();
@@ -778,7 +795,7 @@ fn pass1(
             if opts.cancelled() {
                 return Err("cancelled".to_string());
             }
-            let r = describe_one(s, params, cache).map(|mut d| {
+            let r = describe_one(s, params, cache, known).map(|mut d| {
                 if let (Some(res), Some(desc)) = (reservoir, &d.described) {
                     let (seed, cap) = (params.seed, params.sample_cap);
                     let items = sample_rows(&desc.descriptors, i as u32, &s.hash, seed, cap);
@@ -812,6 +829,21 @@ pub fn ingest_files(
     files: &[FileEntry],
     opts: &IngestOptions,
 ) -> Result<(Index, IngestSummary), IngestError> {
+    ingest_files_with_spectra(files, opts, None)
+}
+
+/// [`ingest_files`], describing a file whose content hash is in `known` from that spectrum
+/// instead of eigensolving its mesh again. Each spectrum must be what
+/// `heatseek_descriptor::spectrum` gives for the file's mesh (as loaded here: the bytes,
+/// the detected format, `heatseek_mesh::load_bytes`) with `opts.params.descriptor.spectrum`;
+/// then the index is the one [`ingest_files`] builds. For a caller that needs every
+/// spectrum itself (evaluation: the baseline and the variants), so that each mesh is
+/// eigensolved once per run. A descriptor-cache hit still skips both.
+pub fn ingest_files_with_spectra(
+    files: &[FileEntry],
+    opts: &IngestOptions,
+    known: Option<&KnownSpectra<'_>>,
+) -> Result<(Index, IngestSummary), IngestError> {
     let t0 = Instant::now();
     let jobs = opts.jobs;
     if let Some(d) = &opts.cache_dir {
@@ -821,13 +853,14 @@ pub fn ingest_files(
         })?;
     }
     let pool = pool(jobs)?;
-    pool.install(|| ingest_in_pool(files, opts, t0))
+    pool.install(|| ingest_in_pool(files, opts, t0, known))
 }
 
 fn ingest_in_pool(
     files: &[FileEntry],
     opts: &IngestOptions,
     t0: Instant,
+    known: Option<&KnownSpectra<'_>>,
 ) -> Result<(Index, IngestSummary), IngestError> {
     let mut params = opts.params.clone();
     let mut summary = IngestSummary::default();
@@ -856,7 +889,7 @@ fn ingest_in_pool(
         sihks: Mutex::new(Reservoir::new(params.sample_cap)),
         local: Mutex::new(Reservoir::new(params.sample_cap)),
     };
-    let done = pass1(&scanned, &params, opts, Some(&reservoir));
+    let done = pass1(&scanned, &params, opts, Some(&reservoir), known);
     opts.check_cancel()?;
     summary.timings.describe_s = t1.elapsed().as_secs_f64();
 
@@ -902,7 +935,7 @@ fn ingest_in_pool(
 
     // Pass 2.
     let t3 = Instant::now();
-    let bags = bags_for(&index, &scanned, &mut good, opts);
+    let bags = bags_for(&index, &scanned, &mut good, opts, known);
     opts.check_cancel()?;
     let (records, more_skipped) = records_from(&index, &scanned, good, bags, 0, &mut summary);
     skipped.extend(more_skipped);
@@ -928,6 +961,7 @@ fn bags_for(
     scanned: &[Scanned],
     good: &mut [(usize, Done)],
     opts: &IngestOptions,
+    known: Option<&KnownSpectra<'_>>,
 ) -> Vec<Bags> {
     let prog = Progress::new(opts, good.len(), "bagging");
     let cache = opts.cache_dir.as_deref();
@@ -947,7 +981,7 @@ fn bags_for(
             };
             let r = match described {
                 // The cache entry vanished between the passes: compute it again.
-                None => describe_one(s, &index.params, None)
+                None => describe_one(s, &index.params, None, known)
                     .and_then(|x| x.described.ok_or_else(|| "no descriptors".into()))
                     .and_then(|x| index.bag_for_descriptors(&x).map_err(|e| e.to_string())),
                 Some(x) => index.bag_for_descriptors(&x).map_err(|e| e.to_string()),
@@ -1063,7 +1097,7 @@ pub fn add_files(
         opts.check_cancel()?;
         summary.timings.scan_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let done = pass1(&scanned, &params, opts, None);
+        let done = pass1(&scanned, &params, opts, None, None);
         opts.check_cancel()?;
         summary.timings.describe_s = t1.elapsed().as_secs_f64();
         let mut good = Vec::new();
@@ -1077,7 +1111,7 @@ pub fn add_files(
             }
         }
         let t3 = Instant::now();
-        let bags = bags_for(index, &scanned, &mut good, opts);
+        let bags = bags_for(index, &scanned, &mut good, opts, None);
         opts.check_cancel()?;
         let first = index.next_id();
         let (records, more) = records_from(index, &scanned, good, bags, first, &mut summary);

@@ -28,8 +28,10 @@ done
 mkdir -p "$OUT/meshes"
 cd "$ROOT"
 # The root benchmark benches/spectral.rs, built once; its path is the one cargo reports.
-BENCH_BIN=$(cargo bench -q --bench spectral --no-run --message-format=json 2>/dev/null |
-  sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
+# HEATSEEK_BENCH_BIN names an already built one instead (e.g. a copy built from another
+# commit, for a before/after table on the same load).
+BENCH_BIN=${HEATSEEK_BENCH_BIN:-$(cargo bench -q --bench spectral --no-run --message-format=json 2>/dev/null |
+  sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)}
 [ -x "$BENCH_BIN" ] || { echo "could not build benches/spectral.rs" >&2; exit 1; }
 bench() { "$BENCH_BIN" "$@"; }
 # shellcheck disable=SC2086

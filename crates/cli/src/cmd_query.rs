@@ -63,6 +63,14 @@ pub struct Args {
     /// Exact search strategy (same hits; for benchmarking).
     #[arg(long, value_enum, default_value = "quantised", hide = true)]
     pub strategy: StrategyArg,
+    /// The library's descriptor cache (default: LIBRARY.cache beside it, as `index` writes
+    /// it): a query file with the content of a described shape skips the eigensolve and
+    /// gets exactly its stored bag. Read only; a miss computes as usual.
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Do not read the descriptor cache.
+    #[arg(long, conflicts_with = "cache")]
+    pub no_cache: bool,
 }
 
 /// Files first as given; folders expanded by the one folder walk that `index` and `eval`
@@ -135,7 +143,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         },
     };
     let searcher = Searcher::open_with(&args.library, options)
-        .with_context(|| format!("cannot open library {}", args.library.display()))?;
+        .with_context(|| format!("cannot open library {}", args.library.display()))?
+        .with_descriptor_cache(if args.no_cache {
+            None
+        } else {
+            Some(
+                args.cache
+                    .clone()
+                    .unwrap_or_else(|| heatseek_ingest::default_cache_dir(&args.library)),
+            )
+        });
     let files = expand(&args.queries)?;
     let results = searcher.search_many(&files, args.k);
     let stdout = std::io::stdout();

@@ -53,6 +53,18 @@ fn decode(bytes: &[u8]) -> Result<CacheEntry, String> {
         .map_err(|e| e.to_string())
 }
 
+/// The cached descriptors of a file whose bytes hash (blake3) to `content_hash`, for an
+/// index with `params`, from the cache folder `dir`; `None` when there is no such entry
+/// or it is damaged. For the query side: a query file that ingest has described (same
+/// content, same parameters) needs no eigensolve, and gets its stored bag bit for bit.
+pub fn cached_descriptors(
+    dir: &Path,
+    content_hash: &[u8; 32],
+    params: &IndexParams,
+) -> Option<Described> {
+    read_cache(&cache_path(dir, content_hash, params)).map(|e| e.described)
+}
+
 /// The entry at `path`; `None` when absent or damaged (either way: recompute).
 pub(crate) fn read_cache(path: &Path) -> Option<CacheEntry> {
     load(path).ok()

@@ -44,8 +44,8 @@ use heatseek_descriptor::{
     choose_window, shift_band, weyl_band, window_fit, Descriptors, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    describe_mesh, describe_spectrum, distance, Described, Index, IndexError, IndexParams, LocalBags, PartBag,
-    ShapeRecord, Skipped, Vocabulary,
+    describe_mesh, describe_spectrum, distance, Described, Index, IndexError, IndexParams,
+    LocalBags, PartBag, ShapeRecord, Skipped, Vocabulary,
 };
 use heatseek_mesh::TriMesh;
 use rand::{Rng, SeedableRng};

@@ -323,6 +323,8 @@ pub struct Searcher {
     /// Every shape has local bags (and the index a local vocabulary).
     has_local: bool,
     build_s: f64,
+    /// The library's descriptor cache (ingest's), consulted by [`Searcher::search_file`].
+    descriptor_cache: Option<PathBuf>,
 }
 
 impl std::fmt::Debug for Searcher {
@@ -383,6 +385,7 @@ impl Searcher {
             local_items: Default::default(),
             has_local,
             build_s: 0.0,
+            descriptor_cache: None,
         };
         let t = Instant::now();
         s.engine(s.distance())?;
@@ -393,6 +396,15 @@ impl Searcher {
             build_s: t.elapsed().as_secs_f64(),
             ..s
         })
+    }
+
+    /// Looks query files up in ingest's descriptor cache `dir` first (by content hash,
+    /// for the index's parameters): a file that ingest described — a library shape, or a
+    /// copy of one — is then bagged from its cached descriptors without an eigensolve,
+    /// and gets exactly its stored bag. A miss (or `None`) computes as before.
+    pub fn with_descriptor_cache(mut self, dir: Option<PathBuf>) -> Searcher {
+        self.descriptor_cache = dir;
+        self
     }
 
     /// The index searched.
@@ -606,6 +618,18 @@ impl Searcher {
     ) -> Result<QueryResult, QueryError> {
         let t0 = Instant::now();
         let mb = self.index.bag_for_mesh(mesh)?;
+        self.search_bagged(mb, t0, k, exclusion)
+    }
+
+    /// The second half of [`Searcher::search_mesh`]: the query's bags (made since `t0`)
+    /// ranked, with notes, warnings and timings.
+    fn search_bagged(
+        &self,
+        mb: heatseek_index::MeshBag,
+        t0: Instant,
+        k: usize,
+        exclusion: &Exclusion,
+    ) -> Result<QueryResult, QueryError> {
         let t1 = Instant::now();
         let q = ShapeBags {
             bag: &mb.bag,
@@ -655,17 +679,45 @@ impl Searcher {
     /// source is this file are dropped.
     pub fn search_file(&self, path: &Path, k: usize) -> Result<QueryResult, QueryError> {
         let t0 = Instant::now();
-        let (mesh, _report) = heatseek_mesh::load(path)?;
-        let load_s = t0.elapsed().as_secs_f64();
         let exclusion = Exclusion {
             paths: Vec::new(),
             source: self.options.exclude_self.then(|| path.to_path_buf()),
         };
+        if let Some(mut mb) = self.cached_bag(path)? {
+            // Nothing was eigensolved or described for this query.
+            mb.timings.spectrum_s = 0.0;
+            mb.timings.sihks_s = 0.0;
+            // Reading, hashing and the cache entry count as load; the bag as bag.
+            let load_s = (t0.elapsed().as_secs_f64() - mb.timings.bag_s).max(0.0);
+            let mut r = self.search_bagged(mb, t0, k, &exclusion)?;
+            r.query = Some(path.display().to_string());
+            r.timings.load_s = load_s;
+            r.timings.bag_s = (r.timings.bag_s - load_s).max(0.0);
+            return Ok(r);
+        }
+        let (mesh, _report) = heatseek_mesh::load(path)?;
+        let load_s = t0.elapsed().as_secs_f64();
         let mut r = self.search_mesh(&mesh, k, &exclusion)?;
         r.query = Some(path.display().to_string());
         r.timings.load_s = load_s;
         r.timings.total_s += load_s;
         Ok(r)
+    }
+
+    /// The bag of `path` from the descriptor cache, when one is set and holds the file's
+    /// content; `None` on a miss or an unreadable file (the normal path reports why).
+    fn cached_bag(&self, path: &Path) -> Result<Option<heatseek_index::MeshBag>, QueryError> {
+        let Some(dir) = &self.descriptor_cache else {
+            return Ok(None);
+        };
+        let Ok(data) = std::fs::read(path) else {
+            return Ok(None);
+        };
+        let hash = *blake3::hash(&data).as_bytes();
+        match heatseek_ingest::cache::cached_descriptors(dir, &hash, &self.index.params) {
+            Some(d) => Ok(Some(self.index.bag_for_descriptors(&d)?)),
+            None => Ok(None),
+        }
     }
 
     /// [`Searcher::search_file`] for the bytes of a mesh file already in memory (an upload):

@@ -2,7 +2,7 @@
 //! loose vertices) and the facts a user wants to see about a mesh.
 //!
 //! [`clean`] refuses what cannot be repaired (out-of-range indices, non-finite
-//! coordinates, no faces left), repairs what can (drops degenerate and duplicate faces,
+//! coordinates or ones beyond [`MAX_COORDINATE`], no faces left), repairs what can (drops degenerate and duplicate faces,
 //! removes unreferenced vertices, keeping the old→new vertex map) and measures the result
 //! ([`Facts`]).
 
@@ -18,6 +18,12 @@ use crate::TriMesh;
 /// squared, i.e. its height is below 1e-12 of its longest edge: numerically collinear
 /// corners, whose cotangents would be inf/NaN or wildly large.
 pub const ZERO_AREA_REL: f64 = 1e-12;
+
+/// Largest coordinate magnitude [`clean`] accepts: the f32 range, so every float file
+/// reads, while a triangle's area (4th power of the coordinates inside its norm) stays
+/// finite. A double file with coordinates near 1e171 (found by fuzzing) gave faces of
+/// infinite area.
+pub const MAX_COORDINATE: f64 = f32::MAX as f64;
 
 /// What repair did, counted.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
@@ -157,6 +163,15 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
     for (i, p) in mesh.positions.iter().enumerate() {
         if p.iter().any(|x| !x.is_finite()) {
             return Err(MeshError::element("vertex", i, Problem::NonFinite));
+        }
+        if let Some(x) = p.iter().find(|x| x.abs() > MAX_COORDINATE) {
+            return Err(MeshError::element(
+                "vertex",
+                i,
+                Problem::Unsupported(format!(
+                    "coordinate {x:e} beyond ±{MAX_COORDINATE:e} (areas would overflow)"
+                )),
+            ));
         }
     }
     if nv > u32::MAX as usize {
@@ -624,6 +639,24 @@ mod tests {
         assert_eq!(r.facts.nonmanifold_vertices, 1);
         assert_eq!(r.facts.boundary_edges, 6);
         assert_eq!(r.facts.boundary_loops, 1);
+    }
+
+    #[test]
+    fn coordinates_beyond_the_f32_range_are_refused() {
+        // 1e100: finite, but the area's norm squares a product of coordinates (1e400).
+        let big = |s: f64| {
+            TriMesh::new(
+                vec![[0.0; 3], [s, 0.0, 0.0], [0.0, s, 0.0]],
+                vec![[0, 1, 2]],
+            )
+        };
+        assert!(!big(1e100).face_area(0).is_finite());
+        let e = clean(big(1e100)).unwrap_err();
+        assert_eq!(e.kind(), crate::ErrorKind::Unsupported, "{e}");
+        assert!(e.to_string().contains("vertex 1"), "{e}");
+        // The largest f32 still reads, with a finite area.
+        let (m, _) = clean(big(f32::MAX as f64)).unwrap();
+        assert!(m.total_area().is_finite());
     }
 }
 

@@ -9,13 +9,20 @@
 # Corpus: fuzz/corpus/TARGET (kept between runs, git-ignored), started from the committed
 # fuzz/seeds/TARGET. Logs: fuzz/logs/TARGET.log. A crash, leak, timeout (> 10 s for one
 # input) or an over-allocation (one malloc > 64 MB, or RSS > 2 GB, on inputs of at most
-# 4 kB) stops that target, leaves the input in fuzz/artifacts/TARGET/ and makes the script
-# exit 1 after the other targets ran. Minimise one with
-#   cargo +nightly fuzz tmin -O -a TARGET fuzz/artifacts/TARGET/crash-...
+# 4 kB; see malloc_mb_for for the targets through faer) stops that target, leaves the
+# input in fuzz/artifacts/TARGET/ and makes the script exit 1 after the other targets
+# ran (exit 3: the build failed). Minimise one with
+#   cargo +nightly fuzz tmin -O -a -s address TARGET fuzz/artifacts/TARGET/crash-...
 # and add the minimised input to fuzz/regressions/TARGET/ (run on stable by
 # tests/fuzz_regressions.rs).
 #
 # Environment: FUZZ_JOBS=N runs N workers per target (default 1), FUZZ_NICE (default 15).
+# FUZZ_MESH_ONLY=1 builds only the mesh targets (readers and clean: no faer, a much
+# cheaper ASan build; what CI runs) and runs them by default. FUZZ_SANITIZER=none builds
+# without ASan, into fuzz/target-none (its own build: the ASan one stays), for a
+# throughput-only phase: the readers are safe Rust, so ASan finds little there, but
+# without it -malloc_limit_mb has no effect (the RSS limit still does; the readers'
+# allocation bound is tested on stable by crates/mesh/tests/alloc_bound.rs).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,10 +31,13 @@ usage() { echo "usage: fuzz/run.sh TIME_SECONDS [TARGET...]" >&2; exit 2; }
 time_s="$1"; shift
 [[ "$time_s" =~ ^[0-9]+$ ]] || usage
 
-all=(read_obj read_off read_ply_ascii read_ply_binary read_stl_ascii read_stl_binary
-     clean index_file descriptor_cache pipeline)
+mesh_targets=(read_obj read_off read_ply_ascii read_ply_binary read_stl_ascii read_stl_binary clean)
+index_targets=(index_file descriptor_cache pipeline)
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=("${all[@]}")
+if [ ${#targets[@]} -eq 0 ]; then
+  targets=("${mesh_targets[@]}")
+  [ "${FUZZ_MESH_ONLY:-0}" = 1 ] || targets+=("${index_targets[@]}")
+fi
 
 dict_for() {
   case "$1" in
@@ -39,17 +49,42 @@ dict_for() {
   esac
 }
 
-flags=(-O -a -s address)
+# The largest single malloc allowed. 64 MB for the mesh targets (inputs are at most 4 kB);
+# the targets through faer get 2 x L3 more: faer's matrix product (private-gemm-x86) takes
+# one scratch buffer of twice the L3 cache per thread on first use, whatever the input
+# (75 MB on a 36 MB-L3 Xeon: the pipeline "OOM" of the first CI smoke run).
+l3_mb=$(( $(getconf LEVEL3_CACHE_SIZE 2>/dev/null || echo 0) >> 20 ))
+[ "$l3_mb" -gt 0 ] || l3_mb=128 # unknown: assume a big one
+malloc_mb_for() {
+  case "$1" in
+    index_file|descriptor_cache|pipeline) echo $((64 + 2 * l3_mb + 16)) ;;
+    *) echo 64 ;;
+  esac
+}
+
+sanitizer="${FUZZ_SANITIZER:-address}"
+flags=(-O -a -s "$sanitizer")
+[ "$sanitizer" = address ] || flags+=(--target-dir "fuzz/target-$sanitizer")
+if [ "${FUZZ_MESH_ONLY:-0}" = 1 ]; then
+  flags+=(--no-default-features)
+  for t in "${targets[@]}"; do
+    case " ${index_targets[*]} " in *" $t "*)
+      echo "error: $t needs the index feature (unset FUZZ_MESH_ONLY)" >&2; exit 2 ;;
+    esac
+  done
+fi
 nice_n="${FUZZ_NICE:-15}"
-echo "== building the fuzz targets (nightly, ASan)"
-nice -n "$nice_n" cargo +nightly fuzz build "${flags[@]}" || exit 1
+what="sanitizer: $sanitizer"
+[ "${FUZZ_MESH_ONLY:-0}" = 1 ] && what+=", mesh targets only"
+echo "== building the fuzz targets (nightly, $what)"
+nice -n "$nice_n" cargo +nightly fuzz build "${flags[@]}" || exit 3 # 3: no build (1: findings)
 
 mkdir -p fuzz/logs
 failed=()
 printf '%-18s %12s %8s %8s %10s %s\n' target executions exec/s cov ft corpus >fuzz/logs/summary.txt
 for t in "${targets[@]}"; do
   mkdir -p "fuzz/corpus/$t" "fuzz/artifacts/$t"
-  args=(-max_total_time="$time_s" -rss_limit_mb=2048 -malloc_limit_mb=64 -timeout=10
+  args=(-max_total_time="$time_s" -rss_limit_mb=2048 -malloc_limit_mb="$(malloc_mb_for "$t")" -timeout=10
         -max_len="$( [ "$t" = descriptor_cache ] && echo 8192 || echo 4096 )" -print_final_stats=1 -artifact_prefix="fuzz/artifacts/$t/")
   d="$(dict_for "$t")"
   [ -n "$d" ] && args+=(-dict="$d")

@@ -4,4 +4,4 @@
 
 use libfuzzer_sys::fuzz_target;
 
-fuzz_target!(|data: &[u8]| heatseek_fuzz::checks::pipeline(data));
+fuzz_target!(|data: &[u8]| heatseek_fuzz::checks_index::pipeline(data));

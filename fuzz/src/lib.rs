@@ -1,3 +1,5 @@
-//! Shared logic of the fuzz targets (see `checks`).
+//! Shared logic of the fuzz targets (see `checks` and `checks_index`).
 
 pub mod checks;
+#[cfg(feature = "index")]
+pub mod checks_index;

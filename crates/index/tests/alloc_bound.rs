@@ -3,8 +3,6 @@
 //! buggy writer would make it) carries length prefixes of 2^31 or 2^62 anywhere. A counting
 //! global allocator measures the peak of live heap bytes during each read.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::Path;
 
 use heatseek_index::{Index, IndexParams, PartBag, ShapeRecord, Skipped, Vocabulary};
@@ -15,68 +13,9 @@ use heatseek_index::{Index, IndexParams, PartBag, ShapeRecord, Skipped, Vocabula
 const FACTOR: usize = 32;
 const SLACK: usize = (1 << 20) + (128 << 10);
 
-struct Counting;
-
-thread_local! {
-    static TRACK: Cell<bool> = const { Cell::new(false) };
-    static LIVE: Cell<isize> = const { Cell::new(0) };
-    static PEAK: Cell<isize> = const { Cell::new(0) };
-}
-
-fn note(delta: isize) {
-    let _ = TRACK.try_with(|t| {
-        if t.get() {
-            let live = LIVE.with(|l| {
-                l.set((l.get() + delta).max(0));
-                l.get()
-            });
-            PEAK.with(|p| p.set(p.get().max(live)));
-        }
-    });
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged; the counters are
-// thread-local cells that never allocate.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc(l);
-        if !p.is_null() {
-            note(l.size() as isize);
-        }
-        p
-    }
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc_zeroed(l);
-        if !p.is_null() {
-            note(l.size() as isize);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l);
-        note(-(l.size() as isize));
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        let q = System.realloc(p, l, new);
-        if !q.is_null() {
-            note(new as isize);
-            note(-(l.size() as isize));
-        }
-        q
-    }
-}
-
-#[global_allocator]
-static ALLOC: Counting = Counting;
-
-fn peak_of(f: impl FnOnce()) -> usize {
-    LIVE.with(|l| l.set(0));
-    PEAK.with(|p| p.set(0));
-    TRACK.with(|t| t.set(true));
-    f();
-    TRACK.with(|t| t.set(false));
-    PEAK.with(|p| p.get()).max(0) as usize
-}
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::peak_of;
 
 fn small_index() -> Index {
     let dim = 6;

@@ -20,8 +20,11 @@ use crate::TriMesh;
 pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
     let mut positions: Vec<[f64; 3]> = Vec::with_capacity(data.len() / 40);
     let mut face_lines = 0usize;
-    // Byte offsets of `l` (polyline) lines: tobj reads `l a b c` as a triangle even with
-    // `ignore_lines`, so they are commented out before tobj sees the file.
+    // Byte offsets of the lines commented out before tobj sees the file: `l` (polyline)
+    // lines, which tobj reads as triangles even with `ignore_lines`, and `vt`/`vn` lines,
+    // which heatseek does not use and whose face indices tobj checks with an `index * 2`
+    // that overflows on a far negative one (a panic with overflow checks on: fuzz finding,
+    // `f 1/-11/1` after one `vt`); without them tobj skips those indices.
     let mut polylines: Vec<usize> = Vec::new();
     for (n, line) in Lines::new(data) {
         let line = line.trim_ascii_start();
@@ -32,7 +35,9 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
                 positions.push(p);
             }
             [b'f', w, ..] if w.is_ascii_whitespace() => face_lines += 1,
-            [b'l', w, ..] if w.is_ascii_whitespace() => polylines.push(line_start(data, line)),
+            [b'l', w, ..] | [b'v', b't' | b'n', w, ..] if w.is_ascii_whitespace() => {
+                polylines.push(line_start(data, line))
+            }
             _ => {}
         }
     }

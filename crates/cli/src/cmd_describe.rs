@@ -88,18 +88,31 @@ struct Shape {
 }
 
 fn load_shape(path: &Path, sp: &SpectrumParams) -> anyhow::Result<Shape> {
-    let (mesh, _report) = heatseek_mesh::load(path).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let own_vertices = mesh.vertex_count();
+    let (shape, _report) =
+        heatseek_mesh::load_shape(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let own_vertices = shape.vertex_count();
     let t0 = Instant::now();
-    // The mesh the descriptors live on: coarse components subdivided (the file's own
-    // vertices first), so the pictures show every described vertex.
-    let (mesh, refinement, _) = heatseek_descriptor::refine::prepare(&mesh, sp)
-        .with_context(|| format!("{}", path.display()))?;
-    if let Some(note) = refinement.note() {
-        eprintln!("note: {}: {note}", path.display());
-    }
-    let mesh = mesh.into_owned();
-    let spec = spectrum(&mesh, sp).with_context(|| format!("spectrum of {}", path.display()))?;
+    let (mesh, spec) = match shape {
+        heatseek_mesh::Shape::Mesh(mesh) => {
+            // The mesh the descriptors live on: coarse components subdivided (the file's
+            // own vertices first), so the pictures show every described vertex.
+            let (mesh, refinement, _) = heatseek_descriptor::refine::prepare(&mesh, sp)
+                .with_context(|| format!("{}", path.display()))?;
+            if let Some(note) = refinement.note() {
+                eprintln!("note: {}: {note}", path.display());
+            }
+            let mesh = mesh.into_owned();
+            let spec =
+                spectrum(&mesh, sp).with_context(|| format!("spectrum of {}", path.display()))?;
+            (mesh, spec)
+        }
+        heatseek_mesh::Shape::Cloud(cloud) => {
+            // A point cloud's pictures are coloured points (a PLY with no faces).
+            let spec =
+                spectrum(&cloud, sp).with_context(|| format!("spectrum of {}", path.display()))?;
+            (TriMesh::new(cloud.positions, Vec::new()), spec)
+        }
+    };
     Ok(Shape {
         path: path.to_path_buf(),
         own_vertices,

@@ -4,13 +4,15 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use heatseek_mesh::{load, MeshError, MeshReport};
+use heatseek_mesh::{load_shape, MeshError, MeshReport, Shape};
 
 /// Arguments of `heatseek inspect`.
 #[derive(clap::Args)]
 #[command(after_help = "\
 Each file is loaded as `heatseek index` would load it: read by extension (.obj, .off,
-.ply, .stl; anything else is sniffed by content), validated and repaired. The report
+.ply, .stl, .xyz; anything else is sniffed by content), validated and repaired. A file
+without faces (.xyz, vertex-only PLY, OBJ with only `v` lines) is a point cloud: its
+points, merged near-duplicates and bounding box are shown. The report
 gives vertex/face/edge counts, boundary edges and loops, non-manifold edges and vertices,
 connected components, Euler characteristic, area, bounding box, and every repair made
 (degenerate and duplicate faces dropped, unreferenced vertices removed, STL corners welded).
@@ -41,12 +43,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0usize;
     let mut tables = 0usize;
     for path in &args.files {
-        let result = load(path);
+        let result = load_shape(path);
         if args.json {
             let v = match &result {
-                Ok((_, report)) => serde_json::json!({
+                Ok((shape, report)) => serde_json::json!({
                     "path": path.display().to_string(),
                     "ok": true,
+                    "kind": shape.kind(),
                     "report": report,
                 }),
                 Err(e) => serde_json::json!({
@@ -58,12 +61,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             writeln!(out, "{v}")?;
         } else {
             match &result {
-                Ok((_, report)) => {
+                Ok((shape, report)) => {
                     if tables > 0 {
                         writeln!(out)?;
                     }
                     tables += 1;
-                    write_table(&mut out, report)?;
+                    match shape {
+                        Shape::Mesh(_) => write_table(&mut out, report)?,
+                        Shape::Cloud(_) => write_cloud_table(&mut out, report)?,
+                    }
                 }
                 Err(e) => {
                     out.flush()?;
@@ -110,6 +116,34 @@ fn yes_no(b: bool) -> &'static str {
     } else {
         "no"
     }
+}
+
+/// A point cloud has points, merged duplicates and a bounding box; nothing else is measured
+/// before its Laplacian is built.
+fn write_cloud_table(out: &mut impl Write, r: &MeshReport) -> std::io::Result<()> {
+    let f = &r.facts;
+    let fmt3 = |v: [f64; 3]| format!("[{:.6}, {:.6}, {:.6}]", v[0], v[1], v[2]);
+    let format = r.format.map(|f| f.to_string()).unwrap_or_default();
+    writeln!(
+        out,
+        "{} ({format}, point cloud)",
+        r.path.as_deref().unwrap_or("?")
+    )?;
+    let rows: Vec<(&str, String)> = vec![
+        ("points", f.vertices.to_string()),
+        ("points in the file", r.input_vertices.to_string()),
+        (
+            "near-duplicates merged",
+            r.repairs.near_vertices_welded.to_string(),
+        ),
+        ("bounding box min", fmt3(f.bbox_min)),
+        ("bounding box max", fmt3(f.bbox_max)),
+        ("bounding box diagonal", num(f.bbox_diagonal)),
+    ];
+    for (k, v) in rows {
+        writeln!(out, "  {k:<30} {v}")?;
+    }
+    Ok(())
 }
 
 fn write_table(out: &mut impl Write, r: &MeshReport) -> std::io::Result<()> {

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use heatseek_spectral::{eigs_with_stats, quality, EigOptions, LaplacianKind, MassKind};
+use heatseek_mesh::Shape;
 
 /// Flags of `heatseek spectrum`.
 #[derive(clap::Args)]
@@ -73,12 +74,23 @@ impl From<Mass> for MassKind {
 /// Runs `heatseek spectrum`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
-    let (mesh, report) = heatseek_mesh::load(&args.file)?;
+    let (mesh, report) = heatseek_mesh::load_shape(&args.file)?;
     let t_load = t0.elapsed().as_secs_f64();
     let kind = MassKind::from(args.mass);
     let t1 = Instant::now();
     let lk = LaplacianKind::from(args.laplacian);
-    let lap = lk.build(&mesh, kind);
+    // A point cloud has one operator: the point-cloud Laplacian (local triangulations
+    // through the robust Laplacian), whatever --laplacian says.
+    let (lap, lk_name) = match &mesh {
+        Shape::Mesh(m) => (lk.build(m, kind), lk.name()),
+        Shape::Cloud(c) => (
+            heatseek_spectral::cloud::cloud_laplacian(
+                &c.positions,
+                heatseek_mesh::cloud::CLOUD_NEIGHBOURS,
+            ),
+            "point-cloud",
+        ),
+    };
     let t_lap = t1.elapsed().as_secs_f64();
     let (ep, stats) = eigs_with_stats(&lap, args.k, &EigOptions::default())
         .with_context(|| format!("{}: eigensolve failed", args.file.display()))?;
@@ -104,11 +116,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "faces": mesh.face_count(),
             "repairs_removed_vertices": report.input_vertices.saturating_sub(mesh.vertex_count()),
             "mass": match (lk, kind) {
+                _ if mesh.face_count() == 0 => "point-cloud (intrinsic barycentric / 3)",
                 (LaplacianKind::Robust, _) => "intrinsic barycentric",
                 (_, MassKind::Barycentric) => "barycentric",
                 (_, MassKind::Voronoi) => "voronoi",
             },
-            "laplacian": lk.name(),
+            "laplacian": lk_name,
             "k": ep.values.len(),
             "eigenvalues": ep.values,
             "timings_s": {
@@ -129,7 +142,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             mesh.vertex_count(),
             mesh.face_count(),
             stats.components,
-            lk.name()
+            lk_name
         );
         println!(
             "timings: load {:.3}s  laplacian {:.3}s  factorization {:.3}s  lanczos {:.3}s  total {:.3}s",

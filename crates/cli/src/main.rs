@@ -11,6 +11,7 @@ mod cmd_eval;
 mod cmd_index;
 mod cmd_inspect;
 mod cmd_query;
+mod cmd_sample;
 mod cmd_serve;
 mod cmd_spectrum;
 mod npy;
@@ -41,6 +42,8 @@ enum Command {
     Info(cmd_index::InfoArgs),
     /// Rank a library's shapes for example meshes.
     Query(cmd_query::Args),
+    /// Sample a point cloud (area-uniform, seeded) from a mesh's surface.
+    Sample(cmd_sample::Args),
     /// Serve the library over HTTP: a query API and a search page.
     Serve(cmd_serve::Args),
     /// Generate synthetic shape families (watertight meshes in posed classes).
@@ -64,6 +67,7 @@ fn main() -> ExitCode {
         Command::Remove(a) => cmd_index::run_remove(a),
         Command::Info(a) => cmd_index::run_info(a),
         Command::Query(a) => cmd_query::run(a),
+        Command::Sample(a) => cmd_sample::run(a),
         Command::Serve(a) => cmd_serve::run(a),
         Command::Synth(a) => cmd_eval::run_synth(a),
         Command::Variants(a) => cmd_eval::run_variants(a),

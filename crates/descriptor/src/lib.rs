@@ -42,7 +42,7 @@ pub use signature::{
     hks, hks_curves, sihks, Derivative, Descriptors, HksParams, SiHksParams, VertexCurves,
 };
 pub use spectrum::{
-    spectrum, spectrum_from_eigenpairs, whole_eigenspaces, ComponentSpectrum, ShapeSpectrum,
+    spectrum, spectrum_from_eigenpairs, surface, Surface, whole_eigenspaces, ComponentSpectrum, ShapeSpectrum,
     SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEFAULT_NOISE_AREA_FRACTION,
     DEFAULT_REFINE_FACES, DEGENERATE_GAP_REL,
 };
@@ -52,7 +52,6 @@ pub use window::{
     BAND_LO_FLAT, MAX_RESCALE_EXPONENT, WINDOW_MARGIN,
 };
 
-use heatseek_mesh::TriMesh;
 use serde::{Deserialize, Serialize};
 
 /// Everything that decides a mesh's descriptors: the spectrum and the SI-HKS settings.
@@ -109,12 +108,15 @@ pub enum DescriptorError {
     NoSurface(String),
 }
 
-/// SI-HKS descriptors of a mesh: `sihks(&spectrum(mesh, &p.spectrum)?, &p.sihks)`.
+/// SI-HKS descriptors of a mesh or a point cloud: `sihks(&spectrum(shape, &p.spectrum)?, &p.sihks)`.
 ///
 /// This is the one path from a mesh to descriptors; ingest and query both call it (through
 /// the index crate), so a library shape and the same shape given as a query get
 /// bit-identical descriptors.
-pub fn describe(mesh: &TriMesh, params: &Params) -> Result<Descriptors, DescriptorError> {
-    let s = spectrum(mesh, &params.spectrum)?;
+pub fn describe<'a>(
+    shape: impl Into<heatseek_mesh::ShapeRef<'a>>,
+    params: &Params,
+) -> Result<Descriptors, DescriptorError> {
+    let s = spectrum(shape, &params.spectrum)?;
     Ok(sihks(&s, &params.sihks))
 }

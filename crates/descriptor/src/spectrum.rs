@@ -9,7 +9,9 @@
 //! of 100). Decomposing each component on its own — its own K pairs (capped by its size)
 //! and its own zero mode — removes that coupling; `tests/disjoint.rs` shows both sides.
 
-use heatseek_mesh::{connected_components, TriMesh};
+use std::borrow::Cow;
+
+use heatseek_mesh::{connected_components, PointCloud, ShapeRef, TriMesh};
 use heatseek_spectral::{eigs, EigOptions, Eigenpairs, LaplacianKind, MassKind};
 use serde::{Deserialize, Serialize};
 
@@ -208,14 +210,112 @@ fn mul_pow2(mut x: f64, mut n: i32) -> f64 {
     x * 2f64.powi(n)
 }
 
-/// Computes the eigenpairs of `mesh`: per connected component when `params.per_component`
-/// (each its own `min(k, n_c)` pairs and its own zero mode), else one shared set of `k`.
+/// Computes the eigenpairs of a mesh or a point cloud (`&TriMesh`, `&PointCloud` and
+/// `&Shape` all convert): per connected component when `params.per_component` (each its
+/// own `min(k, n_c)` pairs and its own zero mode), else one shared set of `k`.
+///
+/// A mesh is refined first ([`crate::refine`]) and gets `params.laplacian`. A point cloud
+/// gets the point-cloud Laplacian (`heatseek_spectral::cloud`: local Delaunay
+/// triangulations of each point's `heatseek_mesh::cloud::CLOUD_NEIGHBOURS` nearest
+/// neighbours, through the robust Laplacian, whatever `params.laplacian` says); its
+/// components are those of the union of the local triangles (points joined through a
+/// shared local triangle), and it is never refined. See [`surface`].
 ///
 /// Components under `params.min_component_vertices` vertices, or without area, get no
 /// eigenpairs (`too_small`); their descriptors are zero and flagged invalid. Errors: an
 /// empty mesh, non-finite positions, face indices out of range, or a solver failure on a
 /// component (named by its index and size).
-pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum, DescriptorError> {
+pub fn spectrum<'a>(
+    shape: impl Into<ShapeRef<'a>>,
+    params: &SpectrumParams,
+) -> Result<ShapeSpectrum, DescriptorError> {
+    let surf = surface(shape, params)?;
+    decompose(&surf, params)
+}
+
+/// What [`spectrum`] decomposes: the triangles, which operator, and what was done first.
+#[derive(Clone, Debug)]
+pub struct Surface<'a> {
+    /// A mesh: the refined mesh ([`crate::refine::prepare`]). A point cloud: the union of
+    /// its local triangulations over its points (`heatseek_spectral::cloud::union_mesh`),
+    /// each triangle as often as it was found.
+    pub mesh: Cow<'a, TriMesh>,
+    /// True for a point cloud (operator: `heatseek_spectral::cloud::laplacian_of_union`).
+    pub cloud: bool,
+    /// What the refinement did (nothing, for a cloud).
+    pub refinement: Refinement,
+    /// Noise components, in `connected_components(&mesh)` order (none for a cloud).
+    pub noise: Vec<bool>,
+}
+
+impl Surface<'_> {
+    /// Surface area of face `f` of [`Self::mesh`] as the operator counts it: a third of
+    /// the triangle for a cloud's union (which covers the surface about three times).
+    pub fn face_area(&self, f: usize) -> f64 {
+        let a = self.mesh.face_area(f);
+        if self.cloud {
+            a / 3.0
+        } else {
+            a
+        }
+    }
+}
+
+/// The triangles [`spectrum`] decomposes (see [`Surface`]); ingest's Weyl estimate reads
+/// the same. Errors as [`spectrum`]'s, before any eigensolve.
+pub fn surface<'a>(
+    shape: impl Into<ShapeRef<'a>>,
+    params: &SpectrumParams,
+) -> Result<Surface<'a>, DescriptorError> {
+    match shape.into() {
+        ShapeRef::Mesh(mesh) => {
+            check_mesh(mesh)?;
+            let (mesh, refinement, noise) = crate::refine::prepare(mesh, params)?;
+            Ok(Surface {
+                mesh,
+                cloud: false,
+                refinement,
+                noise,
+            })
+        }
+        ShapeRef::Cloud(cloud) => cloud_surface(cloud),
+    }
+}
+
+fn cloud_surface(cloud: &PointCloud) -> Result<Surface<'static>, DescriptorError> {
+    let n = cloud.len();
+    if n == 0 {
+        return Err(DescriptorError::Empty {
+            vertices: 0,
+            faces: 0,
+        });
+    }
+    if let Some(i) = cloud
+        .positions
+        .iter()
+        .position(|p| !p.iter().all(|x| x.is_finite()))
+    {
+        return Err(DescriptorError::NonFinite(i));
+    }
+    let union = heatseek_spectral::cloud::union_mesh(
+        &cloud.positions,
+        heatseek_mesh::cloud::CLOUD_NEIGHBOURS,
+    );
+    if union.face_count() == 0 {
+        return Err(DescriptorError::NoSurface(format!(
+            "nothing to describe: no local triangle could be built in the point cloud of {n} \
+             points (too few, or all on a line)"
+        )));
+    }
+    Ok(Surface {
+        mesh: Cow::Owned(union),
+        cloud: true,
+        refinement: Refinement::default(),
+        noise: Vec::new(),
+    })
+}
+
+fn check_mesh(mesh: &TriMesh) -> Result<(), DescriptorError> {
     let n = mesh.vertex_count();
     if n == 0 || mesh.face_count() == 0 {
         return Err(DescriptorError::Empty {
@@ -237,8 +337,13 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
             });
         }
     }
-    let (mesh, refinement, noise) = crate::refine::prepare(mesh, params)?;
-    let mesh: &TriMesh = &mesh;
+    Ok(())
+}
+
+/// The per-component eigensolves of a [`Surface`].
+fn decompose(surf: &Surface<'_>, params: &SpectrumParams) -> Result<ShapeSpectrum, DescriptorError> {
+    let mesh: &TriMesh = &surf.mesh;
+    let noise = &surf.noise;
     let n = mesh.vertex_count();
     let opts = EigOptions::default();
     let mut vertex_area = vec![0.0; n];
@@ -258,12 +363,15 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
         let nc = vertices.len();
         // Solve at about unit area, by a power of two (exact in floating point, undone
         // exactly below): the solver sees the same numbers for a part at any scale.
-        let beta = unit_area_factor(sub.total_area());
+        let area_scale = if surf.cloud { 1.0 / 3.0 } else { 1.0 };
+        let beta = unit_area_factor(sub.total_area() * area_scale);
         if beta != 1.0 {
             heatseek_mesh::transform::scale(&mut sub, beta);
         }
         let b2 = beta * beta;
-        let lap = if sub.face_count() > 0 {
+        let lap = if sub.face_count() > 0 && surf.cloud {
+            Some(heatseek_spectral::cloud::laplacian_of_union(&sub))
+        } else if sub.face_count() > 0 {
             Some(params.laplacian.build(&sub, params.mass))
         } else {
             None
@@ -327,6 +435,12 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
                     String::new()
                 }
             )
+        } else if surf.cloud {
+            format!(
+                "nothing to describe: all {small} connected part(s) of the point cloud are \
+                 under {} points (parts are points joined through their local triangles)",
+                params.min_component_vertices
+            )
         } else {
             format!(
                 "nothing to describe: all {small} connected component(s) are under {} \
@@ -339,7 +453,7 @@ pub fn spectrum(mesh: &TriMesh, params: &SpectrumParams) -> Result<ShapeSpectrum
         n_vertices: n,
         components,
         vertex_area,
-        refinement,
+        refinement: surf.refinement.clone(),
     })
 }
 

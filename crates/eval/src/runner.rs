@@ -42,7 +42,7 @@ use heatseek_index::{
     ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files, FileEntry, IngestOptions};
-use heatseek_mesh::TriMesh;
+use heatseek_mesh::{Shape, TriMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -54,7 +54,7 @@ use crate::report::{MethodResult, ProtocolReport, QueryRecord, Report, StageTime
 use crate::spectra_cache::SpectraCache;
 
 /// Mesh file extensions a collection scan picks up.
-pub const MESH_EXTENSIONS: [&str; 4] = heatseek_mesh::walk::MESH_EXTENSIONS;
+pub const MESH_EXTENSIONS: [&str; 5] = heatseek_mesh::walk::MESH_EXTENSIONS;
 
 /// The methods compared, heatseek's own first.
 pub const METHODS: [&str; 2] = ["SI-HKS", "HKS"];
@@ -501,10 +501,10 @@ fn run_in_pool(
     let t = Instant::now();
     let done = AtomicUsize::new(0);
     let cache = SpectraCache::new(opts.cache_dir.as_deref());
-    let loaded: Vec<Result<(TriMesh, ShapeSpectrum), String>> = records
+    let loaded: Vec<Result<(Shape, ShapeSpectrum), String>> = records
         .par_iter()
         .map(|(rec, s)| {
-            let r = heatseek_mesh::load(&s.file)
+            let r = heatseek_mesh::load_shape(&s.file)
                 .map_err(|e| e.to_string())
                 .and_then(|(m, _)| {
                     let key =
@@ -524,7 +524,7 @@ fn run_in_pool(
         t,
         records.len(),
     );
-    let mut kept: Vec<(usize, TriMesh, ShapeSpectrum)> = Vec::new();
+    let mut kept: Vec<(usize, Shape, ShapeSpectrum)> = Vec::new();
     for (i, r) in loaded.into_iter().enumerate() {
         match r {
             Ok((m, sp)) => kept.push((i, m, sp)),
@@ -589,7 +589,9 @@ fn run_in_pool(
         .map(|(_, _, s)| libs.bag(s, &sums))
         .collect();
     let mut collection: Vec<Entry> = Vec::new();
-    let mut coll_mesh: Vec<TriMesh> = Vec::new();
+    // Point clouds take part in protocol 1; variants (mesh transformations) are made from
+    // meshes only.
+    let mut coll_mesh: Vec<Option<TriMesh>> = Vec::new();
     let mut mismatched = 0usize;
     for ((i, m, _), b) in kept.into_iter().zip(coll_bags) {
         let (rec, shape) = &records[i];
@@ -613,7 +615,10 @@ fn run_in_pool(
                     strength: None,
                     bagged: b,
                 });
-                coll_mesh.push(m);
+                coll_mesh.push(match m {
+                    Shape::Mesh(m) => Some(m),
+                    Shape::Cloud(_) => None,
+                });
             }
             Err(e) => skipped.push((rec.path.clone(), e)),
         }
@@ -704,6 +709,9 @@ fn run_in_pool(
         let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
         let sources: Vec<usize> = (0..collection.len())
             .filter(|&ci| {
+                if coll_mesh[ci].is_none() {
+                    return false;
+                }
                 let n = per_class.entry(collection[ci].class.as_str()).or_default();
                 *n += 1;
                 opts.variant_sources.is_none_or(|cap| *n <= cap)
@@ -737,8 +745,9 @@ fn run_in_pool(
                 let (mut generate, mut eig) = (0.0, 0.0);
                 let sp = cache.get_or_compute(&key, || {
                     let t0 = Instant::now();
+                    let source = coll_mesh[ci].as_ref().ok_or("a point cloud has no variants")?;
                     let m = vm
-                        .make(&coll_mesh[ci], shape, kind, s, seed)
+                        .make(source, shape, kind, s, seed)
                         .and_then(|m| {
                             heatseek_mesh::clean(m)
                                 .map(|(m, _)| m)

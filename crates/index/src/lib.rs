@@ -40,7 +40,7 @@ use std::time::Instant;
 
 use heatseek_descriptor::refine::Refinement;
 use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, TauWindow};
-use heatseek_mesh::TriMesh;
+use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
 pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
@@ -348,13 +348,17 @@ pub enum IndexError {
     Vocab(#[from] VocabError),
 }
 
-/// The one path from a mesh to descriptors: spectrum (per component), then
+/// The one path from a mesh or a point cloud (`&TriMesh`, `&PointCloud` or `&Shape`) to
+/// descriptors: spectrum (per component; a cloud gets the point-cloud Laplacian), then
 /// [`describe_spectrum`]. Equal to `heatseek_descriptor::describe` (which is
-/// `sihks(spectrum(..))`) for a mesh that fits the window. Ingest caches its output; query
+/// `sihks(spectrum(..))`) for a shape that fits the window. Ingest caches its output; query
 /// calls it through [`Index::bag_for_mesh`].
-pub fn describe_mesh(mesh: &TriMesh, params: &Params) -> Result<Described, DescriptorError> {
+pub fn describe_mesh<'a>(
+    shape: impl Into<ShapeRef<'a>>,
+    params: &Params,
+) -> Result<Described, DescriptorError> {
     let t0 = Instant::now();
-    let s = heatseek_descriptor::spectrum(mesh, &params.spectrum)?;
+    let s = heatseek_descriptor::spectrum(shape, &params.spectrum)?;
     let spectrum_s = t0.elapsed().as_secs_f64();
     let mut d = describe_spectrum(&s, params);
     d.timings.spectrum_s = spectrum_s;
@@ -483,10 +487,11 @@ impl Vocabulary {
 }
 
 impl Index {
-    /// Turns a mesh into a bag with this index's parameters and vocabulary: the one function
-    /// ingest and query share (bit-identical results for the same mesh).
-    pub fn bag_for_mesh(&self, mesh: &TriMesh) -> Result<MeshBag, IndexError> {
-        let d = describe_mesh(mesh, &self.params.descriptor)?;
+    /// Turns a mesh or a point cloud into a bag with this index's parameters and
+    /// vocabulary: the one function ingest and query share (bit-identical results for the
+    /// same shape).
+    pub fn bag_for_mesh<'a>(&self, shape: impl Into<ShapeRef<'a>>) -> Result<MeshBag, IndexError> {
+        let d = describe_mesh(shape, &self.params.descriptor)?;
         self.bag_for_descriptors(&d)
     }
 

@@ -47,7 +47,7 @@ use heatseek_index::{
     describe_mesh, distance, Described, Index, IndexError, IndexParams, LocalBags, PartBag,
     ShapeRecord, Skipped, Vocabulary,
 };
-use heatseek_mesh::TriMesh;
+use heatseek_mesh::{Shape, TriMesh};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -63,7 +63,7 @@ pub const WINDOW_SNAP: f64 = 2.0;
 pub const WEYL_SLACK: f64 = 1.0;
 
 /// File extensions ingest picks up (case-insensitive).
-pub const MESH_EXTENSIONS: [&str; 4] = heatseek_mesh::walk::MESH_EXTENSIONS;
+pub const MESH_EXTENSIONS: [&str; 5] = heatseek_mesh::walk::MESH_EXTENSIONS;
 
 /// How to ingest.
 #[derive(Clone, Debug)]
@@ -392,33 +392,31 @@ fn pool(jobs: usize) -> Result<rayon::ThreadPool, IngestError> {
         })
 }
 
-/// Reads, hashes and loads one file.
-fn load_file(file: &Path) -> Result<([u8; 32], TriMesh, Vec<u32>), String> {
+/// Reads, hashes and loads one file (a mesh or a point cloud), with the mesh's component
+/// labels from the load when it has them.
+fn load_file(file: &Path) -> Result<([u8; 32], Shape, Vec<u32>), String> {
     let data = std::fs::read(file).map_err(|e| format!("cannot read: {e}"))?;
     let hash = *blake3::hash(&data).as_bytes();
     let format = heatseek_mesh::io::detect(file, &data).map_err(|e| e.to_string())?;
-    let (mesh, report) =
-        heatseek_mesh::load_bytes(&data, format).map_err(|e| e.with_path(file).to_string())?;
-    let labels = if report.component_labels.len() == mesh.vertex_count() {
-        report.component_labels
-    } else {
-        heatseek_mesh::connected_components(&mesh).labels
-    };
-    Ok((hash, mesh, labels))
+    let (shape, report) = heatseek_mesh::load_shape_bytes(&data, format)
+        .map_err(|e| e.with_path(file).to_string())?;
+    Ok((hash, shape, report.component_labels))
 }
 
-/// Weyl band estimate of a mesh: union over the components the spectrum would describe
-/// (after the refinement of coarse components, without their noise).
-fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, f64) {
+/// Weyl band estimate of a shape: union over the components the spectrum would describe
+/// (after the refinement of coarse components, without their noise; a point cloud's
+/// parts and areas from its local triangulations, [`heatseek_descriptor::surface`]).
+fn weyl_estimate(shape: &Shape, labels: &[u32], params: &IndexParams) -> (f64, f64) {
     let sp = &params.descriptor.spectrum;
     let normalised = params.descriptor.sihks.area_normalised;
-    let Ok((refined, _, noise)) = heatseek_descriptor::refine::prepare(mesh, sp) else {
+    let Ok(surf) = heatseek_descriptor::surface(shape, sp) else {
         return (f64::NAN, f64::NAN); // pass 1 reports why
     };
+    let noise = &surf.noise;
     // `noise` is numbered as `connected_components` numbers the refined mesh (the same
     // as `labels` for an unrefined one).
     let relabelled;
-    let (mesh, labels): (&TriMesh, &[u32]) = match &refined {
+    let (mesh, labels): (&TriMesh, &[u32]) = match &surf.mesh {
         std::borrow::Cow::Borrowed(m) if labels.len() == m.vertex_count() => (m, labels),
         m => {
             relabelled = heatseek_mesh::connected_components(m).labels;
@@ -432,7 +430,7 @@ fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, 
     }
     for f in 0..mesh.face_count() {
         let c = labels[mesh.faces[f][0] as usize] as usize;
-        area[c] += mesh.face_area(f);
+        area[c] += surf.face_area(f);
     }
     for (c, n) in noise.iter().zip(count.iter_mut()) {
         if *c {
@@ -442,7 +440,10 @@ fn weyl_estimate(mesh: &TriMesh, labels: &[u32], params: &IndexParams) -> (f64, 
     let parts: Vec<(usize, f64)> = if sp.per_component {
         count.into_iter().zip(area).collect()
     } else {
-        vec![(mesh.vertex_count(), mesh.total_area())]
+        vec![(
+            mesh.vertex_count(),
+            (0..mesh.face_count()).map(|f| surf.face_area(f)).sum(),
+        )]
     };
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (n, a) in parts {

@@ -51,7 +51,7 @@ pub enum Problem {
     #[error("the file is empty")]
     Empty,
     /// Neither extension nor content says which mesh format this is.
-    #[error("unknown mesh format (expected .obj, .off, .ply or .stl)")]
+    #[error("unknown mesh format (expected .obj, .off, .ply, .stl or .xyz)")]
     UnknownFormat,
     /// After reading and repair no triangle is left.
     #[error("no faces")]
@@ -86,6 +86,19 @@ pub enum Problem {
     /// A valid file that uses a feature heatseek does not read.
     #[error("unsupported: {0}")]
     Unsupported(String),
+    /// A point cloud (no faces) with too few distinct points for a spectrum.
+    #[error(
+        "a point cloud of {points} distinct point(s) is too small: at least {min} are needed \
+         (each point's Laplacian is built from its {neighbours} nearest neighbours)"
+    )]
+    TooFewPoints {
+        /// Distinct points in the file.
+        points: usize,
+        /// The minimum ([`crate::cloud::MIN_CLOUD_POINTS`]).
+        min: usize,
+        /// The neighbourhood size ([`crate::cloud::CLOUD_NEIGHBOURS`]).
+        neighbours: usize,
+    },
 }
 
 /// The kind of a [`MeshError`], for callers (and tests) that branch on it.
@@ -112,6 +125,8 @@ pub enum ErrorKind {
     Truncated,
     /// See [`Problem::Unsupported`].
     Unsupported,
+    /// See [`Problem::TooFewPoints`].
+    TooFewPoints,
 }
 
 /// A mesh file that is refused. `Display` reads `path: where: what`.
@@ -195,6 +210,7 @@ impl MeshError {
                 Problem::CountMismatch { .. } => ErrorKind::CountMismatch,
                 Problem::Truncated(_) => ErrorKind::Truncated,
                 Problem::Unsupported(_) => ErrorKind::Unsupported,
+                Problem::TooFewPoints { .. } => ErrorKind::TooFewPoints,
             },
         }
     }

@@ -10,6 +10,11 @@
 //! [`components`], [`transform`] and [`subdivide`] work on a loaded mesh; [`walk`] is the
 //! one folder walk (which mesh files a folder holds) that index, query and eval share.
 //!
+//! Point clouds: [`load_shape`] reads any file as a [`Shape`] — a mesh, or a
+//! [`PointCloud`] for a file without faces (`.xyz`, vertex-only PLY, `v`-only OBJ, OFF with
+//! 0 faces); [`load`] is for callers that need triangles and refuses a cloud as "no faces".
+//! [`sample`] draws an area-uniform, seeded point cloud from a mesh.
+//!
 //! ```
 //! use heatseek_mesh::{load_bytes, Format, TriMesh};
 //! let off = b"OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n3 0 0 1\n";
@@ -25,9 +30,11 @@
 //! # let _ = TriMesh::default();
 //! ```
 
+pub mod cloud;
 pub mod components;
 pub mod error;
 pub mod io;
+pub mod sample;
 pub mod subdivide;
 pub mod transform;
 pub mod validate;
@@ -35,6 +42,7 @@ pub mod walk;
 
 use std::path::Path;
 
+pub use cloud::{clean_points, PointCloud, Shape, ShapeRef};
 pub use components::{connected_components, Components};
 pub use error::{ErrorKind, Location, MeshError, Problem};
 pub use io::{Format, PlyExtras};
@@ -59,9 +67,45 @@ pub fn load(path: &Path) -> Result<(TriMesh, MeshReport), MeshError> {
 /// [`load`] for bytes in memory of a known format.
 pub fn load_bytes(data: &[u8], format: Format) -> Result<(TriMesh, MeshReport), MeshError> {
     let raw = io::read_raw(data, format)?;
+    if raw.point_cloud {
+        let at = if format == Format::Ply {
+            Location::Header
+        } else {
+            Location::File
+        };
+        return Err(MeshError::at(at, Problem::NoFaces));
+    }
     let (mesh, mut report) = validate::clean_raw(raw)?;
     report.format = Some(format);
     Ok((mesh, report))
+}
+
+/// Reads a file as a [`Shape`]: a mesh as [`load`] reads it, or, for a file that declares
+/// no faces, a point cloud cleaned by [`clean_points`] (too few points are refused with
+/// that reason). The report's `facts.faces` is 0 for a cloud.
+pub fn load_shape(path: &Path) -> Result<(Shape, MeshReport), MeshError> {
+    let data = std::fs::read(path).map_err(|source| MeshError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let format = io::detect(path, &data)?;
+    let (shape, mut report) = load_shape_bytes(&data, format).map_err(|e| e.with_path(path))?;
+    report.path = Some(path.display().to_string());
+    Ok((shape, report))
+}
+
+/// [`load_shape`] for bytes in memory of a known format.
+pub fn load_shape_bytes(data: &[u8], format: Format) -> Result<(Shape, MeshReport), MeshError> {
+    let raw = io::read_raw(data, format)?;
+    let (shape, mut report) = if raw.point_cloud {
+        let (cloud, report) = clean_points(raw.mesh.positions)?;
+        (Shape::Cloud(cloud), report)
+    } else {
+        let (mesh, report) = validate::clean_raw(raw)?;
+        (Shape::Mesh(mesh), report)
+    };
+    report.format = Some(format);
+    Ok((shape, report))
 }
 
 /// A triangle mesh: vertex positions and faces as indices into them (counter-clockwise

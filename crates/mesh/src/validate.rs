@@ -152,6 +152,7 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
         polygons_triangulated,
         short_faces_dropped,
         warnings,
+        point_cloud: _,
     } = raw;
     let nv = mesh.positions.len();
     for (i, p) in mesh.positions.iter().enumerate() {
@@ -190,7 +191,13 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
     } = mesh;
     // Weld near-coincident vertices (first in file order kept), before the degenerate
     // faces are counted: a face whose corners merged has a repeated index.
-    let rep = weld_near(&positions, &faces);
+    let mut used = vec![false; nv];
+    for f in &faces {
+        for &i in f {
+            used[i as usize] = true;
+        }
+    }
+    let rep = weld_near(&positions, &used);
     let mut merged = vec![false; nv];
     for (i, &r) in rep.iter().enumerate() {
         if r as usize != i {
@@ -287,19 +294,14 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
 }
 
 /// For every vertex, the first vertex (in file order) within [`WELD_REL`] × the bounding-box
-/// diagonal of it, among those used by a face (itself when there is none). Grid hashing
+/// diagonal of it, among those `used` (by a face; every point of a cloud) (itself when
+/// there is none). The bounding box is that of the used vertices. Grid hashing
 /// with cells of the tolerance, so each vertex looks at 27 cells.
-fn weld_near(positions: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<u32> {
+pub(crate) fn weld_near(positions: &[[f64; 3]], used: &[bool]) -> Vec<u32> {
     let n = positions.len();
     let mut rep: Vec<u32> = (0..n as u32).collect();
-    let mut used = vec![false; n];
-    for f in faces {
-        for &i in f {
-            used[i as usize] = true;
-        }
-    }
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for (p, _) in positions.iter().zip(&used).filter(|(_, &u)| u) {
+    for (p, _) in positions.iter().zip(used).filter(|(_, &u)| u) {
         for k in 0..3 {
             lo[k] = lo[k].min(p[k]);
             hi[k] = hi[k].max(p[k]);

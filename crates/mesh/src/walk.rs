@@ -28,8 +28,9 @@ use std::collections::HashSet;
 use std::io;
 use std::path::{Path, PathBuf};
 
-/// File extensions (lower case) of the formats [`crate::load`] reads.
-pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
+/// File extensions (lower case) of the formats [`crate::load_shape`] reads (`xyz`: point
+/// clouds; the others may hold either).
+pub const MESH_EXTENSIONS: [&str; 5] = ["obj", "off", "ply", "stl", "xyz"];
 
 /// One mesh file found by [`mesh_files`].
 #[derive(Clone, Debug, PartialEq, Eq)]

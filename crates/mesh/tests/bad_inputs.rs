@@ -171,9 +171,12 @@ fn cases() -> Vec<(&'static str, Expect)> {
             Ok(|r| r.welded_vertices == 8, 4, 4),
         ),
         (
-            "unknown_format.xyz",
+            "unknown_format.dat",
             Err(K::UnknownFormat, Some(Location::File)),
         ),
+        ("xyz_short_line.xyz", Err(K::Syntax, line(2))),
+        ("xyz_nan.xyz", Err(K::NonFinite, line(3))),
+        ("xyz_cloud.xyz", Err(K::NoFaces, Some(Location::File))),
     ]
 }
 

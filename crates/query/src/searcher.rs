@@ -24,7 +24,7 @@ use std::time::Instant;
 use heatseek_index::{
     local_distance, Distance, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
 };
-use heatseek_mesh::TriMesh;
+use heatseek_mesh::ShapeRef;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -592,15 +592,20 @@ impl Searcher {
             .collect())
     }
 
-    /// Ranks the library for an in-memory mesh (no source file, so nothing is excluded).
-    pub fn search(&self, mesh: &TriMesh, k: usize) -> Result<QueryResult, QueryError> {
+    /// Ranks the library for an in-memory mesh or point cloud (no source file, so nothing
+    /// is excluded).
+    pub fn search<'a>(
+        &self,
+        mesh: impl Into<ShapeRef<'a>>,
+        k: usize,
+    ) -> Result<QueryResult, QueryError> {
         self.search_mesh(mesh, k, &Exclusion::default())
     }
 
-    /// Ranks the library for a mesh, with exclusions.
-    pub fn search_mesh(
+    /// Ranks the library for a mesh or a point cloud, with exclusions.
+    pub fn search_mesh<'a>(
         &self,
-        mesh: &TriMesh,
+        mesh: impl Into<ShapeRef<'a>>,
         k: usize,
         exclusion: &Exclusion,
     ) -> Result<QueryResult, QueryError> {
@@ -655,7 +660,7 @@ impl Searcher {
     /// source is this file are dropped.
     pub fn search_file(&self, path: &Path, k: usize) -> Result<QueryResult, QueryError> {
         let t0 = Instant::now();
-        let (mesh, _report) = heatseek_mesh::load(path)?;
+        let (mesh, _report) = heatseek_mesh::load_shape(path)?;
         let load_s = t0.elapsed().as_secs_f64();
         let exclusion = Exclusion {
             paths: Vec::new(),
@@ -679,8 +684,8 @@ impl Searcher {
         k: usize,
     ) -> Result<QueryResult, QueryError> {
         let t0 = Instant::now();
-        let (mesh, _report) =
-            heatseek_mesh::load_bytes(data, format).map_err(|e| e.with_path(Path::new(name)))?;
+        let (mesh, _report) = heatseek_mesh::load_shape_bytes(data, format)
+            .map_err(|e| e.with_path(Path::new(name)))?;
         let load_s = t0.elapsed().as_secs_f64();
         let mut r = self.search_mesh(&mesh, k, &Exclusion::default())?;
         r.query = Some(name.to_string());

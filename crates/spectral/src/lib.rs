@@ -2,7 +2,8 @@
 //!
 //! [`laplacian`] builds the cotangent stiffness W and a lumped mass A (libigl conventions);
 //! [`robust_laplacian`] Sharp & Crane's robust Laplacian (tufted cover, intrinsic Delaunay)
-//! for non-manifold meshes, soups and slivers ([`LaplacianKind`] chooses);
+//! for non-manifold meshes, soups and slivers ([`LaplacianKind`] chooses); [`cloud`] the
+//! point-cloud Laplacian built on it (local tangent-plane Delaunay triangulations);
 //! [`eigs`] returns the k smallest eigenpairs of `W φ = λ A φ`, ascending, A-orthonormal,
 //! with every connected component's zero mode exactly separated; [`quality`] measures the
 //! result (residual and A-orthogonality).
@@ -18,6 +19,7 @@
 //! assert!(q.residual < 1e-10 && q.orthogonality < 1e-10);
 //! ```
 
+pub mod cloud;
 mod dense;
 mod eigs;
 mod factor;

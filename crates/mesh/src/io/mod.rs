@@ -1,5 +1,8 @@
 //! Reading and writing mesh files: OBJ, OFF, PLY, STL in; OBJ, OFF, PLY (ASCII or binary,
-//! with vertex colours and float properties), binary STL out.
+//! with vertex colours and float properties), binary STL out. Point clouds: PLY without a
+//! face element (or with none in it), OBJ with only `v` lines, OFF with 0 faces, and `.xyz`
+//! (whitespace-separated `x y z` per line, extra columns ignored, `#` comments) are read
+//! as points ([`RawRead::point_cloud`]); [`write_points`] writes `.xyz` or vertex-only PLY.
 //!
 //! The readers return the mesh as the file has it (triangulated, indices and coordinates
 //! checked, nothing else); [`crate::load`] adds validation and repair. Nothing here panics
@@ -16,6 +19,7 @@ mod off;
 mod ply;
 mod stl;
 pub(crate) mod text;
+mod xyz;
 
 /// A mesh file format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -29,6 +33,8 @@ pub enum Format {
     Ply,
     /// Stereolithography (ASCII or binary).
     Stl,
+    /// A point cloud as text: `x y z` per line (more columns ignored), `#` comments.
+    Xyz,
 }
 
 impl Format {
@@ -40,6 +46,7 @@ impl Format {
             "off" => Format::Off,
             "ply" => Format::Ply,
             "stl" => Format::Stl,
+            "xyz" => Format::Xyz,
             _ => return None,
         })
     }
@@ -86,6 +93,7 @@ impl Format {
             Format::Off => "off",
             Format::Ply => "ply",
             Format::Stl => "stl",
+            Format::Xyz => "xyz",
         }
     }
 }
@@ -109,6 +117,10 @@ pub struct RawRead {
     pub short_faces_dropped: usize,
     /// Things worth telling that did not stop the read.
     pub warnings: Vec<String>,
+    /// The file declares no faces at all (PLY without a face element or with 0 faces, OBJ
+    /// without `f` lines, OFF with 0 faces, any `.xyz`): a point cloud, which
+    /// [`crate::load_shape`] reads as one and [`crate::load`] refuses as "no faces".
+    pub point_cloud: bool,
 }
 
 /// Fan-triangulates `poly` into `faces`, counting in `read`.
@@ -132,6 +144,7 @@ pub fn read_raw(data: &[u8], format: Format) -> Result<RawRead, MeshError> {
         Format::Off => off::read(data),
         Format::Ply => ply::read(data),
         Format::Stl => stl::read(data),
+        Format::Xyz => xyz::read(data),
     }
 }
 
@@ -177,7 +190,46 @@ pub fn write_to(w: &mut impl Write, mesh: &TriMesh, format: Format) -> io::Resul
         Format::Off => write_off(w, mesh),
         Format::Ply => write_ply_to(w, mesh, &PlyExtras::default(), true),
         Format::Stl => write_stl(w, mesh),
+        Format::Xyz => write_xyz(w, &mesh.positions),
     }
+}
+
+/// Writes points (a point cloud) to `path`: `.xyz` text for [`Format::Xyz`], a vertex-only
+/// binary PLY for [`Format::Ply`] (the formats a point cloud is read back from bit for bit).
+pub fn write_points(path: &Path, points: &[[f64; 3]], format: Format) -> io::Result<()> {
+    let mut w = io::BufWriter::new(std::fs::File::create(path)?);
+    write_points_to(&mut w, points, format)?;
+    w.flush()
+}
+
+/// [`write_points`] to any writer.
+pub fn write_points_to(w: &mut impl Write, points: &[[f64; 3]], format: Format) -> io::Result<()> {
+    match format {
+        Format::Xyz => write_xyz(w, points),
+        Format::Ply => {
+            writeln!(w, "ply\nformat binary_little_endian 1.0\ncomment written by heatseek")?;
+            writeln!(w, "element vertex {}", points.len())?;
+            writeln!(w, "property double x\nproperty double y\nproperty double z\nend_header")?;
+            for p in points {
+                for x in p {
+                    w.write_all(&x.to_le_bytes())?;
+                }
+            }
+            Ok(())
+        }
+        other => Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("points are written as .xyz or .ply, not .{other}"),
+        )),
+    }
+}
+
+fn write_xyz(w: &mut impl Write, points: &[[f64; 3]]) -> io::Result<()> {
+    writeln!(w, "# heatseek: {} points", points.len())?;
+    for p in points {
+        writeln!(w, "{} {} {}", p[0], p[1], p[2])?;
+    }
+    Ok(())
 }
 
 /// Writes a PLY file with optional per-vertex colours and float properties; `binary`

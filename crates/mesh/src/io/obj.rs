@@ -46,7 +46,12 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         return Err(MeshError::at(Location::File, problem));
     }
     if face_lines == 0 {
-        return Err(MeshError::at(Location::File, Problem::NoFaces));
+        // Only `v` lines: a point cloud (`load` refuses it as "no faces").
+        return Ok(RawRead {
+            mesh: TriMesh::new(positions, Vec::new()),
+            point_cloud: true,
+            ..Default::default()
+        });
     }
 
     let blanked: Cow<'_, [u8]> = if polylines.is_empty() {

@@ -135,6 +135,8 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
         ));
     }
     read.mesh = TriMesh::new(positions, faces);
+    // An OFF with 0 faces is how some tools write a point cloud.
+    read.point_cloud = nf == 0;
     Ok(read)
 }
 

@@ -168,9 +168,11 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
             Problem::Syntax("no vertex element".into()),
         ));
     }
-    if !have_face {
-        return Err(MeshError::at(Location::Header, Problem::NoFaces));
-    }
+    // No face element, or one with no faces: a point cloud (`load` refuses it as "no faces").
+    let point_cloud = !elements
+        .iter()
+        .zip(&roles)
+        .any(|(e, r)| matches!(r, Role::Face(_)) && e.count > 0);
 
     let mut out = Out {
         positions: Vec::new(),
@@ -185,6 +187,7 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
     }
     let mut read = out.read;
     read.mesh = TriMesh::new(out.positions, out.faces);
+    read.point_cloud = point_cloud;
     Ok(read)
 }
 

@@ -58,7 +58,12 @@ T["stl_ascii_weld.stl"] = ("solid t\n" + FACET.format("0 0 0", "1 0 0", "0 1 0")
                            + FACET.format("1 0 0", "1 1 0", "0 1 0") + "endsolid t\n")
 T["stl_ascii_only_degenerate.stl"] = ("solid t\n" + FACET.format("0 0 0", "1 0 0", "2 0 0")
                                       + "endsolid t\n")
-T["unknown_format.xyz"] = "hello, this is not a mesh\n"
+T["unknown_format.dat"] = "hello, this is not a mesh\n"
+# Point clouds (.xyz): `load` wants triangles, so a good cloud is "no faces" there;
+# `load_shape` reads it (crates/mesh/tests/clouds.rs).
+T["xyz_short_line.xyz"] = "0 0 0\n1 2\n"
+T["xyz_nan.xyz"] = "# x y z\n0 0 0\n1 nan 0\n"
+T["xyz_cloud.xyz"] = "0 0 0\n1 0 0\n0 1 0\n"
 for name, text in T.items():
     with open(name, "w") as f:
         f.write(text)

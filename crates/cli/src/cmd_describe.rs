@@ -88,8 +88,7 @@ struct Shape {
 }
 
 fn load_shape(path: &Path, sp: &SpectrumParams) -> anyhow::Result<Shape> {
-    let (shape, _report) =
-        heatseek_mesh::load_shape(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (shape, _report) = heatseek_mesh::load_shape(path).map_err(|e| anyhow::anyhow!("{e}"))?;
     let own_vertices = shape.vertex_count();
     let t0 = Instant::now();
     let (mesh, spec) = match shape {

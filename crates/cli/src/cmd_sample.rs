@@ -37,10 +37,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let format = match Format::from_extension(&a.out) {
         Some(f @ (Format::Xyz | Format::Ply)) => f,
-        _ => bail!(
-            "{}: the output must end in .xyz or .ply",
-            a.out.display()
-        ),
+        _ => bail!("{}: the output must end in .xyz or .ply", a.out.display()),
     };
     if a.points == 0 {
         bail!("-n must be at least 1");

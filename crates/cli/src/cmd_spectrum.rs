@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use heatseek_spectral::{eigs_with_stats, quality, EigOptions, LaplacianKind, MassKind};
 use heatseek_mesh::Shape;
+use heatseek_spectral::{eigs_with_stats, quality, EigOptions, LaplacianKind, MassKind};
 
 /// Flags of `heatseek spectrum`.
 #[derive(clap::Args)]

@@ -3,8 +3,13 @@
 //! vertices, n-gons, soups, a non-manifold fan and vertex, 1e±30 coordinates, NaN and inf,
 //! out-of-range and negative indices, headers promising billions of elements, an empty
 //! and an all-degenerate file, 3000 tiny tetrahedra, names with spaces and non-ASCII
-//! letters, a hidden file and a symlink back up the tree. No panic; every mesh file is
-//! answered exactly once (indexed, or refused with its own cause); the good ones indexed.
+//! letters, a hidden file, a symlink back up the tree, and point clouds (a good one, one
+//! too small, one with a short line). No panic; every mesh file is answered exactly once
+//! (indexed, or refused with its own cause); the good ones indexed.
+//!
+//! The symlink loop (`sub dir/loop -> ..`) and the good point cloud are made by the test
+//! in its temporary copy: a committed loop makes cargo warn "File system loop found" on
+//! every build of the package.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -24,6 +29,15 @@ const EXPECTED: &[(&str, Option<&str>)] = &[
     ("good/soup.stl", None),
     ("good/two cones.obj", None),
     ("sub dir/cube copy.obj", None),
+    ("clouds/sphere.xyz", None),
+    (
+        "clouds/few points.xyz",
+        Some("is too small: at least 50 are needed"),
+    ),
+    (
+        "clouds/bad line.xyz",
+        Some("line 3: point line has fewer than 3 coordinates"),
+    ),
     ("bad/empty.obj", Some("the file is empty")),
     ("bad/flat.off", Some("no faces")),
     (
@@ -103,6 +117,31 @@ fn index_and_query_answer_every_corpus_file_once() {
     let root = tmp.path().join("corpus");
     copy_tree(&corpus(), &root);
     dust(&root.join("noise/dust.obj"));
+    std::os::unix::fs::symlink("..", root.join("sub dir/loop")).unwrap();
+    // The good cloud comes from `heatseek sample` (an icosphere written outside the corpus).
+    let ball = tmp.path().join("ball.off");
+    heatseek_mesh::io::write(
+        &ball,
+        &heatseek_mesh::subdivide::icosphere(3),
+        heatseek_mesh::Format::Off,
+    )
+    .unwrap();
+    let cloud = root.join("clouds/sphere.xyz");
+    let out = heatseek(&[
+        "sample".as_ref(),
+        ball.as_os_str(),
+        "-n".as_ref(),
+        "800".as_ref(),
+        "-o".as_ref(),
+        cloud.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (shape, _) = heatseek_mesh::load_shape(&cloud).unwrap();
+    assert!(matches!(shape, heatseek_mesh::Shape::Cloud(ref c) if c.len() == 800));
     assert!(std::fs::symlink_metadata(root.join("sub dir/loop"))
         .unwrap()
         .file_type()

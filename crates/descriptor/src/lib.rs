@@ -42,9 +42,9 @@ pub use signature::{
     hks, hks_curves, sihks, Derivative, Descriptors, HksParams, SiHksParams, VertexCurves,
 };
 pub use spectrum::{
-    spectrum, spectrum_from_eigenpairs, surface, Surface, whole_eigenspaces, ComponentSpectrum, ShapeSpectrum,
-    SpectrumParams, DEFAULT_MIN_COMPONENT_VERTICES, DEFAULT_NOISE_AREA_FRACTION,
-    DEFAULT_REFINE_FACES, DEGENERATE_GAP_REL,
+    spectrum, spectrum_from_eigenpairs, surface, whole_eigenspaces, ComponentSpectrum,
+    ShapeSpectrum, SpectrumParams, Surface, DEFAULT_MIN_COMPONENT_VERTICES,
+    DEFAULT_NOISE_AREA_FRACTION, DEFAULT_REFINE_FACES, DEGENERATE_GAP_REL,
 };
 pub use window::{
     band, band_alpha, band_union, choose_window, placement, pow2_superscript, readable_factor,

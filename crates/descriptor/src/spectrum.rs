@@ -341,7 +341,10 @@ fn check_mesh(mesh: &TriMesh) -> Result<(), DescriptorError> {
 }
 
 /// The per-component eigensolves of a [`Surface`].
-fn decompose(surf: &Surface<'_>, params: &SpectrumParams) -> Result<ShapeSpectrum, DescriptorError> {
+fn decompose(
+    surf: &Surface<'_>,
+    params: &SpectrumParams,
+) -> Result<ShapeSpectrum, DescriptorError> {
     let mesh: &TriMesh = &surf.mesh;
     let noise = &surf.noise;
     let n = mesh.vertex_count();

@@ -745,14 +745,14 @@ fn run_in_pool(
                 let (mut generate, mut eig) = (0.0, 0.0);
                 let sp = cache.get_or_compute(&key, || {
                     let t0 = Instant::now();
-                    let source = coll_mesh[ci].as_ref().ok_or("a point cloud has no variants")?;
-                    let m = vm
-                        .make(source, shape, kind, s, seed)
-                        .and_then(|m| {
-                            heatseek_mesh::clean(m)
-                                .map(|(m, _)| m)
-                                .map_err(|e| e.to_string())
-                        })?;
+                    let source = coll_mesh[ci]
+                        .as_ref()
+                        .ok_or("a point cloud has no variants")?;
+                    let m = vm.make(source, shape, kind, s, seed).and_then(|m| {
+                        heatseek_mesh::clean(m)
+                            .map(|(m, _)| m)
+                            .map_err(|e| e.to_string())
+                    })?;
                     let t1 = Instant::now();
                     let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
                     generate = (t1 - t0).as_secs_f64();

@@ -229,7 +229,9 @@ mod tests {
     use super::*;
 
     fn grid(n: usize) -> Vec<[f64; 3]> {
-        (0..n).map(|i| [(i % 10) as f64, (i / 10) as f64, 0.0]).collect()
+        (0..n)
+            .map(|i| [(i % 10) as f64, (i / 10) as f64, 0.0])
+            .collect()
     }
 
     #[test]

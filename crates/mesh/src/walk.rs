@@ -95,13 +95,21 @@ pub fn mesh_files(root: &Path) -> Result<Vec<MeshFile>, WalkError> {
     Ok(out)
 }
 
-/// `p` relative to `root`, '/'-separated (the whole path if it is not under `root`).
+/// `p` relative to `root`, '/'-separated (the whole path if it is not under `root`: an
+/// absolute one keeps one leading '/', and a Windows prefix such as `C:` its own text).
 pub fn relative(root: &Path, p: &Path) -> String {
+    use std::path::Component;
     let r = p.strip_prefix(root).unwrap_or(p);
-    r.components()
-        .map(|c| c.as_os_str().to_string_lossy().into_owned())
-        .collect::<Vec<_>>()
-        .join("/")
+    let mut lead = String::new();
+    let mut parts = Vec::new();
+    for c in r.components() {
+        match c {
+            Component::Prefix(x) => lead.push_str(&x.as_os_str().to_string_lossy()),
+            Component::RootDir => lead.push('/'),
+            other => parts.push(other.as_os_str().to_string_lossy().into_owned()),
+        }
+    }
+    lead + &parts.join("/")
 }
 
 /// What makes two paths the same file: (device, inode) on Unix, the canonical path
@@ -170,6 +178,22 @@ mod tests {
         assert_eq!(rels(r), ["cat/a.obj", "cat/sub/b.off"]);
         // Walking from inside the loop gives the same files relative to there.
         assert_eq!(rels(&r.join("cat/sub")), ["b.off"]);
+    }
+
+    #[test]
+    fn relative_paths_and_absolute_ones_outside_the_root() {
+        let root = Path::new("/data/lib");
+        assert_eq!(
+            relative(root, Path::new("/data/lib/cat/a b.obj")),
+            "cat/a b.obj"
+        );
+        // Not under the root: the whole path, with a single leading '/' (was "//tmp/x.obj").
+        assert_eq!(relative(root, Path::new("/tmp/x.obj")), "/tmp/x.obj");
+        assert_eq!(
+            relative(Path::new("lib"), Path::new("other/x.off")),
+            "other/x.off"
+        );
+        assert_eq!(relative(Path::new(""), Path::new("./x.ply")), "./x.ply");
     }
 
     #[test]

@@ -39,7 +39,10 @@ fn every_point_cloud_form_loads_as_a_cloud() {
         .map(|q| format!("v {} {} {}\n", q[0], q[1], q[2]))
         .collect();
     let xyz: String = std::iter::once("# x y z nx ny nz\n".to_string())
-        .chain(p.iter().map(|q| format!("{} {} {} 0 0 1\n", q[0], q[1], q[2])))
+        .chain(
+            p.iter()
+                .map(|q| format!("{} {} {} 0 0 1\n", q[0], q[1], q[2])),
+        )
         .collect();
     let off = format!(
         "OFF\n{} 0 0\n{}",
@@ -129,7 +132,10 @@ fn a_sampled_mesh_is_a_cloud_that_loads() {
     assert_eq!(c.len(), 500);
     for q in &c.positions {
         let r = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-        assert!(r <= 1.0 + 1e-12 && r > 0.98, "inside the sphere's flat faces: {r}");
+        assert!(
+            r <= 1.0 + 1e-12 && r > 0.98,
+            "inside the sphere's flat faces: {r}"
+        );
     }
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("s.xyz");

@@ -3,10 +3,15 @@
 //!
 //! 1. **Neighbourhoods**: each point's `k` nearest neighbours (a kiddo k-d tree; `k` =
 //!    `heatseek_mesh::cloud::CLOUD_NEIGHBOURS`, 30, the Python package's default).
-//! 2. **Tangent plane**: the normal is the direction of least spread of the neighbours'
-//!    offsets from the point (the smallest eigenvector of Σ dᵢdᵢᵀ, as the reference takes
-//!    the smallest singular vector of the offsets); the neighbourhood is projected onto
-//!    the plane through the point.
+//! 2. **Tangent plane**: the normal is the direction of least spread of the neighbourhood
+//!    (the point and its neighbours) about its centroid: the smallest eigenvector of
+//!    Σ (pᵢ − p̄)(pᵢ − p̄)ᵀ, as the reference takes the smallest singular vector of the
+//!    centred offsets; the neighbourhood is projected onto the plane through the point.
+//!    (robust_laplacian 1.1.0 divides the sum of the k neighbours by k + 1 without adding
+//!    the point itself, which makes its normals depend on where the origin is; here the
+//!    centroid is that of all k + 1 points, translation-invariant. Measured on a cloud of
+//!    8000 points from the cat: eigenvalues 2–12 within 1% of robust_laplacian 1.1.0's;
+//!    the uncentred PCA of an earlier version of the reference gives 2–5%.)
 //! 3. **Local Delaunay**: a 2D Delaunay triangulation (Bowyer–Watson, fine for 31 points)
 //!    of the projected neighbourhood; the triangles incident to the centre point are kept.
 //!    A neighbour projected onto the centre is nudged by 1e-6 × the neighbourhood radius,
@@ -68,7 +73,11 @@ pub fn local_triangles(points: &[[f64; 3]], k: usize) -> Vec<[u32; 3]> {
             continue;
         }
         let offsets: Vec<[f64; 3]> = neigh.iter().map(|&j| sub(points[j], c)).collect();
-        let normal = least_spread_direction(&offsets[1..]);
+        // PCA about the neighbourhood's centroid (the centre point included).
+        let m = offsets.len() as f64;
+        let mean = [0, 1, 2].map(|a| offsets.iter().map(|d| d[a]).sum::<f64>() / m);
+        let centred: Vec<[f64; 3]> = offsets.iter().map(|&d| sub(d, mean)).collect();
+        let normal = least_spread_direction(&centred);
         let (bx, by) = tangent_basis(normal);
         coords.clear();
         coords.extend(offsets.iter().map(|&d| [dot(bx, d), dot(by, d)]));

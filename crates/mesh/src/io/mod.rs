@@ -207,9 +207,15 @@ pub fn write_points_to(w: &mut impl Write, points: &[[f64; 3]], format: Format) 
     match format {
         Format::Xyz => write_xyz(w, points),
         Format::Ply => {
-            writeln!(w, "ply\nformat binary_little_endian 1.0\ncomment written by heatseek")?;
+            writeln!(
+                w,
+                "ply\nformat binary_little_endian 1.0\ncomment written by heatseek"
+            )?;
             writeln!(w, "element vertex {}", points.len())?;
-            writeln!(w, "property double x\nproperty double y\nproperty double z\nend_header")?;
+            writeln!(
+                w,
+                "property double x\nproperty double y\nproperty double z\nend_header"
+            )?;
             for p in points {
                 for x in p {
                     w.write_all(&x.to_le_bytes())?;

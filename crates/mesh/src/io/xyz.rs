@@ -37,7 +37,10 @@ mod tests {
         assert!(r.point_cloud);
         assert_eq!(r.mesh.positions, [[1., 2., 3.], [4., 5., 6.], [7., 8., 9.]]);
         let e = read(b"1 2 3\n1 2\n").unwrap_err().to_string();
-        assert_eq!(e, "<bytes>: line 2: point line has fewer than 3 coordinates");
+        assert_eq!(
+            e,
+            "<bytes>: line 2: point line has fewer than 3 coordinates"
+        );
         let e = read(b"1 2 3\n1 nan 2\n").unwrap_err().to_string();
         assert_eq!(e, "<bytes>: line 2: coordinate is NaN or infinite");
         let e = read(b"1 2 3\n1,2,3\n").unwrap_err().to_string();

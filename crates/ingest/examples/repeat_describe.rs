@@ -1,7 +1,6 @@
 //! Describes one mesh several times (1 and 2 threads) and prints whether the eigenvalues
 //! are bit-identical, plus a bit-hash of them: run it twice to see that they differ between
 //! processes (~1e-14) though not within one (why ingest rounds stored bands).
-use heatseek_index::describe_mesh;
 fn main() {
     let p = std::env::args().nth(1).unwrap();
     let (m, _) = heatseek_mesh::load(p.as_ref()).unwrap();
@@ -22,7 +21,6 @@ fn main() {
             .fold(0.0, f64::max);
         println!("threads {threads}: values identical {same}, max diff {maxd:e}");
     }
-    let _ = describe_mesh;
     let bits: u64 = s0.components[0]
         .values
         .iter()

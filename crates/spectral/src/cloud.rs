@@ -157,11 +157,9 @@ fn least_spread_direction(offsets: &[[f64; 3]]) -> [f64; 3] {
                 row[p] = c * x - s * y;
                 row[q] = s * x + c * y;
             }
-            for col in 0..3 {
-                let (x, y) = (a[p][col], a[q][col]);
-                a[p][col] = c * x - s * y;
-                a[q][col] = s * x + c * y;
-            }
+            let (rp, rq) = (a[p], a[q]);
+            a[p] = [0, 1, 2].map(|i| c * rp[i] - s * rq[i]);
+            a[q] = [0, 1, 2].map(|i| s * rp[i] + c * rq[i]);
             for row in v.iter_mut() {
                 let (x, y) = (row[p], row[q]);
                 row[p] = c * x - s * y;

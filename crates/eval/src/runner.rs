@@ -42,7 +42,7 @@ use heatseek_index::{
     ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files_with_spectra, FileEntry, IngestOptions, KnownSpectra};
-use heatseek_mesh::TriMesh;
+use heatseek_mesh::{Shape, TriMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -54,7 +54,7 @@ use crate::report::{MethodResult, ProtocolReport, QueryRecord, Report, StageTime
 use crate::spectra_cache::SpectraCache;
 
 /// Mesh file extensions a collection scan picks up.
-pub const MESH_EXTENSIONS: [&str; 4] = heatseek_mesh::walk::MESH_EXTENSIONS;
+pub const MESH_EXTENSIONS: [&str; 5] = heatseek_mesh::walk::MESH_EXTENSIONS;
 
 /// The methods compared, heatseek's own first.
 pub const METHODS: [&str; 2] = ["SI-HKS", "HKS"];
@@ -383,13 +383,13 @@ pub fn run(
 }
 
 /// A file's bytes' blake3 (hex, as ingest records it) and its mesh, loaded as ingest loads it.
-fn load_hashed(file: &Path) -> Result<(String, TriMesh), String> {
+fn load_hashed(file: &Path) -> Result<(String, Shape), String> {
     let data = std::fs::read(file).map_err(|e| format!("{}: cannot read: {e}", file.display()))?;
     let hash = blake3::hash(&data).to_hex().to_string();
     let format = heatseek_mesh::io::detect(file, &data).map_err(|e| e.to_string())?;
-    let (mesh, _) =
-        heatseek_mesh::load_bytes(&data, format).map_err(|e| e.with_path(file).to_string())?;
-    Ok((hash, mesh))
+    let (shape, _) = heatseek_mesh::load_shape_bytes(&data, format)
+        .map_err(|e| e.with_path(file).to_string())?;
+    Ok((hash, shape))
 }
 
 fn tick(progress: Option<Progress<'_>>, stage: &str, done: &AtomicUsize, total: usize) {
@@ -459,7 +459,7 @@ fn run_in_pool(
     let t = Instant::now();
     let done = AtomicUsize::new(0);
     let cache = SpectraCache::new(opts.cache_dir.as_deref());
-    type Solved = (String, TriMesh, ShapeSpectrum);
+    type Solved = (String, Shape, ShapeSpectrum);
     let solved: Vec<(&str, Result<Solved, String>)> = wanted
         .par_iter()
         .map(|s| {
@@ -558,7 +558,7 @@ fn run_in_pool(
             shapes.len()
         )));
     }
-    let mut kept: Vec<(usize, TriMesh, ShapeSpectrum)> = Vec::new();
+    let mut kept: Vec<(usize, Shape, ShapeSpectrum)> = Vec::new();
     for (i, (rec, s)) in records.iter().enumerate() {
         match solved.remove(s.path.as_str()) {
             Some(Ok((hash, m, sp))) if hash == rec.content_hash => kept.push((i, m, sp)),
@@ -629,7 +629,9 @@ fn run_in_pool(
         .map(|(_, _, s)| libs.bag(s, &sums))
         .collect();
     let mut collection: Vec<Entry> = Vec::new();
-    let mut coll_mesh: Vec<TriMesh> = Vec::new();
+    // Point clouds take part in protocol 1; variants (mesh transformations) are made from
+    // meshes only.
+    let mut coll_mesh: Vec<Option<TriMesh>> = Vec::new();
     let mut mismatched = 0usize;
     for ((i, m, _), b) in kept.into_iter().zip(coll_bags) {
         let (rec, shape) = &records[i];
@@ -653,7 +655,10 @@ fn run_in_pool(
                     strength: None,
                     bagged: b,
                 });
-                coll_mesh.push(m);
+                coll_mesh.push(match m {
+                    Shape::Mesh(m) => Some(m),
+                    Shape::Cloud(_) => None,
+                });
             }
             Err(e) => skipped.push((rec.path.clone(), e)),
         }
@@ -744,6 +749,9 @@ fn run_in_pool(
         let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
         let sources: Vec<usize> = (0..collection.len())
             .filter(|&ci| {
+                if coll_mesh[ci].is_none() {
+                    return false;
+                }
                 let n = per_class.entry(collection[ci].class.as_str()).or_default();
                 *n += 1;
                 opts.variant_sources.is_none_or(|cap| *n <= cap)
@@ -777,13 +785,14 @@ fn run_in_pool(
                 let (mut generate, mut eig) = (0.0, 0.0);
                 let sp = cache.get_or_compute(&key, || {
                     let t0 = Instant::now();
-                    let m = vm
-                        .make(&coll_mesh[ci], shape, kind, s, seed)
-                        .and_then(|m| {
-                            heatseek_mesh::clean(m)
-                                .map(|(m, _)| m)
-                                .map_err(|e| e.to_string())
-                        })?;
+                    let source = coll_mesh[ci]
+                        .as_ref()
+                        .ok_or("a point cloud has no variants")?;
+                    let m = vm.make(source, shape, kind, s, seed).and_then(|m| {
+                        heatseek_mesh::clean(m)
+                            .map(|(m, _)| m)
+                            .map_err(|e| e.to_string())
+                    })?;
                     let t1 = Instant::now();
                     let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
                     generate = (t1 - t0).as_secs_f64();

@@ -1,7 +1,7 @@
 //! Vocabulary, bags and distances on synthetic descriptors (no meshes needed).
 
 use heatseek_index::distance::{idf, Distance};
-use heatseek_index::vocab::{nearest_exact, VocabError, Vocabulary, WordSearch};
+use heatseek_index::vocab::{nearest_exact, VocabError, Vocabulary, WordSearch, SIGMA_FACTOR};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -51,7 +51,7 @@ fn kmeans_finds_separated_clusters() {
 }
 
 #[test]
-fn sigma_is_twice_the_median_nearest_word_distance() {
+fn sigma_is_sigma_factor_times_the_median_nearest_word_distance() {
     let s = clusters(&centres(), 300, 0.5, 2);
     let n = s.len() / DIM;
     let voc = Vocabulary::train(&s, DIM, &vec![1.0; n], 8, 3).unwrap();
@@ -63,10 +63,10 @@ fn sigma_is_twice_the_median_nearest_word_distance() {
     // Lower median.
     let med = d[(n - 1) / 2];
     assert!(
-        (voc.sigma - 2.0 * med).abs() <= 1e-4 * voc.sigma,
-        "sigma {} vs 2*median {}",
+        (voc.sigma - SIGMA_FACTOR * med).abs() <= 1e-4 * voc.sigma,
+        "sigma {} vs {SIGMA_FACTOR} x median {}",
         voc.sigma,
-        2.0 * med
+        SIGMA_FACTOR * med
     );
 }
 

@@ -82,7 +82,7 @@ fn smooth_implicit(mesh: &heatseek_mesh::TriMesh, h_frac: f64) -> heatseek_mesh:
             }
             apply(&p, &mut ap);
             let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
-            if !(pap > 0.0) {
+            if pap.is_nan() || pap <= 0.0 {
                 break;
             }
             let alpha = rz / pap;

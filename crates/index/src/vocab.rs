@@ -48,14 +48,14 @@ pub enum VocabError {
 }
 
 /// The soft-assignment width σ as a multiple of the median distance from a training
-/// descriptor to its nearest word. Shape Google's (and heatseek's first) 2 spreads each
-/// vertex over so many words that every bag looks alike; 1 keeps the soft assignment
-/// (neighbouring words share a vertex near their border) and lets the bag tell classes
-/// apart. Measured on the development data (explore, poses cat + horse, strengths 1 and
-/// 5, part-aware L1, 48 words): σ factor 2 → 1 → 0.5: mAP 0.888 → 0.916 → 0.920, noise
-/// 0.75 → 0.80, shot noise 0.85 → 0.87; 1 is the smaller step of the two (README,
-/// ablation).
-pub const SIGMA_FACTOR: f32 = 1.0;
+/// descriptor to its nearest word: Shape Google's 2. Measured on the development data
+/// (explore, poses cat + horse, strengths 1 and 5, part-aware L1, 48 words), a sharper
+/// width tells classes apart better: factor 2 → 1 → 0.5 gives mAP 0.888 → 0.916 → 0.920
+/// (noise 0.75 → 0.80). It is not the default yet: with factor 1, SI-HKS part matching
+/// alone ranks the bundled poses' split queries better than the local signature does
+/// (`tests/pieces.rs`: mAP 0.900 vs 0.696), so the local signature's gate has to be
+/// re-decided with it (README, ablation, third pass).
+pub const SIGMA_FACTOR: f32 = 2.0;
 
 /// V words in a `dim`-dimensional descriptor space, with the soft-assignment width σ.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

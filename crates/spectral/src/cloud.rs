@@ -35,6 +35,7 @@ use heatseek_mesh::TriMesh;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
 use crate::laplacian::Laplacian;
+use crate::robust::{cross, dot, sub};
 
 /// The triangles of every point's local Delaunay triangulation that are incident to the
 /// point (see the module docs), as indices into `points`, in point order. `k` is the
@@ -279,22 +280,6 @@ fn in_circle(p: &[[f64; 2]], t: [usize; 3], q: [f64; 2]) -> bool {
         - (bdx * bdx + bdy * bdy) * (adx * cdy - cdx * ady)
         + (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady);
     det > 0.0
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 #[cfg(test)]

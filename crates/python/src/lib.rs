@@ -135,6 +135,25 @@ fn read_mesh<'py>(
     Ok(mesh_to_arrays(py, &mesh))
 }
 
+/// read_shape(path) -> (V, F): as `read_mesh`, but a file that declares no faces (.xyz,
+/// vertex-only PLY / OBJ, an OFF with 0 faces) is read as a point cloud, as `heatseek index`
+/// reads it: F is then (0, 3) and V the cleaned points.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn read_shape<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
+    let (shape, _report) = py
+        .detach(|| heatseek_mesh::load_shape(&path))
+        .map_err(err::<MeshError>)?;
+    let mesh = match shape {
+        heatseek_mesh::Shape::Mesh(mesh) => mesh,
+        heatseek_mesh::Shape::Cloud(cloud) => TriMesh::new(cloud.positions, Vec::new()),
+    };
+    Ok(mesh_to_arrays(py, &mesh))
+}
+
 /// write_mesh(path, V, F, colors=None, binary=True): write OBJ, OFF, PLY or STL by extension.
 #[pyfunction]
 #[pyo3(signature = (path, v, f, colors=None, binary=true))]
@@ -203,6 +222,7 @@ fn _heatseek(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LockError", py.get_type::<LockError>())?;
     m.add("EvalError", py.get_type::<EvalError>())?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(read_shape, m)?)?;
     m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
     spectra::register(m)?;
     library::register(m)?;

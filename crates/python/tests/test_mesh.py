@@ -46,23 +46,40 @@ def cli_error(cli, path):
 
 
 def test_bad_input_corpus_raises_the_cli_messages(cli):
+    """read_shape reads what the CLI reads (meshes and point clouds) with the CLI's errors."""
     files = sorted(p for p in BAD.iterdir() if p.suffix != ".py")
     assert len(files) > 40
     refused = 0
     for p in files:
         expected = cli_error(cli, p)
         if expected is None:
-            V, F = heatseek.read_mesh(p)
-            assert len(F) > 0, p
+            V, F = heatseek.read_shape(p)
+            assert len(V) > 0 and F.shape[1] == 3, p
+            if len(F) == 0:
+                with pytest.raises(heatseek.MeshError, match="no faces"):
+                    heatseek.read_mesh(p)
+            else:
+                assert np.array_equal(heatseek.read_mesh(p)[1], F), p
             continue
         refused += 1
         with pytest.raises(heatseek.MeshError) as e:
-            heatseek.read_mesh(p)
+            heatseek.read_shape(p)
         msg = str(e.value)
         assert msg.startswith(str(p)), msg
         assert any(msg in line for line in expected), (msg, expected)
         assert isinstance(e.value, heatseek.HeatseekError)
     assert refused > 25
+
+
+def test_read_shape_point_cloud(tmp_path):
+    V, F = heatseek.read_mesh(POSES / "cat" / "cat-01.ply")
+    p = tmp_path / "cat.xyz"
+    p.write_text("".join(f"{x!r} {y!r} {z!r}\n" for x, y, z in V.tolist()))
+    P, E = heatseek.read_shape(p)
+    assert E.shape == (0, 3) and E.dtype == np.int64
+    assert np.array_equal(P, V)
+    V2, F2 = heatseek.read_shape(POSES / "cat" / "cat-01.ply")
+    assert np.array_equal(V2, V) and np.array_equal(F2, F)
 
 
 def test_missing_file():

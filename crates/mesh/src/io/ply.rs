@@ -333,10 +333,7 @@ fn read_ascii(
             for (pi, prop) in e.props.iter().enumerate() {
                 let mut next_num = || -> Result<f64, MeshError> {
                     let tok = t.next().ok_or_else(|| {
-                        MeshError::syntax_line(
-                            n,
-                            format!("{} {k}: too few values", String::from_utf8_lossy(&e.name)),
-                        )
+                        MeshError::syntax_line(n, format!("{} {k}: too few values", show(&e.name)))
                     })?;
                     parse_f64(tok).ok_or_else(|| {
                         MeshError::syntax_line(n, format!("bad number '{}'", show(tok)))
@@ -426,7 +423,7 @@ fn read_binary<const BE: bool>(
 ) -> Result<(), MeshError> {
     let mut pos = 0usize;
     for (e, role) in elements.iter().zip(roles) {
-        let name = String::from_utf8_lossy(&e.name).into_owned();
+        let name = show(&e.name);
         let truncated = |k: usize| {
             MeshError::element(
                 &name,

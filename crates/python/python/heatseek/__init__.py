@@ -50,6 +50,7 @@ __all__ = [
     "EvalError",
     "HeatseekWarning",
     "read_mesh",
+    "read_shape",
     "write_mesh",
     "laplacian",
     "eigs",
@@ -136,6 +137,19 @@ def read_mesh(path: PathLike) -> Tuple[np.ndarray, np.ndarray]:
     Raises :class:`MeshError` naming the file and the line or element at fault.
     """
     return _hs.read_mesh(os.fspath(path))
+
+
+def read_shape(path: PathLike) -> Tuple[np.ndarray, np.ndarray]:
+    """Read a file as ``heatseek index`` does: a mesh, or a point cloud; return ``(V, F)``.
+
+    A file that declares no faces (``.xyz``, a vertex-only PLY or OBJ, an OFF with 0 faces)
+    is a point cloud: ``F`` is then empty, shape (0, 3), and ``V`` holds the points with
+    non-finite and duplicate points refused or merged as the CLI does. Any other file is
+    read exactly as :func:`read_mesh` reads it (which refuses a point cloud: "no faces").
+
+    Raises :class:`MeshError` naming the file and the line or element at fault.
+    """
+    return _hs.read_shape(os.fspath(path))
 
 
 def write_mesh(

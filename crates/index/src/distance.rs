@@ -99,11 +99,18 @@ pub fn local_distance(distance: Distance) -> Distance {
 /// (two shapes sharing one small piece must not look identical). Without part matching,
 /// or without parts on either side, this is `distance.eval(q.bag, l.bag, idf)`.
 ///
-/// A query in several parts (with part matching) is compared by the same rule over the
-/// local-signature bags instead, when both shapes have them ([`ShapeBags::uses_local`]):
-/// SI-HKS describes each piece as a whole object, so the halves of a shape cut in two look
-/// like nothing in the library, while their local signatures, in units of the whole
-/// query's area, are the source's (DESIGN.md, "parts"; README, ablation).
+/// A query in several parts, with part matching and local bags on both sides
+/// ([`ShapeBags::uses_local`]), is one of two things, and its distance is the smaller of
+/// the two explanations:
+/// - **pieces of one object**: SI-HKS describes each piece as a whole object, so the
+///   halves of a shape cut in two look like nothing in the library, while their local
+///   signatures, in units of the whole query's area, are the source's: the local bags,
+///   whole against whole (`local_distance(distance)`);
+/// - **an object with pieces added**: one of its parts is the source, whole against
+///   whole by SI-HKS: min over query parts c of d(q_c, l).
+///
+/// Measured against using the local bags alone for such queries (explore, development
+/// data, README ablation): add-part 0.88 → 0.94–0.95 at equal or better split.
 pub fn shape_distance(
     distance: Distance,
     part_matching: bool,
@@ -113,8 +120,12 @@ pub fn shape_distance(
 ) -> f32 {
     if part_matching && q.uses_local(&l) {
         if let (Some(ql), Some(ll)) = (q.local, l.local) {
-            let d = local_distance(distance);
-            return shape_distance(d, true, ql.as_bags(), ll.as_bags(), &[]);
+            let pieces = local_distance(distance).eval(&ql.bag, &ll.bag, &[]);
+            return q
+                .parts
+                .iter()
+                .map(|c| distance.eval(&c.bag, l.bag, idf))
+                .fold(pieces, f32::min);
         }
     }
     let mut best = distance.eval(q.bag, l.bag, idf);

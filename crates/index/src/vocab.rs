@@ -48,14 +48,15 @@ pub enum VocabError {
 }
 
 /// The soft-assignment width σ as a multiple of the median distance from a training
-/// descriptor to its nearest word: Shape Google's 2. Measured on the development data
-/// (explore, poses cat + horse, strengths 1 and 5, part-aware L1, 48 words), a sharper
-/// width tells classes apart better: factor 2 → 1 → 0.5 gives mAP 0.888 → 0.916 → 0.920
-/// (noise 0.75 → 0.80). It is not the default yet: with factor 1, SI-HKS part matching
-/// alone ranks the bundled poses' split queries better than the local signature does
-/// (`tests/pieces.rs`: mAP 0.900 vs 0.696), so the local signature's gate has to be
-/// re-decided with it (README, ablation, third pass).
-pub const SIGMA_FACTOR: f32 = 2.0;
+/// descriptor to its nearest word. Shape Google uses 2; at that width every vertex spreads
+/// over many words and every bag drifts toward the average bag. Measured on the development
+/// data (explore, poses cat + horse, strengths 1 and 5, part-aware L1, 48 words), factor
+/// 2 → 1 → 0.5 gives mAP 0.888 → 0.916 → 0.920 (noise 0.75 → 0.80); with factor 1 and the
+/// two-hypothesis rule for queries in pieces ([`crate::shape_distance`]) the development
+/// sets reach 0.912 (poses) and 0.910 (synth), against 0.882 and 0.890 with factor 2
+/// (README, ablation). 1 rather than 0.5: the gain from 1 to 0.5 is within the noise of
+/// these sets, and a narrower kernel leaves more descriptors far from every word.
+pub const SIGMA_FACTOR: f32 = 1.0;
 
 /// V words in a `dim`-dimensional descriptor space, with the soft-assignment width σ.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -15,7 +15,10 @@
 //! shapes; each query part searches the whole-bag engine for k. Candidates merge by
 //! shape (min), sorted by (distance, shape id). Every shape of the true top k reaches
 //! its own minimum in some term and is within that term's top k, so nothing is missed.
-//! With no parts anywhere it is the plain whole-bag search.
+//! With no parts anywhere it is the plain whole-bag search. A query in several parts,
+//! when the index has local bags, searches the local whole-bag engine for k (pieces of one
+//! object) and the SI-HKS whole-bag engine for k per query part (an object with pieces
+//! added), merged the same way.
 
 use std::path::{Component, Path, PathBuf};
 use std::sync::OnceLock;
@@ -317,9 +320,8 @@ pub struct Searcher {
     items: [OnceLock<Result<ItemsEngine, String>>; 3],
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
-    /// Whole and whole + part local bags (queries in several parts), built on first use.
+    /// The local-signature whole bags (queries in several parts), built on first use.
     local: [OnceLock<Result<Engine, String>>; 2],
-    local_items: [OnceLock<Result<ItemsEngine, String>>; 2],
     /// Every shape has local bags (and the index a local vocabulary).
     has_local: bool,
     build_s: f64,
@@ -382,7 +384,6 @@ impl Searcher {
             items: Default::default(),
             rows_per_shape,
             local: Default::default(),
-            local_items: Default::default(),
             has_local,
             build_s: 0.0,
             descriptor_cache: None,
@@ -444,45 +445,19 @@ impl Searcher {
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
     }
 
-    /// The engines of one kind of bags for distance `d` (local: `d` is already the local
-    /// distance, L1 or L2): whole bags, and whole + part bags when shapes have parts.
-    fn engines_for(
-        &self,
-        which: Bags,
-        d: Distance,
-    ) -> Result<(&Engine, Option<&ItemsEngine>), QueryError> {
-        if which == Bags::SiHks {
-            let items = if self.rows_per_shape > 1 {
-                Some(self.items_engine(d)?)
-            } else {
-                None
-            };
-            return Ok((self.engine(d)?, items));
-        }
+    /// The engine over the local-signature whole bags for distance `d` (already the local
+    /// distance, L1 or L2), built on first use.
+    fn local_engine(&self, d: Distance) -> Result<&Engine, QueryError> {
         let shapes = &self.index.shapes;
         let slot = usize::from(d == Distance::L2);
-        let cell = &self.local[slot];
-        let whole = cell
+        self.local[slot]
             .get_or_init(|| {
                 whole_matrix(shapes, Bags::Local, d, &[])
                     .map(|(m, metric)| Engine::build(m, metric, self.options.strategy))
                     .map_err(|e| e.to_string())
             })
             .as_ref()
-            .map_err(|e| QueryError::Build(e.clone()))?;
-        let items = if self.rows_per_shape > 1 {
-            let built = self.local_items[slot].get_or_init(|| {
-                items_of(shapes, Bags::Local, d, &[])
-                    .map(|(m, metric, owner)| {
-                        (Engine::build(m, metric, self.options.strategy), owner)
-                    })
-                    .map_err(|e| e.to_string())
-            });
-            Some(built.as_ref().map_err(|e| QueryError::Build(e.clone()))?)
-        } else {
-            None
-        };
-        Ok((whole, items))
+            .map_err(|e| QueryError::Build(e.clone()))
     }
 
     /// Hits for a bag (already made with this index's parameters), best first.
@@ -530,15 +505,7 @@ impl Searcher {
         exclusion: &Exclusion,
     ) -> Result<Vec<Hit>, QueryError> {
         let part_matching = self.index.params.part_matching;
-        let (which, d, bag, parts) = match q.local {
-            Some(l) if part_matching && self.has_local && !q.parts.is_empty() => (
-                Bags::Local,
-                local_distance(self.distance()),
-                l.bag.as_slice(),
-                l.parts.as_slice(),
-            ),
-            _ => (Bags::SiHks, self.distance(), q.bag, q.parts),
-        };
+        let d = self.distance();
         let idf = &self.index.idf;
         let transform = |b: &[f32]| match d {
             Distance::TfIdf => tfidf_transform(b, idf),
@@ -553,41 +520,48 @@ impl Searcher {
                     .as_deref()
                     .is_some_and(|src| same_source(src, &rec.path))
         };
-        let parts = if part_matching { parts } else { &[] };
-        let (engine, items) = self.engines_for(which, d)?;
-        let q = transform(bag)?;
-        // (shape index, distance), best first.
-        let found: Vec<(u32, f32)> = if items.is_none() && parts.is_empty() {
-            let (neigh, _) = engine.search(&q, k, &exclude)?;
-            neigh.iter().map(|n| (n.row, n.distance)).collect()
-        } else {
-            let mut best: std::collections::HashMap<u32, f32> = Default::default();
-            let mut offer = |i: u32, dist: f32| {
-                let e = best.entry(i).or_insert(dist);
-                *e = e.min(dist);
-            };
-            if let Some((items, owner)) = items {
-                let rows = k.saturating_mul(self.rows_per_shape);
-                let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
-                neigh
-                    .iter()
-                    .for_each(|n| offer(owner[n.row as usize], n.distance));
-            } else {
-                let (neigh, _) = engine.search(&q, k, &exclude)?;
-                neigh.iter().for_each(|n| offer(n.row, n.distance));
-            }
-            for p in parts {
-                let (neigh, _) = engine.search(&transform(&p.bag)?, k, &exclude)?;
-                neigh.iter().for_each(|n| offer(n.row, n.distance));
-            }
-            let mut all: Vec<(u32, f32)> = best.into_iter().collect();
-            all.sort_by(|a, b| {
-                a.1.total_cmp(&b.1)
-                    .then(shapes[a.0 as usize].id.cmp(&shapes[b.0 as usize].id))
-            });
-            all.truncate(k);
-            all
+        // (shape index, distance) candidates, merged by shape (min).
+        let mut best: std::collections::HashMap<u32, f32> = Default::default();
+        let mut offer = |i: u32, dist: f32| {
+            let e = best.entry(i).or_insert(dist);
+            *e = e.min(dist);
         };
+        let parts = if part_matching { q.parts } else { &[] };
+        let engine = self.engine(d)?;
+        match q.local {
+            Some(l) if part_matching && self.has_local && !parts.is_empty() => {
+                // Pieces of one object (local bags, whole vs whole) or an object with
+                // pieces added (a query part vs the library's whole bags): see
+                // heatseek_index::shape_distance.
+                let local = self.local_engine(local_distance(d))?;
+                let (neigh, _) = local.search(&l.bag, k, &exclude)?;
+                neigh.iter().for_each(|n| offer(n.row, n.distance));
+            }
+            _ => {
+                let q = transform(q.bag)?;
+                if self.rows_per_shape > 1 && part_matching {
+                    let (items, owner) = self.items_engine(d)?;
+                    let rows = k.saturating_mul(self.rows_per_shape);
+                    let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
+                    neigh
+                        .iter()
+                        .for_each(|n| offer(owner[n.row as usize], n.distance));
+                } else {
+                    let (neigh, _) = engine.search(&q, k, &exclude)?;
+                    neigh.iter().for_each(|n| offer(n.row, n.distance));
+                }
+            }
+        }
+        for p in parts {
+            let (neigh, _) = engine.search(&transform(&p.bag)?, k, &exclude)?;
+            neigh.iter().for_each(|n| offer(n.row, n.distance));
+        }
+        let mut found: Vec<(u32, f32)> = best.into_iter().collect();
+        found.sort_by(|a, b| {
+            a.1.total_cmp(&b.1)
+                .then(shapes[a.0 as usize].id.cmp(&shapes[b.0 as usize].id))
+        });
+        found.truncate(k);
         Ok(found
             .iter()
             .enumerate()

@@ -3,8 +3,8 @@
 //! strategy, with exclusions; and with part matching off it is the whole-bag ranking.
 
 use heatseek_index::{
-    distance, shape_distance, Distance, Index, IndexParams, PartBag, ShapeBags, ShapeRecord,
-    Vocabulary, MAX_PARTS,
+    distance, shape_distance, Distance, Index, IndexParams, LocalBags, PartBag, ShapeBags,
+    ShapeRecord, Vocabulary, MAX_PARTS,
 };
 use heatseek_query::engine::exact_distance;
 use heatseek_query::synthetic::{synthetic_bags, BagKind};
@@ -233,4 +233,116 @@ fn a_library_part_given_as_the_query_finds_its_shape_at_zero() {
     );
     let got: Vec<(u32, f32)> = hits.iter().map(|h| (h.shape_id, h.distance)).collect();
     assert_eq!(got, want);
+}
+
+/// `index` with local bags on every shape (drawn like the SI-HKS bags, their parts too).
+fn with_local(mut index: Index) -> Index {
+    let v = index.params.vocab_size;
+    let n = index.shapes.len();
+    let local = synthetic_bags(n, v, BagKind::Clustered, 41);
+    let local_parts = synthetic_bags(n * MAX_PARTS, v, BagKind::Clustered, 42);
+    for (i, s) in index.shapes.iter_mut().enumerate() {
+        let parts = (0..s.parts.len())
+            .map(|j| PartBag {
+                area_fraction: s.parts[j].area_fraction,
+                bag: local_parts.row(i * MAX_PARTS + j).to_vec(),
+            })
+            .collect();
+        s.local = Some(LocalBags {
+            bag: local.row(i).to_vec(),
+            parts,
+        });
+    }
+    index.local_vocabulary = Some(index.vocabulary.clone());
+    index.validate().unwrap();
+    index
+}
+
+#[test]
+fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
+    // Pieces of one object (local bags, whole vs whole) or an object with pieces added (a
+    // query part vs the library's SI-HKS whole): the searcher's top k equals a brute force
+    // of that rule, for every distance and strategy; local and library parts play no part.
+    let index = with_local(index_with_parts(800, true));
+    let v = index.params.vocab_size;
+    let fresh = synthetic_bags(6, v, BagKind::Clustered, 91);
+    for d in [Distance::L1, Distance::L2, Distance::TfIdf] {
+        for strategy in [Strategy::Scan, Strategy::Quantised] {
+            let s = Searcher::with_options(
+                index.clone(),
+                SearchOptions {
+                    distance: Some(d),
+                    exclude_self: false,
+                    strategy,
+                },
+            )
+            .unwrap();
+            for qi in 0..6 {
+                // Query: part 0 is some library shape's SI-HKS whole bag (add-part), its
+                // local whole bag another library shape's (split).
+                let a = &index.shapes[(qi * 53) % index.shapes.len()];
+                let b = &index.shapes[(qi * 29 + 7) % index.shapes.len()];
+                let parts = vec![
+                    PartBag {
+                        area_fraction: 0.8,
+                        bag: a.bag.clone(),
+                    },
+                    PartBag {
+                        area_fraction: 0.2,
+                        bag: fresh.row(qi).to_vec(),
+                    },
+                ];
+                let local = LocalBags {
+                    bag: b.local.as_ref().unwrap().bag.clone(),
+                    parts: Vec::new(),
+                };
+                let q = ShapeBags {
+                    bag: fresh.row((qi + 1) % 6),
+                    parts: &parts,
+                    local: Some(&local),
+                };
+                let local_d = if d == Distance::L2 {
+                    Metric::L2
+                } else {
+                    Metric::L1
+                };
+                let mut want: Vec<(u32, f32)> = index
+                    .shapes
+                    .iter()
+                    .map(|l| {
+                        let lb = l.local.as_ref().unwrap();
+                        let mut best = exact_distance(local_d, &local.bag, &lb.bag);
+                        for c in &parts {
+                            best = best.min(engine_pair(d, &index.idf, &c.bag, &l.bag));
+                        }
+                        let reference = shape_distance(
+                            d,
+                            true,
+                            q,
+                            ShapeBags {
+                                bag: &l.bag,
+                                parts: &l.parts,
+                                local: Some(lb),
+                            },
+                            &index.idf,
+                        );
+                        assert!((best - reference).abs() <= 1e-5, "{best} vs {reference}");
+                        (l.id, best)
+                    })
+                    .collect();
+                want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                want.truncate(10);
+                let got: Vec<(u32, f32)> = s
+                    .search_bags(q, 10, &Exclusion::default())
+                    .unwrap()
+                    .iter()
+                    .map(|h| (h.shape_id, h.distance))
+                    .collect();
+                assert_eq!(got, want, "{d:?} {strategy:?} query {qi}");
+                // Both sources are found at distance 0.
+                assert!(got.iter().any(|&(id, x)| id == a.id && x == 0.0));
+                assert!(got.iter().any(|&(id, x)| id == b.id && x == 0.0));
+            }
+        }
+    }
 }

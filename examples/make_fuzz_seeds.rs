@@ -156,6 +156,22 @@ fn main() {
         &written(&small, Format::Stl)[80..],
     );
 
+    // XYZ: a small cloud (a bumpy 8 × 8 grid: clouds need 50 points), with a comment,
+    // tabs and extra columns (normals); and the same points as a vertex-only OBJ, for
+    // the cloud path of that reader.
+    let grid: Vec<[i32; 3]> = (0..64).map(|i| [i % 8, i / 8, (i * 7) % 3]).collect();
+    let mut xyz = b"# grid\n".to_vec();
+    for (i, p) in grid.iter().enumerate() {
+        let sep = if i % 2 == 0 { " " } else { "\t" };
+        xyz.extend(format!("{}{sep}{}{sep}{} 0 0 1\n", p[0], p[1], p[2]).bytes());
+    }
+    out.put("read_xyz", "grid64.xyz", &xyz);
+    let mut v_only = Vec::new();
+    for p in &grid {
+        v_only.extend(format!("v {} {} {}\n", p[0], p[1], p[2]).bytes());
+    }
+    out.put("read_obj", "grid64_points.obj", &v_only);
+
     // The bad-input corpus, to the target whose prefix it has.
     let bad = root.join("crates/mesh/tests/bad");
     let mut names: Vec<_> = std::fs::read_dir(&bad)
@@ -169,6 +185,7 @@ fn main() {
         let bad_name = format!("bad_{name}");
         match p.extension().and_then(|e| e.to_str()) {
             Some("obj") => out.put("read_obj", &bad_name, &data),
+            Some("xyz") => out.put("read_xyz", &bad_name, &data),
             Some("off") => out.put("read_off", &bad_name, &data),
             Some("ply") => {
                 if let Some(rest) = strip(&data, checks::PLY_ASCII_PREFIX) {

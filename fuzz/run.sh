@@ -31,7 +31,7 @@ usage() { echo "usage: fuzz/run.sh TIME_SECONDS [TARGET...]" >&2; exit 2; }
 time_s="$1"; shift
 [[ "$time_s" =~ ^[0-9]+$ ]] || usage
 
-mesh_targets=(read_obj read_off read_ply_ascii read_ply_binary read_stl_ascii read_stl_binary clean)
+mesh_targets=(read_obj read_off read_ply_ascii read_ply_binary read_stl_ascii read_stl_binary read_xyz clean)
 index_targets=(index_file descriptor_cache pipeline)
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then

@@ -22,8 +22,13 @@
 use std::collections::HashSet;
 use std::sync::OnceLock;
 
+use heatseek_mesh::cloud::MIN_CLOUD_POINTS;
 use heatseek_mesh::io::{self, Format};
-use heatseek_mesh::{load_bytes, validate, ErrorKind, MeshError, MeshReport, TriMesh};
+use heatseek_mesh::validate::MAX_COORDINATE;
+use heatseek_mesh::{
+    clean_points, load_bytes, load_shape_bytes, validate, ErrorKind, MeshError, MeshReport,
+    PointCloud, Shape, TriMesh,
+};
 
 /// What a target does with one input.
 pub type Target = fn(&[u8]);
@@ -37,6 +42,7 @@ pub const TARGETS: &[(&str, Target)] = &[
     ("read_ply_binary", read_ply_binary),
     ("read_stl_ascii", read_stl_ascii),
     ("read_stl_binary", read_stl_binary),
+    ("read_xyz", read_xyz),
     ("clean", clean),
 ];
 
@@ -95,7 +101,14 @@ pub fn read_stl_binary(data: &[u8]) {
     reader(&[&[0u8; 80][..], data].concat(), Format::Stl);
 }
 
-/// Runs the raw reader and the full load on `data` and checks both.
+/// XYZ point clouds: the input is the file (the reader is also reached by every vertex-only
+/// input of the other targets, through [`reader`]'s shape load).
+pub fn read_xyz(data: &[u8]) {
+    reader(data, Format::Xyz);
+}
+
+/// Runs the raw reader, the mesh load and the shape load (mesh or point cloud) on `data`
+/// and checks all three.
 pub fn reader(data: &[u8], format: Format) {
     match io::read_raw(data, format) {
         Ok(raw) => {
@@ -108,6 +121,32 @@ pub fn reader(data: &[u8], format: Format) {
         Ok((mesh, report)) => check_clean(&mesh, &report),
         Err(e) => check_error(&e),
     }
+    match load_shape_bytes(data, format) {
+        Ok((Shape::Mesh(mesh), report)) => check_clean(&mesh, &report),
+        Ok((Shape::Cloud(cloud), report)) => check_cloud(&cloud, &report),
+        Err(e) => check_error(&e),
+    }
+}
+
+/// What `clean_points` promises: enough distinct finite points within the coordinate bound,
+/// a finite bounding box, facts and map consistent; and cleaning is idempotent.
+pub fn check_cloud(c: &PointCloud, r: &MeshReport) {
+    let n = c.positions.len();
+    assert!(n >= MIN_CLOUD_POINTS, "a clean cloud of {n} points");
+    for (i, p) in c.positions.iter().enumerate() {
+        assert!(
+            p.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORDINATE),
+            "point {i} out of bounds: {p:?}"
+        );
+    }
+    let facts = &r.facts;
+    assert_eq!(facts.vertices, n);
+    assert_eq!(facts.faces, 0);
+    assert!(facts.bbox_diagonal.is_finite(), "{}", facts.bbox_diagonal);
+    check_old_to_new(r, n);
+    let (again, rep) = clean_points(c.positions.clone()).expect("cleaning a clean cloud failed");
+    assert_eq!(&again, c, "cleaning a cloud is not idempotent");
+    assert_eq!(rep.repairs.near_vertices_welded, 0);
 }
 
 /// A refusal: typed, with a message that says where (or the file as a whole).

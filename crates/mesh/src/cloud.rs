@@ -175,15 +175,14 @@ impl From<PointCloud> for Shape {
     }
 }
 
-/// Validates a point cloud (see the module docs): finite coordinates, near-duplicates
-/// merged (first in file order kept; counted in `repairs.near_vertices_welded`, mapped in
-/// `old_to_new`), at least [`MIN_CLOUD_POINTS`] distinct points.
+/// Validates a point cloud (see the module docs): finite coordinates within
+/// ±[`crate::validate::MAX_COORDINATE`] (as for meshes), near-duplicates merged (first in
+/// file order kept; counted in `repairs.near_vertices_welded`, mapped in `old_to_new`), at
+/// least [`MIN_CLOUD_POINTS`] distinct points.
 pub fn clean_points(positions: Vec<[f64; 3]>) -> Result<(PointCloud, MeshReport), MeshError> {
     let n = positions.len();
     for (i, p) in positions.iter().enumerate() {
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(MeshError::element("vertex", i, Problem::NonFinite));
-        }
+        crate::validate::check_position(i, p)?;
     }
     let rep = crate::validate::weld_near(&positions, &vec![true; n]);
     let mut old_to_new: Vec<Option<u32>> = Vec::with_capacity(n);

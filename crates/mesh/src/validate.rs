@@ -25,6 +25,23 @@ pub const ZERO_AREA_REL: f64 = 1e-12;
 /// infinite area.
 pub const MAX_COORDINATE: f64 = f32::MAX as f64;
 
+/// Vertex (or point) `i` is finite and within ±[`MAX_COORDINATE`], or the error naming it.
+pub(crate) fn check_position(i: usize, p: &[f64; 3]) -> Result<(), MeshError> {
+    if p.iter().any(|x| !x.is_finite()) {
+        return Err(MeshError::element("vertex", i, Problem::NonFinite));
+    }
+    if let Some(x) = p.iter().find(|x| x.abs() > MAX_COORDINATE) {
+        return Err(MeshError::element(
+            "vertex",
+            i,
+            Problem::Unsupported(format!(
+                "coordinate {x:e} beyond ±{MAX_COORDINATE:e} (areas would overflow)"
+            )),
+        ));
+    }
+    Ok(())
+}
+
 /// What repair did, counted.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct Repairs {
@@ -162,18 +179,7 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
     } = raw;
     let nv = mesh.positions.len();
     for (i, p) in mesh.positions.iter().enumerate() {
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(MeshError::element("vertex", i, Problem::NonFinite));
-        }
-        if let Some(x) = p.iter().find(|x| x.abs() > MAX_COORDINATE) {
-            return Err(MeshError::element(
-                "vertex",
-                i,
-                Problem::Unsupported(format!(
-                    "coordinate {x:e} beyond ±{MAX_COORDINATE:e} (areas would overflow)"
-                )),
-            ));
-        }
+        check_position(i, p)?;
     }
     if nv > u32::MAX as usize {
         return Err(MeshError::at(

@@ -170,21 +170,23 @@ fn queries(index: &Index) -> Vec<(Vec<f32>, Vec<PartBag>)> {
     out
 }
 
+/// A searcher over `index` with distance `d` and `strategy`.
+fn searcher(index: &Index, d: Distance, strategy: Strategy) -> Searcher {
+    let options = SearchOptions {
+        distance: Some(d),
+        exclude_self: false,
+        strategy,
+    };
+    Searcher::with_options(index.clone(), options).unwrap()
+}
+
 #[test]
 fn part_search_equals_brute_force_for_every_distance_and_strategy() {
     let index = index_with_parts(1500, true);
     let qs = queries(&index);
     for d in [Distance::L1, Distance::L2, Distance::TfIdf] {
         for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
-            let s = Searcher::with_options(
-                index.clone(),
-                SearchOptions {
-                    distance: Some(d),
-                    exclude_self: false,
-                    strategy,
-                },
-            )
-            .unwrap();
+            let s = searcher(&index, d, strategy);
             for (qi, (q, qp)) in qs.iter().enumerate() {
                 for k in [1, 10] {
                     let excl = Exclusion {
@@ -268,15 +270,7 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
     let fresh = synthetic_bags(6, v, BagKind::Clustered, 91);
     for d in [Distance::L1, Distance::L2, Distance::TfIdf] {
         for strategy in [Strategy::Scan, Strategy::Quantised] {
-            let s = Searcher::with_options(
-                index.clone(),
-                SearchOptions {
-                    distance: Some(d),
-                    exclude_self: false,
-                    strategy,
-                },
-            )
-            .unwrap();
+            let s = searcher(&index, d, strategy);
             for qi in 0..6 {
                 // Query: part 0 is some library shape's SI-HKS whole bag (add-part), its
                 // local whole bag another library shape's (split).

@@ -42,9 +42,18 @@ with status 1. Readers (query, info) never wait.
 Exit status: 0 when something was indexed; 1 when nothing was (or on an error);
 2 with --strict when any file was skipped (the index is still written).
 
+Cluster (timely dataflow; --cluster HOSTFILE --process I [--workers W]): run the same
+command once per process, each with its own --process. HOSTFILE lists every process's
+host:port, one a line, in process order (# comments allowed). Every process must see DIR
+and the cache at the same paths (a shared filesystem) and get the same flags; process 0
+takes the lock and writes OUTPUT, which is byte-identical to the single-machine index. A
+process that dies ends the run on every process with an error; nothing is written. In a
+cluster, --jobs is the threads of each worker (default 1).
+
 Examples:
   heatseek index ../shared/data/poses -o poses.hsx
-  heatseek index scans/ -o scans.hsx --labels labels.csv --jobs 2 --json")]
+  heatseek index scans/ -o scans.hsx --labels labels.csv --jobs 2 --json
+  heatseek index /shared/scans -o /shared/scans.hsx --cluster hosts.txt --process 0 --workers 2")]
 pub struct IndexArgs {
     /// Folder of meshes (.obj/.off/.ply/.stl, recursively, sorted; hidden files and folders
     /// skipped; symlinked folders are not followed, symlinked files are; each file once).
@@ -108,6 +117,18 @@ pub struct IndexArgs {
     /// If another writer holds the library's lock, exit at once instead of waiting.
     #[arg(long)]
     pub no_wait: bool,
+    /// Run as one process of a cluster: the host file (host:port per line, process order).
+    #[arg(long, value_name = "HOSTFILE", requires = "process")]
+    pub cluster: Option<PathBuf>,
+    /// This process's index in the host file (process 0 writes the index).
+    #[arg(long, value_name = "I", requires = "cluster")]
+    pub process: Option<usize>,
+    /// timely workers in this process (the same on every process).
+    #[arg(long, value_name = "W", requires = "cluster", default_value_t = 1)]
+    pub workers: usize,
+    /// Seconds for every process of the cluster to connect.
+    #[arg(long, value_name = "SECS", requires = "cluster", default_value_t = 60)]
+    pub connect_timeout: u64,
 }
 
 /// Arguments of `heatseek add`.
@@ -401,26 +422,15 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         progress: !a.quiet && !a.json,
         cancel: None,
     };
+    if let Some(hostfile) = a.cluster.clone() {
+        return run_index_cluster(a, opts, &hostfile);
+    }
     // Locked before the work: a concurrent add/remove/index waits for this one to finish.
     let writer = LibraryWriter::create(&a.output, wait(a.no_wait)).map_err(lock_error)?;
     let (index, summary) = match ingest_dir(&a.dir, &opts) {
         Ok(x) => x,
         Err(IngestError::NothingIndexed { skipped }) => {
-            if a.json {
-                println!(
-                    "{}",
-                    serde_json::json!({"library": null, "shapes": 0, "skipped": skipped})
-                );
-            }
-            anyhow::bail!(
-                "nothing indexed in {}: {} file(s) found, all skipped{}",
-                a.dir.display(),
-                skipped.len(),
-                skipped
-                    .iter()
-                    .map(|k| format!("\n  {}: {}", k.path, k.reason))
-                    .collect::<String>()
-            );
+            return Err(nothing_indexed(&a, &skipped));
         }
         Err(e) => return Err(e).context(format!("indexing {}", a.dir.display())),
     };
@@ -433,6 +443,113 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         print_summary(&mut out, &summary, &index, &a.output)?;
     }
     Ok(exit(a.strict, &summary))
+}
+
+/// The error (and with --json the line on stdout) when every file was skipped.
+fn nothing_indexed(a: &IndexArgs, skipped: &[heatseek_index::Skipped]) -> anyhow::Error {
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"library": null, "shapes": 0, "skipped": skipped})
+        );
+    }
+    anyhow::anyhow!(
+        "nothing indexed in {}: {} file(s) found, all skipped{}",
+        a.dir.display(),
+        skipped.len(),
+        skipped
+            .iter()
+            .map(|k| format!("\n  {}: {}", k.path, k.reason))
+            .collect::<String>()
+    )
+}
+
+/// `heatseek index --cluster`: this process's part of the run (heatseek-cluster); process
+/// 0 holds the lock and writes the index.
+fn run_index_cluster(
+    a: IndexArgs,
+    opts: IngestOptions,
+    hostfile: &Path,
+) -> anyhow::Result<ExitCode> {
+    let hosts = heatseek_cluster::read_hostfile(hostfile)?;
+    let process = a
+        .process
+        .ok_or_else(|| anyhow::anyhow!("--cluster needs --process I"))?;
+    let cluster = heatseek_cluster::Cluster {
+        hosts,
+        process,
+        workers: a.workers,
+        threads_per_worker: a.jobs.unwrap_or(1).max(1),
+        connect_timeout: std::time::Duration::from_secs(a.connect_timeout),
+        report: !a.quiet && !a.json,
+    };
+    let mut writer = if process == 0 {
+        Some(LibraryWriter::create(&a.output, wait(a.no_wait)).map_err(lock_error)?)
+    } else {
+        None
+    };
+    // Rendered when the index is written (the index itself is not kept twice).
+    let mut text = Vec::new();
+    let mut skipped_any = false;
+    let mut commit = |index: &Index, summary: &IngestSummary| -> Result<(), String> {
+        let w = writer
+            .take()
+            .ok_or_else(|| "no lock on the library".to_string())?;
+        w.commit(index).map_err(|e| e.to_string())?;
+        skipped_any = !summary.skipped.is_empty();
+        if a.json {
+            let _ = writeln!(text, "{}", summary_json(summary, index, &a.output));
+        } else {
+            let _ = print_summary(&mut text, summary, index, &a.output);
+        }
+        Ok(())
+    };
+    let report = match heatseek_cluster::index_dir(&a.dir, &opts, &cluster, &mut commit) {
+        Ok(r) => r,
+        Err(heatseek_cluster::ClusterError::Ingest(IngestError::NothingIndexed { skipped })) => {
+            return Err(nothing_indexed(&a, &skipped));
+        }
+        Err(e) => {
+            return Err(e).context(format!(
+                "indexing {} (cluster process {process})",
+                a.dir.display()
+            ))
+        }
+    };
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let traffic = format!(
+        "{} process(es) × {} worker(s); process {process} sent {} B, received {} B; {:.1} s",
+        report.processes, report.workers, report.bytes_sent, report.bytes_received, report.seconds
+    );
+    if process == 0 {
+        out.write_all(&text)?;
+        if !a.json {
+            writeln!(out, "cluster: {traffic}")?;
+        }
+        if let Some(l) = &report.lost_after_write {
+            eprintln!("warning: after the index was written: {l}");
+        }
+        return Ok(if a.strict && skipped_any {
+            ExitCode::from(EXIT_STRICT)
+        } else {
+            ExitCode::SUCCESS
+        });
+    }
+    if a.json {
+        writeln!(out, "{}", serde_json::json!({"cluster": report}))?;
+    } else {
+        let files: usize = report.local.iter().map(|w| w.files).sum();
+        let shapes: usize = report.local.iter().map(|w| w.shapes).sum();
+        let hits: usize = report.local.iter().map(|w| w.cache_hits).sum();
+        writeln!(
+            out,
+            "process {process}: read {files} file(s), described {shapes} shape(s) ({hits} from cache); process 0 wrote {}",
+            a.output.display()
+        )?;
+        writeln!(out, "cluster: {traffic}")?;
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Runs `heatseek add`.

@@ -29,6 +29,17 @@
 //! Failures (unreadable, invalid, eigensolver) are recorded with path and reason and
 //! skipped. The result is deterministic: the same files and parameters give a
 //! byte-identical index for any `jobs`, with or without cache hits.
+//!
+//! **The passes as pieces** (for a driver that runs them on several machines, such as
+//! `heatseek-cluster`): [`ingest_files`] is exactly this sequence, and a driver that runs
+//! the same functions on any partition of the files and gathers their results in file
+//! order builds the same index byte for byte:
+//! [`scan_files`] (pass 0, per file) → [`library_window`] → [`describe_shapes`] (pass 1,
+//! with global shape ids, into a [`Sample`]; samples of disjoint shape sets merge with
+//! [`Sample::add`] into the sample of their union) → [`split_described`] →
+//! [`train_vocabularies`] → [`bag_shapes`] (pass 2) → [`finish_index`] (records in file
+//! order, ids, skipped files, idf). Every piece's input and output is serde-serialisable
+//! so that it can cross a network.
 
 use std::collections::{BTreeMap, BinaryHeap};
 use std::io::IsTerminal;
@@ -351,11 +362,12 @@ pub fn read_labels(path: &Path) -> Result<BTreeMap<String, String>, IngestError>
     Ok(out)
 }
 
-/// Scans `root` ([`scan_dir`]), applies `opts.labels`, and ingests the files.
-pub fn ingest_dir(
+/// The files [`ingest_dir`] indexes: `root` scanned ([`scan_dir`]) with `opts.labels`
+/// applied, and the label entries that matched no file.
+pub fn collection_files(
     root: &Path,
     opts: &IngestOptions,
-) -> Result<(Index, IngestSummary), IngestError> {
+) -> Result<(Vec<FileEntry>, Vec<String>), IngestError> {
     let mut files = scan_dir(root)?;
     let mut unmatched = Vec::new();
     if let Some(lp) = &opts.labels {
@@ -367,19 +379,60 @@ pub fn ingest_dir(
         }
         unmatched = labels.into_keys().collect();
     }
+    Ok((files, unmatched))
+}
+
+/// Scans `root` ([`scan_dir`]), applies `opts.labels`, and ingests the files.
+pub fn ingest_dir(
+    root: &Path,
+    opts: &IngestOptions,
+) -> Result<(Index, IngestSummary), IngestError> {
+    let (files, unmatched) = collection_files(root, opts)?;
     let (index, mut summary) = ingest_files(&files, opts)?;
     summary.unmatched_labels = unmatched;
     Ok((index, summary))
 }
 
-/// What pass 0 learns about a file.
-struct Scanned {
-    file: PathBuf,
-    rel: String,
-    class: String,
-    hash: [u8; 32],
-    vertices: u32,
-    weyl: (f64, f64),
+/// What pass 0 learns about a file ([`scan_files`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scanned {
+    /// Where the file is (any bytes: serialised as the OS string's bytes on Unix).
+    #[serde(with = "path_bytes")]
+    pub file: PathBuf,
+    /// Its path relative to the collection root (what the index stores).
+    pub rel: String,
+    /// Its class.
+    pub class: String,
+    /// blake3 of its bytes.
+    pub hash: [u8; 32],
+    /// Vertices as loaded.
+    pub vertices: u32,
+    /// Weyl estimate of its informative τ band (NaN when it has no describable part).
+    pub weyl: (f64, f64),
+}
+
+/// A path as its OS string's bytes (Unix; elsewhere as UTF-8, lossy), so that any file
+/// name survives a round trip through serde.
+mod path_bytes {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use std::path::PathBuf;
+
+    pub fn serialize<S: Serializer>(p: &std::path::Path, s: S) -> Result<S::Ok, S::Error> {
+        #[cfg(unix)]
+        let b: Vec<u8> = std::os::unix::ffi::OsStrExt::as_bytes(p.as_os_str()).to_vec();
+        #[cfg(not(unix))]
+        let b: Vec<u8> = p.to_string_lossy().into_owned().into_bytes();
+        b.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PathBuf, D::Error> {
+        let b = Vec::<u8>::deserialize(d)?;
+        #[cfg(unix)]
+        let p = PathBuf::from(<std::ffi::OsString as std::os::unix::ffi::OsStringExt>::from_vec(b));
+        #[cfg(not(unix))]
+        let p = PathBuf::from(String::from_utf8_lossy(&b).into_owned());
+        Ok(p)
+    }
 }
 
 fn pool(jobs: usize) -> Result<rayon::ThreadPool, IngestError> {
@@ -465,6 +518,22 @@ fn weyl_estimate(shape: &Shape, labels: &[u32], params: &IndexParams) -> (f64, f
     }
 }
 
+/// The library's τ window for `scanned` (pass 0's shapes, in file order): `tau` when
+/// given (source "given"), else [`window_from_weyl`] of their Weyl bands ("weyl").
+pub fn library_window(
+    scanned: &[Scanned],
+    params: &IndexParams,
+    tau: Option<TauWindow>,
+) -> (TauWindow, &'static str) {
+    match tau {
+        Some(w) => (w, "given"),
+        None => {
+            let bands: Vec<(f64, f64)> = scanned.iter().map(|s| s.weyl).collect();
+            (window_from_weyl(&bands, params), "weyl")
+        }
+    }
+}
+
 /// The window for a library from its Weyl band estimates (see the crate docs).
 pub fn window_from_weyl(bands: &[(f64, f64)], params: &IndexParams) -> TauWindow {
     let step = params.descriptor.sihks.window.step;
@@ -489,8 +558,10 @@ struct Reservoir {
     heap: BinaryHeap<std::cmp::Reverse<SampleItem>>,
 }
 
-#[derive(Clone, Debug)]
-struct SampleItem {
+/// One candidate row of the vocabulary sample: its key, (shape id, vertex) and the row.
+/// Opaque; it only travels between [`Sample`]s.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SampleItem {
     key: f64,
     shape: u32,
     vertex: u32,
@@ -518,10 +589,66 @@ impl Ord for SampleItem {
     }
 }
 
-/// The samples of pass 1: SI-HKS rows, and local-signature rows for the local words.
-struct Reservoirs {
+/// The samples of pass 1: SI-HKS rows, and local-signature rows for the local words
+/// (each a deterministic weighted reservoir of at most `sample_cap` rows). Its content
+/// does not depend on the order shapes are offered in, so the sample of a set of shapes
+/// is the [`Sample::add`] of the samples of any partition of it.
+pub struct Sample {
     sihks: Mutex<Reservoir>,
     local: Mutex<Reservoir>,
+}
+
+/// A [`Sample`]'s rows as plain data (to send it to another process).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SampleRows {
+    sihks: Vec<SampleItem>,
+    local: Vec<SampleItem>,
+}
+
+impl SampleRows {
+    /// Rows held (SI-HKS, local).
+    pub fn len(&self) -> (usize, usize) {
+        (self.sihks.len(), self.local.len())
+    }
+
+    /// True when there is no row at all.
+    pub fn is_empty(&self) -> bool {
+        self.sihks.is_empty() && self.local.is_empty()
+    }
+}
+
+impl Sample {
+    /// An empty sample keeping at most `cap` rows of each kind.
+    pub fn new(cap: usize) -> Self {
+        Self {
+            sihks: Mutex::new(Reservoir::new(cap)),
+            local: Mutex::new(Reservoir::new(cap)),
+        }
+    }
+
+    /// Its rows.
+    pub fn into_rows(self) -> SampleRows {
+        let take = |r: Mutex<Reservoir>| -> Vec<SampleItem> {
+            r.into_inner()
+                .map(|r| r.heap.into_iter().map(|x| x.0).collect())
+                .unwrap_or_default()
+        };
+        SampleRows {
+            sihks: take(self.sihks),
+            local: take(self.local),
+        }
+    }
+
+    /// Offers another sample's rows: afterwards this is the sample of both shape sets
+    /// (for disjoint sets of shape ids).
+    pub fn add(&self, rows: SampleRows) {
+        if let Ok(mut g) = self.sihks.lock() {
+            g.offer(rows.sihks);
+        }
+        if let Ok(mut g) = self.local.lock() {
+            g.offer(rows.local);
+        }
+    }
 }
 
 /// k-means words from one reservoir's sample (rows in (shape, vertex) order, whatever
@@ -662,8 +789,11 @@ impl Progress {
     }
 }
 
-/// Pass 1 result of one shape.
-struct Done {
+/// Pass 1's result for one shape: its descriptors (unless left in the cache) and what its
+/// record needs (band, rescale, counts, cache hit, note, timings). Serialisable; send it
+/// [`Done::without_descriptors`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Done {
     described: Option<Described>,
     band: (f64, f64),
     rescaled_by: i32,
@@ -673,6 +803,27 @@ struct Done {
     hit: bool,
     note: Option<String>,
     timings: heatseek_index::BagTimings,
+}
+
+impl Done {
+    /// The same result without the descriptors (what the record needs; small).
+    pub fn without_descriptors(&self) -> Done {
+        Done {
+            described: None,
+            note: self.note.clone(),
+            ..*self
+        }
+    }
+
+    /// Whether the descriptors are held here (no cache), not only in the cache.
+    pub fn has_descriptors(&self) -> bool {
+        self.described.is_some()
+    }
+
+    /// Whether the descriptors came from the cache.
+    pub fn hit(&self) -> bool {
+        self.hit
+    }
 }
 
 /// Spectra a caller already has, by the file's content hash (blake3 of its bytes, hex, as
@@ -741,6 +892,24 @@ fn pass0(
     params: &IndexParams,
     opts: &IngestOptions,
 ) -> (Vec<Scanned>, Vec<Skipped>) {
+    let mut ok = Vec::new();
+    let mut bad = Vec::new();
+    for r in scan_files(files, params, opts) {
+        match r {
+            Ok(s) => ok.push(s),
+            Err(k) => bad.push(k),
+        }
+    }
+    (ok, bad)
+}
+
+/// Pass 0 over `files` (in the current rayon pool): per file, in input order, what it is
+/// (hash, vertices, Weyl band) or why it is skipped.
+pub fn scan_files(
+    files: &[FileEntry],
+    params: &IndexParams,
+    opts: &IngestOptions,
+) -> Vec<Result<Scanned, Skipped>> {
     let prog = Progress::new(opts, files.len(), "reading");
     let res: Vec<Result<Scanned, Skipped>> = files
         .par_iter()
@@ -767,26 +936,23 @@ fn pass0(
         })
         .collect();
     prog.finish();
-    let mut ok = Vec::new();
-    let mut bad = Vec::new();
-    for r in res {
-        match r {
-            Ok(s) => ok.push(s),
-            Err(k) => bad.push(k),
-        }
-    }
-    (ok, bad)
+    res
 }
 
-/// Descriptors for every scanned shape, feeding the reservoir when `reservoir` is given.
-/// Returns per-shape results (in input order) and the count of cache hits.
-fn pass1(
+/// Pass 1 (in the current rayon pool): descriptors for every scanned shape, from the
+/// cache or computed (and cached), feeding `sample` when given. `ids` are the shapes' ids
+/// in the whole library, which key the sample (`None`: `scanned` is the whole library,
+/// ids 0, 1, …). Per-shape results in input order; with a cache the descriptors are not
+/// kept ([`bag_shapes`] reads them back).
+pub fn describe_shapes(
     scanned: &[Scanned],
+    ids: Option<&[u32]>,
     params: &IndexParams,
     opts: &IngestOptions,
-    reservoir: Option<&Reservoirs>,
+    sample: Option<&Sample>,
     known: Option<&KnownSpectra<'_>>,
 ) -> Vec<Result<Done, String>> {
+    let reservoir = sample;
     let prog = Progress::new(opts, scanned.len(), "describing");
     let cache = opts.cache_dir.as_deref();
     let res = scanned
@@ -796,16 +962,17 @@ fn pass1(
             if opts.cancelled() {
                 return Err("cancelled".to_string());
             }
+            let id = ids.and_then(|x| x.get(i).copied()).unwrap_or(i as u32);
             let r = describe_one(s, params, cache, known).map(|mut d| {
                 if let (Some(res), Some(desc)) = (reservoir, &d.described) {
                     let (seed, cap) = (params.seed, params.sample_cap);
-                    let items = sample_rows(&desc.descriptors, i as u32, &s.hash, seed, cap);
+                    let items = sample_rows(&desc.descriptors, id, &s.hash, seed, cap);
                     if let Ok(mut g) = res.sihks.lock() {
                         g.offer(items);
                     }
                     if let Some(l) = &desc.local {
                         // The same keys pick the same vertices for both vocabularies.
-                        let items = sample_rows(&l.whole, i as u32, &s.hash, seed, cap);
+                        let items = sample_rows(&l.whole, id, &s.hash, seed, cap);
                         if let Ok(mut g) = res.local.lock() {
                             g.offer(items);
                         }
@@ -846,15 +1013,25 @@ pub fn ingest_files_with_spectra(
     known: Option<&KnownSpectra<'_>>,
 ) -> Result<(Index, IngestSummary), IngestError> {
     let t0 = Instant::now();
-    let jobs = opts.jobs;
+    create_cache_dir(opts)?;
+    let pool = pool(opts.jobs)?;
+    pool.install(|| ingest_in_pool(files, opts, t0, known))
+}
+
+/// Creates `opts.cache_dir` (and its parents) if it is set and missing.
+pub fn create_cache_dir(opts: &IngestOptions) -> Result<(), IngestError> {
     if let Some(d) = &opts.cache_dir {
         std::fs::create_dir_all(d).map_err(|source| IngestError::Io {
             path: d.clone(),
             source,
         })?;
     }
-    let pool = pool(jobs)?;
-    pool.install(|| ingest_in_pool(files, opts, t0, known))
+    Ok(())
+}
+
+/// A rayon pool of `jobs` threads (0 = all cores) for the passes.
+pub fn thread_pool(jobs: usize) -> Result<rayon::ThreadPool, IngestError> {
+    pool(jobs)
 }
 
 fn ingest_in_pool(
@@ -867,33 +1044,45 @@ fn ingest_in_pool(
     let mut summary = IngestSummary::default();
 
     // Pass 0.
-    let (scanned, mut skipped) = pass0(files, &params, opts);
+    let (scanned, skipped) = pass0(files, &params, opts);
     opts.check_cancel()?;
     summary.timings.scan_s = t0.elapsed().as_secs_f64();
-    let window = match opts.tau {
-        Some(w) => {
-            summary.window_source = "given".into();
-            w
-        }
-        None => {
-            summary.window_source = "weyl".into();
-            let bands: Vec<(f64, f64)> = scanned.iter().map(|s| s.weyl).collect();
-            window_from_weyl(&bands, &params)
-        }
-    };
+    let (window, source) = library_window(&scanned, &params, opts.tau);
+    summary.window_source = source.into();
     params.descriptor.sihks.window = window;
     summary.window = Some(window);
 
     // Pass 1.
     let t1 = Instant::now();
-    let reservoir = Reservoirs {
-        sihks: Mutex::new(Reservoir::new(params.sample_cap)),
-        local: Mutex::new(Reservoir::new(params.sample_cap)),
-    };
-    let done = pass1(&scanned, &params, opts, Some(&reservoir), known);
+    let sample = Sample::new(params.sample_cap);
+    let done = describe_shapes(&scanned, None, &params, opts, Some(&sample), known);
     opts.check_cancel()?;
     summary.timings.describe_s = t1.elapsed().as_secs_f64();
+    let (mut good, skipped) = split_described(&scanned, done, skipped)?;
 
+    // Vocabularies.
+    let t2 = Instant::now();
+    let index = train_vocabularies(params, sample, &mut summary)?;
+    summary.timings.vocabulary_s = t2.elapsed().as_secs_f64();
+
+    // Pass 2.
+    let t3 = Instant::now();
+    let bags = bag_shapes(&index, &scanned, &mut good, opts, known);
+    opts.check_cancel()?;
+    let index = finish_index(index, &scanned, good, bags, skipped, &mut summary)?;
+    summary.timings.bags_s = t3.elapsed().as_secs_f64();
+    summary.timings.total_s = t0.elapsed().as_secs_f64();
+    Ok((index, summary))
+}
+
+/// After pass 1: the shapes described (index into `scanned`, result), in order, and every
+/// skipped file so far (pass 0's `skipped` plus pass 1's failures, sorted by path);
+/// [`IngestError::NothingIndexed`] when no shape was described.
+pub fn split_described(
+    scanned: &[Scanned],
+    done: Vec<Result<Done, String>>,
+    mut skipped: Vec<Skipped>,
+) -> Result<(Vec<(usize, Done)>, Vec<Skipped>), IngestError> {
     let mut good: Vec<(usize, Done)> = Vec::new();
     for (i, r) in done.into_iter().enumerate() {
         match r {
@@ -908,13 +1097,21 @@ fn ingest_in_pool(
     if good.is_empty() {
         return Err(IngestError::NothingIndexed { skipped });
     }
+    Ok((good, skipped))
+}
 
-    // Vocabularies.
-    let t2 = Instant::now();
-    let (vocabulary, n) = train_words(reservoir.sihks, &params)?;
+/// The vocabularies (k-means on the library's whole `sample`) and the index they start:
+/// `params` (with the window), the words, no shapes yet. Records the sample size and the
+/// Lloyd outcome in `summary`.
+pub fn train_vocabularies(
+    params: IndexParams,
+    sample: Sample,
+    summary: &mut IngestSummary,
+) -> Result<Index, IngestError> {
+    let (vocabulary, n) = train_words(sample.sihks, &params)?;
     summary.sample_size = n;
     let local_vocabulary = if params.descriptor.local.is_on() {
-        Some(train_words(reservoir.local, &params)?.0)
+        Some(train_words(sample.local, &params)?.0)
     } else {
         None
     };
@@ -923,25 +1120,31 @@ fn ingest_in_pool(
         vocabulary.converged,
         vocabulary.sigma,
     ));
-    summary.timings.vocabulary_s = t2.elapsed().as_secs_f64();
-
-    let mut index = Index {
+    Ok(Index {
         params,
         vocabulary,
         local_vocabulary,
         shapes: Vec::new(),
         skipped: Vec::new(),
         idf: Vec::new(),
-    };
+    })
+}
 
-    // Pass 2.
-    let t3 = Instant::now();
-    let bags = bags_for(&index, &scanned, &mut good, opts, known);
-    opts.check_cancel()?;
-    let (records, more_skipped) = records_from(&index, &scanned, good, bags, 0, &mut summary);
+/// The last step: `index` (from [`train_vocabularies`]) with one record per shape of
+/// `good` (in order, ids from 0) whose bag in `bags` (one per `good` entry) was made,
+/// the skipped files (`skipped` and failed bags, sorted by path) and idf; `summary` gets
+/// the per-shape counts. [`IngestError::NothingIndexed`] when no bag was made.
+pub fn finish_index(
+    mut index: Index,
+    scanned: &[Scanned],
+    good: Vec<(usize, Done)>,
+    bags: Vec<Bags>,
+    mut skipped: Vec<Skipped>,
+    summary: &mut IngestSummary,
+) -> Result<Index, IngestError> {
+    let (records, more_skipped) = records_from(&index, scanned, good, bags, 0, summary);
     skipped.extend(more_skipped);
     skipped.sort_by(|a, b| a.path.cmp(&b.path));
-    summary.timings.bags_s = t3.elapsed().as_secs_f64();
     if records.is_empty() {
         return Err(IngestError::NothingIndexed { skipped });
     }
@@ -949,15 +1152,16 @@ fn ingest_in_pool(
     index.skipped = skipped.clone();
     index.refresh_idf();
     summary.skipped = skipped;
-    summary.timings.total_s = t0.elapsed().as_secs_f64();
-    Ok((index, summary))
+    Ok(index)
 }
 
 /// A shape's whole bag, part bags and local bags, or why they could not be made.
-type Bags = Result<(Vec<f32>, Vec<PartBag>, Option<LocalBags>), String>;
+pub type Bags = Result<(Vec<f32>, Vec<PartBag>, Option<LocalBags>), String>;
 
-/// Pass 2: bags of the good shapes (descriptors from memory or the cache).
-fn bags_for(
+/// Pass 2 (in the current rayon pool): bags of the described shapes `good` (index into
+/// `scanned`, pass 1's result), one per entry in order; descriptors from the result when
+/// it kept them, else from the cache (recomputed if the entry vanished).
+pub fn bag_shapes(
     index: &Index,
     scanned: &[Scanned],
     good: &mut [(usize, Done)],
@@ -1080,12 +1284,7 @@ pub fn add_files(
     opts: &IngestOptions,
 ) -> Result<IngestSummary, IngestError> {
     let t0 = Instant::now();
-    if let Some(d) = &opts.cache_dir {
-        std::fs::create_dir_all(d).map_err(|source| IngestError::Io {
-            path: d.clone(),
-            source,
-        })?;
-    }
+    create_cache_dir(opts)?;
     let pool = pool(opts.jobs)?;
     pool.install(|| {
         let mut summary = IngestSummary {
@@ -1098,7 +1297,7 @@ pub fn add_files(
         opts.check_cancel()?;
         summary.timings.scan_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let done = pass1(&scanned, &params, opts, None, None);
+        let done = describe_shapes(&scanned, None, &params, opts, None, None);
         opts.check_cancel()?;
         summary.timings.describe_s = t1.elapsed().as_secs_f64();
         let mut good = Vec::new();
@@ -1112,7 +1311,7 @@ pub fn add_files(
             }
         }
         let t3 = Instant::now();
-        let bags = bags_for(index, &scanned, &mut good, opts, None);
+        let bags = bag_shapes(index, &scanned, &mut good, opts, None);
         opts.check_cancel()?;
         let first = index.next_id();
         let (records, more) = records_from(index, &scanned, good, bags, first, &mut summary);

@@ -1075,6 +1075,9 @@ fn ingest_in_pool(
     Ok((index, summary))
 }
 
+/// Pass 1's described shapes: (index into `scanned`, result), in order.
+pub type Described1 = Vec<(usize, Done)>;
+
 /// After pass 1: the shapes described (index into `scanned`, result), in order, and every
 /// skipped file so far (pass 0's `skipped` plus pass 1's failures, sorted by path);
 /// [`IngestError::NothingIndexed`] when no shape was described.
@@ -1082,7 +1085,7 @@ pub fn split_described(
     scanned: &[Scanned],
     done: Vec<Result<Done, String>>,
     mut skipped: Vec<Skipped>,
-) -> Result<(Vec<(usize, Done)>, Vec<Skipped>), IngestError> {
+) -> Result<(Described1, Vec<Skipped>), IngestError> {
     let mut good: Vec<(usize, Done)> = Vec::new();
     for (i, r) in done.into_iter().enumerate() {
         match r {

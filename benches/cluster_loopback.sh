@@ -61,6 +61,11 @@ hosts="$work/hostsT"; printf '127.0.0.1:%s\n127.0.0.1:%s\n' "$(port)" "$(port)" 
 wait
 echo "== medians over $repeats interleaved round(s), load: $(cut -d' ' -f1-3 /proc/loadavg)"
 for k in single 1x2 2x1; do
-  echo "$k ${times[$k]}" | python3 -c 'import sys,statistics; k,*v=sys.stdin.read().split(); v=list(map(float,v)); print(f"{k:7s} median {statistics.median(v):.2f} s  (runs: {", ".join(f"{x:.2f}" for x in v)})")'
+  echo "$k ${times[$k]}" | python3 -c '
+import statistics, sys
+k, *v = sys.stdin.read().split()
+v = [float(x) for x in v]
+runs = ", ".join("%.2f" % x for x in v)
+print("%-7s median %.2f s  (runs: %s)" % (k, statistics.median(v), runs))'
 done
 echo "all indexes byte-identical to the single-process one"

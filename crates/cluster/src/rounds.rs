@@ -8,7 +8,7 @@
 //! | round | sent by | to | what |
 //! |---|---|---|---|
 //! | 0 | every worker | 0 | pass 0 of its files (file i goes to worker i mod peers) |
-//! | 1 | 0 | all | the τ window and the files that pass 0 kept (their order = shape ids) |
+//! | 1 | 0 | all | the τ window; to each worker, its files that pass 0 kept and their shape ids (rank among all kept files) |
 //! | 2 | every worker | 0 | pass 1 of its shapes (without descriptors) and its sample rows |
 //! | 3 | 0 | all | the vocabularies (or why the run ends) |
 //! | 4 | every worker | 0 | pass 2: the bags of its shapes |
@@ -70,8 +70,9 @@ impl Abort {
 pub enum Msg {
     /// Round 0: pass 0 of file `.0`.
     Scanned(u32, Result<Scanned, Skipped>),
-    /// Round 1: the window and its source, and the files pass 0 kept, ascending.
-    Plan(TauWindow, String, Vec<u32>),
+    /// Round 1: the window and its source, and the receiver's files that pass 0 kept with
+    /// their shape ids (position among all kept files), ascending.
+    Plan(TauWindow, String, Vec<(u32, u32)>),
     /// Round 2: pass 1 of shape `.0` (descriptors left out).
     Described(u32, Result<Done, String>),
     /// Round 2: a worker's sample.
@@ -258,7 +259,15 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
             window.min,
             window.max
         ));
-        out = r.to_all(Msg::Plan(window, source.into(), kept));
+        let mut per: Vec<Vec<(u32, u32)>> = vec![Vec::new(); peers as usize];
+        for (id, &file) in kept.iter().enumerate() {
+            per[(file % peers) as usize].push((file, id as u32));
+        }
+        out = per
+            .into_iter()
+            .enumerate()
+            .map(|(w, ids)| (w as u32, Msg::Plan(window, source.into(), ids)))
+            .collect();
     }
     let got = r.exchange(out)?;
 
@@ -273,9 +282,16 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
     summary.window_source = source;
     let ids: Vec<u32> = my_scanned
         .iter()
-        .map(|(i, _)| kept.binary_search(i).map(|p| p as u32))
+        .map(|(i, _)| kept.binary_search_by_key(i, |x| x.0).map(|p| kept[p].1))
         .collect::<Result<_, _>>()
         .map_err(|_| ClusterError::Failed("round 1: a kept file is missing".into()))?;
+    if kept.len() != ids.len() {
+        return Err(ClusterError::Failed(format!(
+            "round 1: worker 0 lists {} kept file(s) for worker {me}, which kept {}",
+            kept.len(),
+            ids.len()
+        )));
+    }
     drop(kept);
     let local: Vec<Scanned> = my_scanned.into_iter().map(|x| x.1).collect();
     let t1 = Instant::now();

@@ -285,6 +285,7 @@ pub fn index_files(
         watch: watch.clone(),
         commit: commit_tx,
         report: cluster.report,
+        workers: cluster.workers,
     };
     let c = cluster.clone();
     let deadline = t0 + cluster.connect_timeout;

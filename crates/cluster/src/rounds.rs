@@ -17,6 +17,7 @@
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::rc::Rc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -83,6 +84,9 @@ pub enum Msg {
     Bag(u32, Bags),
     /// Round 5: whether the index was written.
     Outcome(Result<(), Abort>),
+    /// During pass 1, about once a second: worker `.0` has described `.1` of its `.2`
+    /// shapes (to worker 0, for the progress lines).
+    Progress(u32, u32, u32),
 }
 
 /// Worker 0's request to the caller's thread: write this index (the library's lock is
@@ -101,17 +105,27 @@ pub struct Job {
     pub watch: Arc<Watch>,
     pub commit: mpsc::Sender<CommitRequest>,
     pub report: bool,
+    /// Workers per process (worker w runs in process w / workers).
+    pub workers: usize,
 }
 
 type Inbox = Rc<RefCell<BTreeMap<u32, Vec<Msg>>>>;
 
 struct Rounds<'w> {
     worker: &'w mut Worker,
-    input: InputHandleVec<u32, (u32, Msg)>,
-    probe: ProbeHandle<u32>,
+    input: InputHandleVec<u64, (u32, Msg)>,
+    probe: ProbeHandle<u64>,
     inbox: Inbox,
     round: u32,
+    /// Progress messages sent in this round (each advances the time within the round).
+    tick: u32,
     watch: Arc<Watch>,
+}
+
+/// The first timestamp of a round: rounds are the high 32 bits, so that progress messages
+/// can move the time within a round (which is what delivers them at once).
+fn round_start(round: u32) -> u64 {
+    u64::from(round) << 32
 }
 
 impl Rounds<'_> {
@@ -122,7 +136,8 @@ impl Rounds<'_> {
             self.input.send(m);
         }
         self.round += 1;
-        self.input.advance_to(self.round);
+        self.tick = 0;
+        self.input.advance_to(round_start(self.round));
         while self.probe.less_than(self.input.time()) {
             if self.watch.is_lost() {
                 return Err(ClusterError::Lost(self.watch.lost().map(|l| l.0)));
@@ -134,6 +149,74 @@ impl Rounds<'_> {
             .borrow_mut()
             .remove(&(self.round - 1))
             .unwrap_or_default())
+    }
+
+    /// Runs `work` (which counts what it has done in its argument) on a helper thread
+    /// while this thread keeps the dataflow going and tells worker 0 how far it is, about
+    /// once a second; worker 0 prints the cluster's progress every few seconds when
+    /// `report` is set.
+    fn with_progress<R: Send>(
+        &mut self,
+        total: usize,
+        report: bool,
+        workers: usize,
+        work: impl FnOnce(&AtomicUsize) -> R + Send,
+    ) -> Result<R, ClusterError> {
+        let me = self.worker.index() as u32;
+        let done = AtomicUsize::new(0);
+        let started = Instant::now();
+        std::thread::scope(|sc| {
+            let h = sc.spawn(|| work(&done));
+            let mut sent = Instant::now();
+            let mut printed = Instant::now();
+            while !h.is_finished() {
+                self.worker.step_or_park(Some(Duration::from_millis(50)));
+                if sent.elapsed() >= Duration::from_secs(1) {
+                    let d = done.load(Ordering::Relaxed) as u32;
+                    self.input.send((0, Msg::Progress(me, d, total as u32)));
+                    // A later time in the same round: sends the message now.
+                    self.tick += 1;
+                    self.input
+                        .advance_to(round_start(self.round) | u64::from(self.tick));
+                    sent = Instant::now();
+                }
+                if me == 0 && report && printed.elapsed() >= Duration::from_secs(5) {
+                    printed = Instant::now();
+                    let line = self.progress_line(workers, started);
+                    eprintln!("cluster: pass 1: {line}");
+                }
+            }
+            h.join()
+                .map_err(|_| ClusterError::Failed("a pass thread panicked".into()))
+        })
+    }
+
+    /// "37/120 shapes after 12 s (process 0: 12/40, …)" from each worker's latest report.
+    fn progress_line(&self, workers: usize, started: Instant) -> String {
+        let inbox = self.inbox.borrow();
+        let mut latest: BTreeMap<u32, (u32, u32)> = BTreeMap::new();
+        for m in inbox.get(&self.round).into_iter().flatten() {
+            if let Msg::Progress(w, d, t) = m {
+                let e = latest.entry(*w).or_insert((0, *t));
+                e.0 = e.0.max(*d);
+            }
+        }
+        let mut per: BTreeMap<usize, (u32, u32)> = BTreeMap::new();
+        for (w, (d, t)) in latest {
+            let e = per.entry(w as usize / workers.max(1)).or_default();
+            e.0 += d;
+            e.1 += t;
+        }
+        let (d, t) = per.values().fold((0, 0), |a, x| (a.0 + x.0, a.1 + x.1));
+        let parts: Vec<String> = per
+            .iter()
+            .map(|(p, (d, t))| format!("process {p}: {d}/{t}"))
+            .collect();
+        format!(
+            "{d}/{t} shapes after {:.0} s ({})",
+            started.elapsed().as_secs_f64(),
+            parts.join(", ")
+        )
     }
 
     fn peers(&self) -> u32 {
@@ -157,7 +240,7 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
     let sink = inbox.clone();
     let mut input = InputHandleVec::new();
     let probe = ProbeHandle::new();
-    worker.dataflow::<u32, _, _>(|scope| {
+    worker.dataflow::<u64, _, _>(|scope| {
         scope
             .input_from(&mut input)
             .exchange(|(to, _): &(u32, Msg)| u64::from(*to))
@@ -167,8 +250,9 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
                 move |_cap, _info| {
                     move |input, _output| {
                         input.for_each(|cap, data| {
-                            // Every message is sent at its round (a total order).
-                            let round = cap.least().map(|t| t.to_owned()).unwrap_or(0);
+                            // Every message is sent within its round (a total order).
+                            let t = cap.least().map(|t| t.to_owned()).unwrap_or(0);
+                            let round = (t >> 32) as u32;
                             let mut b = sink.borrow_mut();
                             let slot = b.entry(round).or_default();
                             slot.extend(data.drain(..).map(|(_, m)| m));
@@ -184,6 +268,7 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
         probe,
         inbox,
         round: 0,
+        tick: 0,
         watch: job.watch.clone(),
     };
     let peers = r.peers();
@@ -296,8 +381,20 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
     let local: Vec<Scanned> = my_scanned.into_iter().map(|x| x.1).collect();
     let t1 = Instant::now();
     let sample = Sample::new(params.sample_cap);
-    let done =
-        pool.install(|| describe_shapes(&local, Some(&ids), &params, &opts, Some(&sample), None));
+    // In steps of one shape per thread, so that the progress counts shapes; the result
+    // does not depend on the steps (each shape's descriptors depend on the shape only, and
+    // the sample on the set of shapes offered).
+    let step = job.threads_per_worker.max(1);
+    let done = r.with_progress(local.len(), job.report, job.workers, |count| {
+        let mut out = Vec::with_capacity(local.len());
+        for (chunk, chunk_ids) in local.chunks(step).zip(ids.chunks(step)) {
+            out.extend(pool.install(|| {
+                describe_shapes(chunk, Some(chunk_ids), &params, &opts, Some(&sample), None)
+            }));
+            count.fetch_add(chunk.len(), Ordering::Relaxed);
+        }
+        out
+    })?;
     if opts.cancelled() {
         return Err(cancelled(&job.watch));
     }

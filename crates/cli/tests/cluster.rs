@@ -35,6 +35,28 @@ fn p(x: &Path) -> &str {
     x.to_str().unwrap()
 }
 
+/// `heatseek index COLL -o OUT --cluster HOSTS --process I`, then `extra`.
+fn cluster_index<'a>(
+    coll: &'a Path,
+    out: &'a Path,
+    hosts: &'a Path,
+    process: &'a str,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let mut args = vec![
+        "index",
+        p(coll),
+        "-o",
+        p(out),
+        "--cluster",
+        p(hosts),
+        "--process",
+        process,
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
 /// The bundled poses (class folders) and a `bad/` folder of corpus files.
 fn collection(dir: &Path) -> PathBuf {
     let root = dir.join("coll");
@@ -139,18 +161,7 @@ fn start(
         .rev()
         .map(|i| {
             let i_s = i.to_string();
-            let mut args = vec![
-                "index",
-                p(coll),
-                "-o",
-                p(out),
-                "--cluster",
-                p(hosts),
-                "--process",
-                &i_s,
-                "--connect-timeout",
-                "60",
-            ];
+            let mut args = cluster_index(coll, out, hosts, &i_s, &["--connect-timeout", "60"]);
             args.extend(PARAMS);
             args.extend(extra);
             (i, Proc::spawn(&args, logs, &format!("{tag}-p{i}")))
@@ -321,78 +332,31 @@ fn cluster_arguments_are_checked_before_any_work() {
     // A malformed host file.
     let bad = dir.path().join("bad-hosts.txt");
     std::fs::write(&bad, "127.0.0.1:1\nnot an address\n").unwrap();
-    let (code, e) = run(&[
-        "index",
-        p(&coll),
-        "-o",
-        p(&out),
-        "--cluster",
-        p(&bad),
-        "--process",
-        "0",
-    ]);
+    let (code, e) = run(&cluster_index(&coll, &out, &bad, "0", &[]));
     assert_eq!(code, Some(1), "{e}");
     assert!(e.contains("line 2: expected host:port"), "{e}");
     // A process index beyond the host file.
     let hosts = hostfile(dir.path(), 2);
-    let (code, e) = run(&[
-        "index",
-        p(&coll),
-        "-o",
-        p(&out),
-        "--cluster",
-        p(&hosts),
-        "--process",
-        "5",
-    ]);
+    let (code, e) = run(&cluster_index(&coll, &out, &hosts, "5", &[]));
     assert_eq!(code, Some(1), "{e}");
     assert!(e.contains("--process 5 is not in the host file"), "{e}");
     // A process that never comes: process 1 gives up at its deadline, naming process 0.
     let t0 = Instant::now();
-    let (code, e) = run(&[
-        "index",
-        p(&coll),
-        "-o",
-        p(&out),
-        "--cluster",
-        p(&hosts),
-        "--process",
+    let (code, e) = run(&cluster_index(
+        &coll,
+        &out,
+        &hosts,
         "1",
-        "--connect-timeout",
-        "2",
-    ]);
+        &["--connect-timeout", "2"],
+    ));
     assert_eq!(code, Some(1), "{e}");
     assert!(e.contains("cannot connect to process 0"), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(30));
     assert!(!out.exists());
     // Processes with different parameters refuse each other.
     let logs = dir.path();
-    let i0 = [
-        "index",
-        p(&coll),
-        "-o",
-        p(&out),
-        "--cluster",
-        p(&hosts),
-        "--process",
-        "0",
-        "--no-cache",
-        "--k",
-        "20",
-    ];
-    let i1 = [
-        "index",
-        p(&coll),
-        "-o",
-        p(&out),
-        "--cluster",
-        p(&hosts),
-        "--process",
-        "1",
-        "--no-cache",
-        "--k",
-        "21",
-    ];
+    let i0 = cluster_index(&coll, &out, &hosts, "0", &["--no-cache", "--k", "20"]);
+    let i1 = cluster_index(&coll, &out, &hosts, "1", &["--no-cache", "--k", "21"]);
     let a = Proc::spawn(&i0, logs, "mismatch-p0");
     let b = Proc::spawn(&i1, logs, "mismatch-p1");
     for (i, (st, _, e)) in [a.wait(LIMIT), b.wait(LIMIT)].into_iter().enumerate() {

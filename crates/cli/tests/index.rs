@@ -65,7 +65,7 @@ fn index_info_add_remove_round_trip() {
     assert_eq!(v["shapes"], 6);
     assert_eq!(v["classes"]["round"], 3);
     assert_eq!(v["summary"]["indexed"], 6);
-    assert_eq!(v["summary"]["window_source"], "weyl");
+    assert_eq!(v["summary"]["window_source"], "area-normalised");
     assert!(
         dir.path().join("lib.hsx.cache").is_dir(),
         "default cache beside the index"

@@ -47,9 +47,9 @@ pub use spectrum::{
     DEFAULT_NOISE_AREA_FRACTION, DEFAULT_REFINE_FACES, DEGENERATE_GAP_REL,
 };
 pub use window::{
-    band, band_alpha, band_union, choose_window, placement, pow2_superscript, readable_factor,
-    shift_band, sihks_band, weyl_band, window_fit, Placement, TauWindow, WindowFit, BAND_HI_DECAY,
-    BAND_LO_FLAT, MAX_RESCALE_EXPONENT, WINDOW_MARGIN,
+    area_normalised_window, band, band_alpha, band_union, choose_window, placement,
+    pow2_superscript, readable_factor, shift_band, sihks_band, weyl_band, window_fit, Placement,
+    TauWindow, WindowFit, BAND_HI_DECAY, BAND_LO_FLAT, MAX_RESCALE_EXPONENT, WINDOW_MARGIN,
 };
 
 use serde::{Deserialize, Serialize};

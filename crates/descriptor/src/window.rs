@@ -71,15 +71,12 @@ impl Default for TauWindow {
 }
 
 impl TauWindow {
-    /// The window of an area-normalised index ([`crate::SiHksParams::area_normalised`]):
-    /// −22..6, step 1/8 (225 samples). In units of each part's area every shape's Weyl band
-    /// estimate is the same, `weyl_band(1, 100)` ≈ [−16.9, 1.2]; ingest widens it by its
-    /// slack (1) and [`WINDOW_MARGIN`] (3) and snaps the ends to even τ, which gives this
-    /// window for any library (`area_normalised_window_is_what_ingest_chooses` in the
-    /// ingest tests checks it).
+    /// The window of an area-normalised index ([`crate::SiHksParams::area_normalised`])
+    /// with the default 100 eigenpairs: −17..2, step 1/8 (153 samples), which is
+    /// [`area_normalised_window`]`(100, 1/8)` (a test checks it).
     pub const AREA_NORMALISED: TauWindow = TauWindow {
-        min: -22.0,
-        max: 6.0,
+        min: -17.0,
+        max: 2.0,
         step: 0.125,
     };
 
@@ -182,6 +179,23 @@ pub fn weyl_band(area: f64, k: usize) -> (f64, f64) {
         (BAND_LO_FLAT / lam_k).log2(),
         (BAND_HI_DECAY / lam_1).log2(),
     )
+}
+
+/// The τ window of area-normalised SI-HKS for `k` eigenpairs per part: the Weyl band of
+/// a unit-area part ([`weyl_band`]`(1, k)`, [−16.9, 1.2] for k = 100) snapped outwards to
+/// whole τ, with no margin. In units of each part's area a scaled shape's signal does
+/// not move along τ, so the margins that absolute time needs for the |DFT|'s shift
+/// invariance only pad the signal with flat samples, and bins 1..6 of a DFT over a window
+/// twice the band's width spend their resolution on the padding. Measured on the
+/// development data (README, "Fifth pass"): −22..6 with margins 0.912 mAP, windows within
+/// the band 0.926–0.937.
+pub fn area_normalised_window(k: usize, step: f64) -> TauWindow {
+    let (lo, hi) = weyl_band(1.0, k.max(2));
+    TauWindow {
+        min: lo.floor(),
+        max: hi.ceil(),
+        step,
+    }
 }
 
 /// The window that holds every band, scaled by any factor in `scale_range`, with
@@ -365,6 +379,18 @@ pub fn readable_factor(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn area_normalised_constant_is_the_snapped_weyl_band_of_a_unit_part() {
+        assert_eq!(
+            area_normalised_window(100, 0.125),
+            TauWindow::AREA_NORMALISED
+        );
+        // More eigenpairs resolve smaller times: the window grows at its lower end only.
+        let w = area_normalised_window(400, 0.125);
+        assert!(w.min < TauWindow::AREA_NORMALISED.min);
+        assert_eq!(w.max, TauWindow::AREA_NORMALISED.max);
+    }
 
     #[test]
     fn grid_matches_refpy() {

@@ -32,9 +32,13 @@ fn same_descriptors_and_band_at_any_scale() {
     let s0 = spectrum(&m0, &sp).unwrap();
     let d0 = sihks(&s0, &p);
     let b0 = sihks_band(&s0, &p);
+    // The window is (about) the informative band itself, not the band plus margins:
+    // two thirds of it lie inside this shape's band (k = 40 here), and the band is not inside it.
+    let w = p.window;
+    let overlap = b0.1.min(w.max) - b0.0.max(w.min);
     assert!(
-        b0.0 - p.window.min >= 3.0 && p.window.max - b0.1 >= 3.0,
-        "{b0:?}"
+        overlap >= 2.0 / 3.0 * (w.max - w.min) && !(b0.0 - w.min >= 3.0 && w.max - b0.1 >= 3.0),
+        "band {b0:?}, window {w:?}"
     );
     let big = d0.values.iter().fold(0f32, |a, &x| a.max(x.abs()));
     for f in [1e-6, 1e-3, 3.7, 1e3, 1e6, 1e30] {

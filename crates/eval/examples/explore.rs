@@ -192,6 +192,9 @@ fn ssbof(voc: &Vocabulary, d: &Descriptors, s: &ShapeSpectrum) -> Vec<Vec<f32>> 
 enum Desc {
     /// The product: SI-HKS on the library window.
     Product,
+    /// The product's SI-HKS on the window min..max (area-normalised τ) instead of the
+    /// library's: which times carry the class and which the damage.
+    Window { min: f64, max: f64, bins: usize },
     /// The product's descriptors with a vocabulary of its own: `size` words, soft
     /// assignment width `sigma` × the trained one.
     ProductVocab { size: usize, sigma: f32 },
@@ -317,6 +320,13 @@ impl Method {
     fn describe(&self, s: &ShapeSpectrum, lib: &IndexParams) -> Descriptors {
         match &self.desc {
             Desc::Product | Desc::ProductVocab { .. } => sihks(s, &lib.descriptor.sihks),
+            Desc::Window { min, max, bins } => {
+                let mut p = lib.descriptor.sihks.clone();
+                p.window.min = *min;
+                p.window.max = *max;
+                p.bins = *bins;
+                sihks(s, &p)
+            }
             Desc::Capped(f) => cap_areas(sihks(s, &lib.descriptor.sihks), *f),
             Desc::Absolute => sihks(s, self.abs_sihks.as_ref().expect("absolute params")),
             Desc::Lambda1Sihks { .. } => {
@@ -458,6 +468,7 @@ impl Method {
                 return;
             }
             Desc::Product
+            | Desc::Window { .. }
             | Desc::ProductVocab { .. }
             | Desc::Capped(_)
             | Desc::Absolute
@@ -489,6 +500,7 @@ impl Method {
                 self.hks = Some(HksParams::log_spaced(&w, 2.0, *times));
             }
             Desc::Product
+            | Desc::Window { .. }
             | Desc::ProductVocab { .. }
             | Desc::Capped(_)
             | Desc::Absolute
@@ -767,6 +779,18 @@ fn main() {
             Desc::ProductVocab { size: 96, sigma },
         );
     }
+    for min in [-22.0, -17.0, -16.0, -14.0, -13.0, -12.0, -11.0, -10.0, -8.0] {
+        for max in [6.0, 4.0, 2.0, 1.0, 0.0, -2.0, -5.0] {
+            for bins in [4, 6, 8] {
+                let name = if bins == 6 {
+                    format!("win{min}..{max}")
+                } else {
+                    format!("win{min}..{max}b{bins}")
+                };
+                add(&name, Desc::Window { min, max, bins });
+            }
+        }
+    }
     add("capped-2", Desc::Capped(2.0));
     add("capped-1.25", Desc::Capped(1.25));
     add(
@@ -963,31 +987,47 @@ fn main() {
         .filter(|m| m.name.starts_with("fixed") || m.name.starts_with("conv-hks-16-0"))
         .map(|m| m.name.clone())
         .collect();
-    for other in others.iter().map(|s| s.as_str()) {
-        if let (Some(a), Some(b)) = (product, methods.iter().position(|m| m.name == other)) {
+    // Gates with the product's SI-HKS or any `win*` window as the one-part recipe.
+    let firsts: Vec<usize> = methods
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.name.starts_with("win"))
+        .map(|(i, _)| i)
+        .chain(product)
+        .collect();
+    for (a, other) in firsts
+        .iter()
+        .flat_map(|&a| others.iter().map(move |o| (a, o.as_str())))
+    {
+        let tag = if Some(a) == product {
+            String::new()
+        } else {
+            format!("{}:", methods[a].name)
+        };
+        if let Some(b) = methods.iter().position(|m| m.name == other) {
             for dn in ["part0", "part-contain"] {
                 evals.push((
-                    format!("gate({other})"),
+                    format!("{tag}gate({other})"),
                     vec![(a, "part0"), (b, dn)],
                     "gate",
                 ));
                 evals.push((
-                    format!("gate2({other})"),
+                    format!("{tag}gate2({other})"),
                     vec![(a, "part0"), (b, dn)],
                     "gate2",
                 ));
                 evals.push((
-                    format!("gate3({other})"),
+                    format!("{tag}gate3({other})"),
                     vec![(a, "part0"), (b, dn)],
                     "gate3",
                 ));
                 evals.push((
-                    format!("gate4({other})"),
+                    format!("{tag}gate4({other})"),
                     vec![(a, "part0"), (b, dn)],
                     "gate4",
                 ));
                 evals.push((
-                    format!("gate5({other})"),
+                    format!("{tag}gate5({other})"),
                     vec![(a, "part0"), (b, dn)],
                     "gate5",
                 ));

@@ -174,7 +174,8 @@ pub struct IngestSummary {
     pub skipped: Vec<Skipped>,
     /// The τ window used.
     pub window: Option<TauWindow>,
-    /// "given" (`--tau`), "weyl" (chosen from areas), or "index" (add: the index's).
+    /// "given" (`--tau`), "area-normalised" (the fixed window of area-normalised time),
+    /// "weyl" (absolute time: chosen from areas), or "index" (add: the index's).
     pub window_source: String,
     /// Shapes whose measured band (after any power-of-two rescale) does not fit the window
     /// over the scale range.
@@ -519,7 +520,8 @@ fn weyl_estimate(shape: &Shape, labels: &[u32], params: &IndexParams) -> (f64, f
 }
 
 /// The library's τ window for `scanned` (pass 0's shapes, in file order): `tau` when
-/// given (source "given"), else [`window_from_weyl`] of their Weyl bands ("weyl").
+/// given (source "given"); in area-normalised time the parameters' own window
+/// ("area-normalised"); else [`window_from_weyl`] of their Weyl bands ("weyl").
 pub fn library_window(
     scanned: &[Scanned],
     params: &IndexParams,
@@ -527,6 +529,15 @@ pub fn library_window(
 ) -> (TauWindow, &'static str) {
     match tau {
         Some(w) => (w, "given"),
+        // In units of each part's area nothing moves along τ with scale, so the window
+        // is a fixed choice of times, not one fitted to the library.
+        None if params.descriptor.sihks.area_normalised => (
+            heatseek_descriptor::area_normalised_window(
+                params.descriptor.spectrum.k,
+                params.descriptor.sihks.window.step,
+            ),
+            "area-normalised",
+        ),
         None => {
             let bands: Vec<(f64, f64)> = scanned.iter().map(|s| s.weyl).collect();
             (window_from_weyl(&bands, params), "weyl")
@@ -1225,7 +1236,10 @@ fn records_from(
             }),
             Ok((bag, parts, local)) => {
                 let moved = shift_band(d.band, d.rescaled_by);
+                // Area-normalised time: the window is a chosen sub-band that no rescale
+                // could move a band into, so there is nothing to fit.
                 let fit = window_fit(moved, &window, range);
+                let fit_matters = !index.params.descriptor.sihks.area_normalised;
                 if d.rescaled_by != 0 {
                     summary.rescaled.push((s.rel.clone(), d.rescaled_by));
                 }
@@ -1239,7 +1253,7 @@ fn records_from(
                         hi.max(d.band.1 - s.weyl.1),
                     ));
                 }
-                if !fit.fits {
+                if fit_matters && !fit.fits {
                     summary.out_of_window.push(OutOfWindow {
                         path: s.rel.clone(),
                         band: moved,
@@ -1269,7 +1283,7 @@ fn records_from(
                     // The bag is reliable when the band fits as described (at the shape's
                     // own scale, or rescaled); the summary names shapes that miss the
                     // promised range.
-                    fits_window: window_fit(moved, &window, (1.0, 1.0)).fits,
+                    fits_window: !fit_matters || window_fit(moved, &window, (1.0, 1.0)).fits,
                     content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
                 });
                 id += 1;

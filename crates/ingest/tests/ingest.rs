@@ -107,7 +107,7 @@ fn deterministic_across_jobs_and_cache_and_reruns() {
     assert_eq!(back.params.vocab_size, 48);
     assert_eq!(back.vocabulary.len(), 48);
     assert_eq!(back.params.descriptor.sihks.window, sa.window.unwrap());
-    assert_eq!(sa.window_source, "weyl");
+    assert_eq!(sa.window_source, "area-normalised");
     let ids: Vec<u32> = back.shapes.iter().map(|s| s.id).collect();
     assert_eq!(ids, (0..8).collect::<Vec<_>>());
     for s in &back.shapes {
@@ -308,10 +308,19 @@ fn given_window_is_used_and_misfits_are_named() {
         tau: Some(w),
         ..opts(2, None)
     };
+    // Area-normalised time (the default): the window is a choice of times that no
+    // rescale could move a band into, so nothing is named.
     let (idx, s) = ingest_dir(dir.path(), &o).unwrap();
     assert_eq!(idx.params.descriptor.sihks.window, w);
     assert_eq!(s.window_source, "given");
-    // -10..6 cannot hold these bands over 0.01x..100x (±13.3): every shape is named.
+    assert!(s.out_of_window.is_empty(), "{:?}", s.out_of_window);
+    assert!(idx.shapes.iter().all(|r| r.fits_window));
+    // Absolute time: -10..6 cannot hold these bands over 0.01x..100x (±13.3): every
+    // shape is named.
+    let mut o = o;
+    o.params.descriptor.sihks = heatseek_descriptor::SiHksParams::default();
+    let (idx, s) = ingest_dir(dir.path(), &o).unwrap();
+    assert_eq!(idx.params.descriptor.sihks.window, w);
     assert_eq!(s.out_of_window.len(), 8);
     assert!(idx.shapes.iter().all(|r| !r.fits_window));
 }

@@ -48,7 +48,9 @@ host:port, one a line, in process order (# comments allowed). Every process must
 and the cache at the same paths (a shared filesystem) and get the same flags; process 0
 takes the lock and writes OUTPUT, which is byte-identical to the single-machine index. A
 process that dies ends the run on every process with an error; nothing is written. In a
-cluster, --jobs is the threads of each worker (default 1).
+cluster, --jobs is the threads of each worker (default 1). A process from which nothing
+arrives for --stall-timeout seconds (default 60; live ones send a heartbeat every second)
+is lost as well, e.g. a stopped or hung one whose sockets stay open.
 
 Examples:
   heatseek index ../shared/data/poses -o poses.hsx
@@ -117,10 +119,17 @@ pub struct IndexArgs {
     /// If another writer holds the library's lock, exit at once instead of waiting.
     #[arg(long)]
     pub no_wait: bool,
+    #[command(flatten)]
+    pub cluster: ClusterFlags,
+}
+
+/// The cluster flags of `heatseek index` and `heatseek add`.
+#[derive(clap::Args)]
+pub struct ClusterFlags {
     /// Run as one process of a cluster: the host file (host:port per line, process order).
     #[arg(long, value_name = "HOSTFILE", requires = "process")]
     pub cluster: Option<PathBuf>,
-    /// This process's index in the host file (process 0 writes the index).
+    /// This process's index in the host file (process 0 writes the library).
     #[arg(long, value_name = "I", requires = "cluster")]
     pub process: Option<usize>,
     /// timely workers in this process (the same on every process).
@@ -129,6 +138,37 @@ pub struct IndexArgs {
     /// Seconds for every process of the cluster to connect.
     #[arg(long, value_name = "SECS", requires = "cluster", default_value_t = 60)]
     pub connect_timeout: u64,
+    /// Seconds without a byte from another process (every live one sends a heartbeat
+    /// each second) after which it counts as lost and the run ends (at least 2).
+    #[arg(long, value_name = "SECS", requires = "cluster",
+          default_value_t = heatseek_cluster::DEFAULT_STALL.as_secs())]
+    pub stall_timeout: u64,
+}
+
+impl ClusterFlags {
+    /// This process's place in the cluster; `None` without `--cluster`.
+    fn cluster(
+        &self,
+        jobs: Option<usize>,
+        report: bool,
+    ) -> anyhow::Result<Option<heatseek_cluster::Cluster>> {
+        let Some(hostfile) = &self.cluster else {
+            return Ok(None);
+        };
+        let hosts = heatseek_cluster::read_hostfile(hostfile)?;
+        let process = self
+            .process
+            .ok_or_else(|| anyhow::anyhow!("--cluster needs --process I"))?;
+        Ok(Some(heatseek_cluster::Cluster {
+            hosts,
+            process,
+            workers: self.workers,
+            threads_per_worker: jobs.unwrap_or(1).max(1),
+            connect_timeout: std::time::Duration::from_secs(self.connect_timeout),
+            stall_timeout: std::time::Duration::from_secs(self.stall_timeout),
+            report,
+        }))
+    }
 }
 
 /// Arguments of `heatseek add`.
@@ -142,9 +182,18 @@ the relative path.
 Waits while another writer (index, add, remove) holds the library's lock, or with
 --no-wait exits with status 1 naming the holder.
 
+Exit status: 0 when something was added; 1 when nothing was (or on an error); 2 with
+--strict when any file was skipped.
+
+Cluster (--cluster HOSTFILE --process I [--workers W]): as for `heatseek index`: run the
+same command once per process; every process must see the files, the library and the
+cache at the same paths. Process 0 takes the lock, sends the library's words and window to
+the others and writes LIBRARY, byte-identical to a single-machine `heatseek add`.
+
 Examples:
   heatseek add poses.hsx --root ../shared/data/poses ../shared/data/poses/cat/cat-01.obj
-  heatseek add scans.hsx --class chair new/chair-17.ply")]
+  heatseek add scans.hsx --class chair new/chair-17.ply
+  heatseek add /shared/scans.hsx --root /shared/new /shared/new/*.ply --cluster hosts.txt --process 0")]
 pub struct AddArgs {
     /// The library file.
     #[arg(value_name = "LIBRARY")]
@@ -176,6 +225,8 @@ pub struct AddArgs {
     /// If another writer holds the library's lock, exit at once instead of waiting.
     #[arg(long)]
     pub no_wait: bool,
+    #[command(flatten)]
+    pub cluster: ClusterFlags,
 }
 
 /// Arguments of `heatseek remove`.
@@ -422,8 +473,8 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         progress: !a.quiet && !a.json,
         cancel: None,
     };
-    if let Some(hostfile) = a.cluster.clone() {
-        return run_index_cluster(a, opts, &hostfile);
+    if let Some(cluster) = a.cluster.cluster(a.jobs, !a.quiet && !a.json)? {
+        return run_index_cluster(a, opts, cluster);
     }
     // Locked before the work: a concurrent add/remove/index waits for this one to finish.
     let writer = LibraryWriter::create(&a.output, wait(a.no_wait)).map_err(lock_error)?;
@@ -469,20 +520,9 @@ fn nothing_indexed(a: &IndexArgs, skipped: &[heatseek_index::Skipped]) -> anyhow
 fn run_index_cluster(
     a: IndexArgs,
     opts: IngestOptions,
-    hostfile: &Path,
+    cluster: heatseek_cluster::Cluster,
 ) -> anyhow::Result<ExitCode> {
-    let hosts = heatseek_cluster::read_hostfile(hostfile)?;
-    let process = a
-        .process
-        .ok_or_else(|| anyhow::anyhow!("--cluster needs --process I"))?;
-    let cluster = heatseek_cluster::Cluster {
-        hosts,
-        process,
-        workers: a.workers,
-        threads_per_worker: a.jobs.unwrap_or(1).max(1),
-        connect_timeout: std::time::Duration::from_secs(a.connect_timeout),
-        report: !a.quiet && !a.json,
-    };
+    let process = cluster.process;
     let mut writer = if process == 0 {
         Some(LibraryWriter::create(&a.output, wait(a.no_wait)).map_err(lock_error)?)
     } else {
@@ -490,18 +530,14 @@ fn run_index_cluster(
     };
     // Rendered when the index is written (the index itself is not kept twice).
     let mut text = Vec::new();
-    let mut skipped_any = false;
+    let mut status = ExitCode::SUCCESS;
     let mut commit = |index: &Index, summary: &IngestSummary| -> Result<(), String> {
         let w = writer
             .take()
             .ok_or_else(|| "no lock on the library".to_string())?;
         w.commit(index).map_err(|e| e.to_string())?;
-        skipped_any = !summary.skipped.is_empty();
-        if a.json {
-            let _ = writeln!(text, "{}", summary_json(summary, index, &a.output));
-        } else {
-            let _ = print_summary(&mut text, summary, index, &a.output);
-        }
+        status = exit(a.strict, summary);
+        render(&mut text, a.json, summary, index, &a.output);
         Ok(())
     };
     let report = match heatseek_cluster::index_dir(&a.dir, &opts, &cluster, &mut commit) {
@@ -516,6 +552,29 @@ fn run_index_cluster(
             ))
         }
     };
+    cluster_done(&report, &text, a.json, &a.output, status)
+}
+
+/// The summary as `heatseek index` / `add` print it (text or one JSON line).
+fn render(out: &mut Vec<u8>, json: bool, summary: &IngestSummary, index: &Index, path: &Path) {
+    if json {
+        let _ = writeln!(out, "{}", summary_json(summary, index, path));
+    } else {
+        let _ = print_summary(out, summary, index, path);
+    }
+}
+
+/// The end of a cluster run on this process: process 0 prints the summary rendered when
+/// it wrote `library` and the traffic, and exits with `status`; the others say what they
+/// did.
+fn cluster_done(
+    report: &heatseek_cluster::ClusterReport,
+    text: &[u8],
+    json: bool,
+    library: &Path,
+    status: ExitCode,
+) -> anyhow::Result<ExitCode> {
+    let process = report.process;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let traffic = format!(
@@ -523,20 +582,16 @@ fn run_index_cluster(
         report.processes, report.workers, report.bytes_sent, report.bytes_received, report.seconds
     );
     if process == 0 {
-        out.write_all(&text)?;
-        if !a.json {
+        out.write_all(text)?;
+        if !json {
             writeln!(out, "cluster: {traffic}")?;
         }
         if let Some(l) = &report.lost_after_write {
-            eprintln!("warning: after the index was written: {l}");
+            eprintln!("warning: after the library was written: {l}");
         }
-        return Ok(if a.strict && skipped_any {
-            ExitCode::from(EXIT_STRICT)
-        } else {
-            ExitCode::SUCCESS
-        });
+        return Ok(status);
     }
-    if a.json {
+    if json {
         writeln!(out, "{}", serde_json::json!({"cluster": report}))?;
     } else {
         let files: usize = report.local.iter().map(|w| w.files).sum();
@@ -545,15 +600,30 @@ fn run_index_cluster(
         writeln!(
             out,
             "process {process}: read {files} file(s), described {shapes} shape(s) ({hits} from cache); process 0 wrote {}",
-            a.output.display()
+            library.display()
         )?;
         writeln!(out, "cluster: {traffic}")?;
     }
     Ok(ExitCode::SUCCESS)
 }
 
+/// What `heatseek add` writes and how it exits: the library is written when something
+/// was added or skipped; status 1 when nothing was added.
+fn add_outcome(strict: bool, summary: &IngestSummary) -> (bool, ExitCode) {
+    let write = summary.indexed > 0 || !summary.skipped.is_empty();
+    let status = if summary.indexed == 0 {
+        ExitCode::FAILURE
+    } else {
+        exit(strict, summary)
+    };
+    (write, status)
+}
+
 /// Runs `heatseek add`.
 pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
+    if let Some(cluster) = a.cluster.cluster(a.jobs, !a.quiet && !a.json)? {
+        return run_add_cluster(a, cluster);
+    }
     let (writer, mut index) =
         LibraryWriter::open(&a.library, wait(a.no_wait)).map_err(lock_error)?;
     let files = file_entries(&a.files, a.root.as_deref(), a.class.as_deref());
@@ -568,22 +638,65 @@ pub fn run_add(a: AddArgs) -> anyhow::Result<ExitCode> {
         cancel: None,
     };
     let summary = add_files(&mut index, &files, &opts)?;
-    if summary.indexed > 0 || !summary.skipped.is_empty() {
+    let (write, status) = add_outcome(a.strict, &summary);
+    if write {
         writer.commit(&index)?;
     } else {
         drop(writer);
     }
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    if a.json {
-        writeln!(out, "{}", summary_json(&summary, &index, &a.library))?;
+    let mut text = Vec::new();
+    render(&mut text, a.json, &summary, &index, &a.library);
+    std::io::stdout().lock().write_all(&text)?;
+    Ok(status)
+}
+
+/// `heatseek add --cluster`: this process's part (heatseek-cluster); process 0 holds the
+/// lock, sends the library's words and window to the others, and writes the library.
+fn run_add_cluster(a: AddArgs, cluster: heatseek_cluster::Cluster) -> anyhow::Result<ExitCode> {
+    let process = cluster.process;
+    let (mut writer, library) = if process == 0 {
+        let (w, l) = LibraryWriter::open(&a.library, wait(a.no_wait)).map_err(lock_error)?;
+        (Some(w), Some(l))
     } else {
-        print_summary(&mut out, &summary, &index, &a.library)?;
-    }
-    if summary.indexed == 0 {
-        return Ok(ExitCode::FAILURE);
-    }
-    Ok(exit(a.strict, &summary))
+        (None, None)
+    };
+    let files = file_entries(&a.files, a.root.as_deref(), a.class.as_deref());
+    let opts = IngestOptions {
+        // Process 0's are the library's; the others get them from it.
+        params: library
+            .as_ref()
+            .map(|l| l.params.clone())
+            .unwrap_or_default(),
+        tau: None,
+        jobs: 1,
+        cache_dir: Some(a.cache.clone().unwrap_or_else(|| default_cache(&a.library))),
+        labels: None,
+        quiet: a.quiet,
+        progress: false,
+        cancel: None,
+    };
+    let mut text = Vec::new();
+    let mut status = ExitCode::SUCCESS;
+    let mut commit = |index: &Index, summary: &IngestSummary| -> Result<(), String> {
+        let w = writer
+            .take()
+            .ok_or_else(|| "no lock on the library".to_string())?;
+        let (write, st) = add_outcome(a.strict, summary);
+        if write {
+            w.commit(index).map_err(|e| e.to_string())?;
+        }
+        status = st;
+        render(&mut text, a.json, summary, index, &a.library);
+        Ok(())
+    };
+    let report = heatseek_cluster::add_files(library, files, &opts, &cluster, &mut commit)
+        .with_context(|| {
+            format!(
+                "adding to {} (cluster process {process})",
+                a.library.display()
+            )
+        })?;
+    cluster_done(&report, &text, a.json, &a.library, status)
 }
 
 /// Runs `heatseek remove`.

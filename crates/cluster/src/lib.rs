@@ -4,22 +4,27 @@
 //! A thin driver over heatseek-ingest's passes on timely dataflow: every process runs
 //! [`index_dir`] with the same folder (a shared filesystem), the same parameters, a host
 //! file (one `host:port` a line, in process order) and its own process index; each runs
-//! `workers` timely workers. File `i` of the sorted collection is handled by worker
-//! `i mod (processes × workers)`; each pass's results are gathered to worker 0 (process 0)
-//! in file / shape order, which trains the vocabulary exactly as ingest does, broadcasts
-//! it, gathers the bags and has the caller write the index ([`rounds`] has the table). So
-//! the file is the one `heatseek index` writes on one machine, for any number of
-//! processes and workers.
+//! `workers` timely workers. File `i` of the sorted collection is read (pass 0) by worker
+//! `i mod (processes × workers)`; each kept shape is described and bagged (passes 1, 2)
+//! by the worker its content hash names ([`rounds::owner`]); each pass's results are
+//! gathered to worker 0 (process 0) in file / shape order, which trains the vocabulary
+//! exactly as ingest does, broadcasts it, gathers the bags and has the caller write the
+//! index ([`rounds`] has the table). So the file is the one `heatseek index` writes on one
+//! machine, for any number of processes and workers. [`add_files`] does the same for
+//! `heatseek add` with the library's words and window (process 0 sends them to every
+//! worker first): the file `heatseek add` writes on one machine.
 //!
 //! Faults: the processes connect before a deadline and check that they run the same job
-//! ([`net`]); a process that dies or stops answering ends the run on every process with
+//! ([`net`]); a process that dies ends the run on every process with
 //! [`ClusterError::Lost`] within a few seconds (ingest's cancel flag stops a pass between
-//! shapes), before anything is written. Descriptors already computed are in the shared
-//! cache, so a rerun skips them.
+//! shapes), one that stops answering with its sockets open (stopped, hung, cut off)
+//! within the stall deadline ([`Cluster::stall_timeout`]) plus at most [`GRACE`], before
+//! anything is written. Descriptors already computed are in the shared cache, so a rerun
+//! skips them.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
-use std::sync::{mpsc, Arc};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use heatseek_index::Index;
@@ -37,6 +42,10 @@ pub use watch::Lost;
 /// large mesh can take this long).
 pub const GRACE: Duration = Duration::from_secs(10);
 
+/// The CLI's default stall deadline (`--stall-timeout`): far above the heartbeat's second,
+/// so that a loaded machine is not taken for a dead one.
+pub const DEFAULT_STALL: Duration = Duration::from_secs(60);
+
 /// Where this process stands in the cluster.
 #[derive(Clone, Debug)]
 pub struct Cluster {
@@ -50,6 +59,10 @@ pub struct Cluster {
     pub threads_per_worker: usize,
     /// All processes must have connected within this time.
     pub connect_timeout: Duration,
+    /// Nothing received from another process for this long (every live process sends a
+    /// heartbeat about once a second, [`rounds::HEARTBEAT`]): it is lost, and the run
+    /// ends. Default in the CLI: [`DEFAULT_STALL`].
+    pub stall_timeout: Duration,
     /// Process 0 prints one line per pass on stderr.
     pub report: bool,
 }
@@ -124,7 +137,7 @@ fn lost_text(l: &Option<Lost>) -> String {
 /// One pass's wall clock on one worker.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PassReport {
-    /// 1 (descriptors) or 2 (bags).
+    /// 0 (read files), 1 (descriptors) or 2 (bags).
     pub pass: u32,
     /// Seconds.
     pub seconds: f64,
@@ -200,13 +213,19 @@ pub fn read_hostfile(path: &Path) -> Result<Vec<String>, ClusterError> {
     Ok(hosts)
 }
 
-/// What identifies a job: every process must compute the same one.
-fn fingerprint(files: &[FileEntry], opts: &IngestOptions) -> [u8; 32] {
+/// What identifies a job: every process must compute the same one. (An add's parameters
+/// are the library's, which process 0 sends to the others.)
+fn fingerprint(files: &[FileEntry], opts: &IngestOptions, adding: bool) -> [u8; 32] {
     let mut h = blake3::Hasher::new();
-    h.update(b"heatseek cluster job v1\0");
+    h.update(b"heatseek cluster job v2\0");
     h.update(env!("CARGO_PKG_VERSION").as_bytes());
-    h.update(&enc(&opts.params));
-    h.update(&enc(&opts.tau));
+    if adding {
+        h.update(b"add\0");
+    } else {
+        h.update(b"index\0");
+        h.update(&enc(&opts.params));
+        h.update(&enc(&opts.tau));
+    }
     h.update(&[u8::from(opts.cache_dir.is_some())]);
     for (_, rel, class) in files {
         for s in [rel, class] {
@@ -254,6 +273,42 @@ pub fn index_files(
     cluster: &Cluster,
     commit: &mut dyn FnMut(&Index, &IngestSummary) -> Result<(), String>,
 ) -> Result<ClusterReport, ClusterError> {
+    run_job(files, opts, cluster, None, commit)
+}
+
+/// Adds `files` to a library across the cluster, with its words and τ window. Process 0
+/// passes the library (as opened under its lock; `None` elsewhere: process 0 sends the
+/// parameters and words to every worker, so `opts.params` is ignored); once every bag is
+/// gathered, `commit` gets the library with the files added (the one
+/// [`heatseek_ingest::add_files`] makes from the same files and options) and the summary.
+/// Every process returns only after that, with an error if it failed.
+pub fn add_files(
+    library: Option<Index>,
+    files: Vec<FileEntry>,
+    opts: &IngestOptions,
+    cluster: &Cluster,
+    commit: &mut dyn FnMut(&Index, &IngestSummary) -> Result<(), String>,
+) -> Result<ClusterReport, ClusterError> {
+    let library = match (cluster.process, library) {
+        (0, None) => {
+            return Err(ClusterError::Config(
+                "process 0 of an add needs the library".into(),
+            ))
+        }
+        (0, l) => l,
+        _ => None,
+    };
+    run_job(files, opts, cluster, Some(library), commit)
+}
+
+/// Index (`add` = `None`) or add (`Some(the library on process 0)`).
+fn run_job(
+    files: Vec<FileEntry>,
+    opts: &IngestOptions,
+    cluster: &Cluster,
+    add: Option<Option<Index>>,
+    commit: &mut dyn FnMut(&Index, &IngestSummary) -> Result<(), String>,
+) -> Result<ClusterReport, ClusterError> {
     let t0 = Instant::now();
     let n = cluster.hosts.len();
     if cluster.process >= n {
@@ -266,6 +321,12 @@ pub fn index_files(
     if cluster.workers == 0 {
         return Err(ClusterError::Config("--workers must be at least 1".into()));
     }
+    if cluster.stall_timeout < 2 * rounds::HEARTBEAT {
+        return Err(ClusterError::Config(format!(
+            "--stall-timeout must be at least {} s (twice the heartbeat)",
+            (2 * rounds::HEARTBEAT).as_secs()
+        )));
+    }
     heatseek_ingest::create_cache_dir(opts)?;
     let watch = watch::Watch::new();
     let _active = watch::activate(&watch);
@@ -274,7 +335,7 @@ pub fn index_files(
         processes: n as u32,
         workers: cluster.workers as u32,
         files: files.len() as u64,
-        fingerprint: fingerprint(&files, opts),
+        fingerprint: fingerprint(&files, opts, add.is_some()),
     };
     let (commit_tx, commit_rx) = mpsc::channel::<rounds::CommitRequest>();
     let (done_tx, done_rx) = mpsc::channel();
@@ -286,7 +347,12 @@ pub fn index_files(
         commit: commit_tx,
         report: cluster.report,
         workers: cluster.workers,
+        add: add.map(Mutex::new),
+        traffic: Arc::new(net::Traffic::new(&[])),
+        stall: cluster.stall_timeout,
+        ended: Arc::new(AtomicUsize::new(0)),
     };
+    let ended = job.ended.clone();
     let c = cluster.clone();
     let deadline = t0 + cluster.connect_timeout;
     let w = watch.clone();
@@ -322,8 +388,13 @@ pub fn index_files(
             }
             Ok(Err(e)) => return Err(e),
             Err(mpsc::RecvTimeoutError::Timeout) => {
+                // The cluster thread's join may wait for a network thread stuck on a
+                // lost peer: once the local workers have stopped on it (or after the
+                // grace period), the loss is the answer.
+                let all_failed =
+                    ended.load(Ordering::SeqCst) >= cluster.workers && watch.failed().is_some();
                 if let Some((lost, since)) = watch.lost() {
-                    if since.elapsed() > GRACE {
+                    if all_failed || since.elapsed() > GRACE {
                         if committed {
                             return Ok(ClusterReport {
                                 process: cluster.process,
@@ -335,6 +406,11 @@ pub fn index_files(
                             });
                         }
                         return Err(ClusterError::Lost(Some(lost)));
+                    }
+                } else if let Some((error, since)) = watch.failed() {
+                    // A worker failed on its own; the others may wait for it forever.
+                    if since.elapsed() > GRACE {
+                        return Err(ClusterError::Failed(error));
                     }
                 }
             }
@@ -354,7 +430,7 @@ fn run_timely(
     cluster: &Cluster,
     hello: net::Hello,
     deadline: Instant,
-    job: rounds::Job,
+    mut job: rounds::Job,
     watch: &Arc<watch::Watch>,
 ) -> Result<Finished, ClusterError> {
     use timely::communication::allocator::zero_copy::initialize::initialize_networking_from_sockets;
@@ -366,7 +442,7 @@ fn run_timely(
             let (b, o) = timely::CommunicationConfig::Process(workers)
                 .try_build()
                 .map_err(ClusterError::Failed)?;
-            (b, o, Arc::new(net::Traffic::default()))
+            (b, o, Arc::new(net::Traffic::new(&[])))
         } else {
             let (sockets, traffic) = net::connect_all(&cluster.hosts, hello, deadline)?;
             if cluster.report && cluster.process == 0 {
@@ -392,6 +468,7 @@ fn run_timely(
                 traffic,
             )
         };
+    job.traffic = traffic.clone();
     let guards = timely::execute::execute_from(
         builders,
         others,

@@ -93,16 +93,60 @@ impl Hello {
     }
 }
 
-/// Bytes that crossed the network, both directions, over every connection of a process.
-#[derive(Debug, Default)]
+/// Bytes that crossed the network, both directions, over every connection of a process,
+/// and when each other process was last heard from (the stall deadline's clock).
+#[derive(Debug)]
 pub struct Traffic {
     pub sent: AtomicU64,
     pub received: AtomicU64,
+    start: Instant,
+    /// Per process: milliseconds after `start` when bytes last arrived from it (`None`:
+    /// this process, or no connection).
+    heard: Vec<Option<AtomicU64>>,
 }
 
-/// A connection to another process, counting its bytes (what timely reads and writes).
+impl Traffic {
+    /// Counters for a process connected to the processes where `connected` is true, each
+    /// heard from now.
+    pub fn new(connected: &[bool]) -> Self {
+        Self {
+            sent: AtomicU64::new(0),
+            received: AtomicU64::new(0),
+            start: Instant::now(),
+            heard: connected
+                .iter()
+                .map(|c| c.then(|| AtomicU64::new(0)))
+                .collect(),
+        }
+    }
+
+    fn heard_from(&self, process: usize) {
+        if let Some(Some(h)) = self.heard.get(process) {
+            h.store(self.start.elapsed().as_millis() as u64, Ordering::Relaxed);
+        }
+    }
+
+    /// The process heard from least recently, and for how long, when that is longer than
+    /// `limit`.
+    pub fn silent(&self, limit: Duration) -> Option<(usize, Duration)> {
+        let now = self.start.elapsed();
+        self.heard
+            .iter()
+            .enumerate()
+            .filter_map(|(p, h)| {
+                let at = Duration::from_millis(h.as_ref()?.load(Ordering::Relaxed));
+                Some((p, now.saturating_sub(at)))
+            })
+            .filter(|(_, quiet)| *quiet > limit)
+            .max_by_key(|(p, quiet)| (*quiet, std::cmp::Reverse(*p)))
+    }
+}
+
+/// A connection to another process, counting its bytes (what timely reads and writes)
+/// and noting when it last sent something.
 pub struct Peer {
     stream: TcpStream,
+    process: usize,
     traffic: Arc<Traffic>,
 }
 
@@ -110,6 +154,9 @@ impl Read for Peer {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         let n = self.stream.read(buf)?;
         self.traffic.received.fetch_add(n as u64, Ordering::Relaxed);
+        if n > 0 {
+            self.traffic.heard_from(self.process);
+        }
         Ok(n)
     }
 }
@@ -129,6 +176,7 @@ impl timely::communication::allocator::zero_copy::stream::Stream for Peer {
     fn try_clone(&self) -> io::Result<Self> {
         Ok(Self {
             stream: self.stream.try_clone()?,
+            process: self.process,
             traffic: self.traffic.clone(),
         })
     }
@@ -142,7 +190,11 @@ impl timely::communication::allocator::zero_copy::stream::Stream for Peer {
 
 /// A connection that stops answering is an error within about 30 s, not a wait forever:
 /// TCP keepalive probes on an idle connection, and on Linux a user timeout for data that
-/// is not acknowledged (a host that vanished without closing its sockets).
+/// is not acknowledged (a host that vanished without closing its sockets). Neither helps
+/// when the remote kernel still answers but the process does not (stopped, hung, its
+/// receive buffer full): that is the stall deadline's job ([`Traffic::silent`], checked
+/// by every worker while it works or waits; every live worker sends something about once
+/// a second).
 fn tune(s: &TcpStream) -> io::Result<()> {
     s.set_nodelay(true)?;
     let sock = socket2::SockRef::from(s);
@@ -181,7 +233,6 @@ pub fn connect_all(
         address: hosts[my].clone(),
         reason: e.to_string(),
     })?;
-    let traffic = Arc::new(Traffic::default());
     let (lower, upper) = std::thread::scope(|sc| {
         let up = sc.spawn(|| accept_higher(&listener, hosts, me, deadline));
         let low = connect_lower(hosts, me, deadline);
@@ -195,10 +246,18 @@ pub fn connect_all(
         (low, up)
     });
     let (lower, upper) = (lower?, upper?);
+    let connected: Vec<bool> = (0..n).map(|j| j != my).collect();
+    let traffic = Arc::new(Traffic::new(&connected));
     let mut out: Vec<Option<Peer>> = Vec::with_capacity(n);
-    for s in lower.into_iter().chain(std::iter::once(None)).chain(upper) {
+    for (process, s) in lower
+        .into_iter()
+        .chain(std::iter::once(None))
+        .chain(upper)
+        .enumerate()
+    {
         out.push(s.map(|stream| Peer {
             stream,
+            process,
             traffic: traffic.clone(),
         }));
     }

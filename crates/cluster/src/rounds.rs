@@ -7,27 +7,35 @@
 //!
 //! | round | sent by | to | what |
 //! |---|---|---|---|
-//! | 0 | every worker | 0 | pass 0 of its files (file i goes to worker i mod peers) |
-//! | 1 | 0 | all | the τ window; to each worker, its files that pass 0 kept and their shape ids (rank among all kept files) |
-//! | 2 | every worker | 0 | pass 1 of its shapes (without descriptors) and its sample rows |
-//! | 3 | 0 | all | the vocabularies (or why the run ends) |
+//! | (add only) | 0 | all | the library's parameters and words ([`heatseek_ingest::words_only`]) |
+//! | 0 | every worker | 0 | pass 0 of its files (file i of the list is read by worker i mod peers) |
+//! | 1 | 0 | all | the τ window (add: the library's); to each worker, the kept shapes it owns by content hash ([`owner`]), with their shape ids (rank among all kept files) and pass 0's facts |
+//! | 2 | every worker | 0 | pass 1 of its shapes (without descriptors) and, for index, its sample rows |
+//! | 3 (index only) | 0 | all | the vocabularies (or why the run ends) |
 //! | 4 | every worker | 0 | pass 2: the bags of its shapes |
 //! | 5 | 0 | all | whether the index was written |
+//!
+//! Within a round every worker moves its input's time forward about once a second
+//! (rounds are the high 32 bits of the u64 timestamp, [`HEARTBEAT`]): that delivers the
+//! progress messages of passes 0–2 at once, and it is the heartbeat the stall deadline
+//! watches — timely's progress protocol then sends a few bytes from every live process to
+//! every other one each second, whether the worker computes or waits. A process from
+//! which nothing arrived for the stall deadline is lost ([`crate::Cluster::stall_timeout`]).
 
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::rc::Rc;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc;
 use std::sync::Arc;
+use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
 
 use heatseek_descriptor::TauWindow;
 use heatseek_index::{Index, Skipped};
 use heatseek_ingest::{
-    bag_shapes, describe_shapes, finish_index, library_window, scan_files, split_described,
-    train_vocabularies, Bags, Done, FileEntry, IngestError, IngestOptions, IngestSummary, Sample,
-    SampleRows, Scanned,
+    add_records, bag_shapes, describe_shapes, described_or_skipped, finish_index, library_window,
+    scan_files, split_described, train_vocabularies, words_only, Bags, Done, FileEntry,
+    IngestError, IngestOptions, IngestSummary, Sample, SampleRows, Scanned,
 };
 use serde::{Deserialize, Serialize};
 use timely::dataflow::channels::pact::Pipeline;
@@ -36,8 +44,26 @@ use timely::dataflow::operators::{Exchange, Input, Probe};
 use timely::dataflow::{InputHandleVec, ProbeHandle};
 use timely::worker::Worker;
 
-use crate::watch::Watch;
+use crate::net::Traffic;
+use crate::watch::{Lost, Watch};
 use crate::{ClusterError, PassReport, WorkerReport};
+
+/// How often every worker moves its time forward within a round (the heartbeat) and
+/// reports its progress to worker 0.
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
+
+/// How often process 0 prints the cluster's progress during a pass.
+pub const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+
+/// The worker that describes and bags a kept shape: its content hash (the first 8 bytes of
+/// the blake3 of the file, little-endian) mod the number of workers. The same content
+/// lands on the same worker whatever else the library holds, so a node-local descriptor
+/// cache stays useful when files are added, and duplicates are described once.
+pub fn owner(hash: &[u8; 32], peers: u32) -> u32 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&hash[..8]);
+    (u64::from_le_bytes(b) % u64::from(peers.max(1))) as u32
+}
 
 /// Why the run ends early, as worker 0 tells the others.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -71,21 +97,22 @@ impl Abort {
 pub enum Msg {
     /// Round 0: pass 0 of file `.0`.
     Scanned(u32, Result<Scanned, Skipped>),
-    /// Round 1: the window and its source, and the receiver's files that pass 0 kept with
-    /// their shape ids (position among all kept files), ascending.
-    Plan(TauWindow, String, Vec<(u32, u32)>),
+    /// Round 1: the window and its source, and the kept shapes the receiver owns (shape
+    /// id = position among all kept files, and pass 0's facts), ids ascending.
+    Plan(TauWindow, String, Vec<(u32, Scanned)>),
     /// Round 2: pass 1 of shape `.0` (descriptors left out).
     Described(u32, Result<Done, String>),
     /// Round 2: a worker's sample.
     Sample(SampleRows),
-    /// Round 3: the index so far (parameters and words), or why the run ends.
+    /// Round 3: the index so far (parameters and words), or why the run ends; for add,
+    /// before pass 0: the library's parameters and words.
     Words(Result<Index, Abort>),
     /// Round 4: pass 2 of shape `.0`.
     Bag(u32, Bags),
     /// Round 5: whether the index was written.
     Outcome(Result<(), Abort>),
-    /// During pass 1, about once a second: worker `.0` has described `.1` of its `.2`
-    /// shapes (to worker 0, for the progress lines).
+    /// During a pass, about once a second: worker `.0` has done `.1` of its `.2` files
+    /// (pass 0) or shapes (passes 1, 2) (to worker 0, for the progress lines).
     Progress(u32, u32, u32),
 }
 
@@ -107,6 +134,15 @@ pub struct Job {
     pub report: bool,
     /// Workers per process (worker w runs in process w / workers).
     pub workers: usize,
+    /// `heatseek add`: the library to add to (on process 0, taken by worker 0; `None`
+    /// elsewhere). `None` here: `heatseek index`.
+    pub add: Option<Mutex<Option<Index>>>,
+    /// This process's connections (the stall deadline's clock).
+    pub traffic: Arc<Traffic>,
+    /// Nothing received from a process for this long: it is lost.
+    pub stall: Duration,
+    /// Local workers that have returned.
+    pub ended: Arc<AtomicUsize>,
 }
 
 type Inbox = Rc<RefCell<BTreeMap<u32, Vec<Msg>>>>;
@@ -117,18 +153,55 @@ struct Rounds<'w> {
     probe: ProbeHandle<u64>,
     inbox: Inbox,
     round: u32,
-    /// Progress messages sent in this round (each advances the time within the round).
+    /// Heartbeats in this round (each advances the time within the round).
     tick: u32,
+    ticked: Instant,
     watch: Arc<Watch>,
+    traffic: Arc<Traffic>,
+    stall: Duration,
 }
 
-/// The first timestamp of a round: rounds are the high 32 bits, so that progress messages
-/// can move the time within a round (which is what delivers them at once).
+/// The first timestamp of a round: rounds are the high 32 bits, so that heartbeats can
+/// move the time within a round (which is also what delivers progress messages at once).
 fn round_start(round: u32) -> u64 {
     u64::from(round) << 32
 }
 
+/// What a pass reports while it runs: its number, what it counts, how many this worker has.
+type PassProgress = (u32, &'static str, usize);
+
 impl Rounds<'_> {
+    /// Moves this worker's time forward within the round, about once a second.
+    fn heartbeat(&mut self) {
+        if self.ticked.elapsed() >= HEARTBEAT {
+            self.tick += 1;
+            self.input
+                .advance_to(round_start(self.round) | u64::from(self.tick));
+            self.ticked = Instant::now();
+        }
+    }
+
+    /// An error once another process is lost: its connection broke (the watch), or
+    /// nothing arrived from it for the stall deadline (then recorded in the watch, which
+    /// cancels the passes).
+    fn alive(&self) -> Result<(), ClusterError> {
+        if let Some((p, quiet)) = self.traffic.silent(self.stall) {
+            self.watch.lose(Lost {
+                process: Some(p),
+                cause: format!(
+                    "nothing received from it for {:.0} s, the stall deadline (--stall-timeout {}): \
+                     it stopped answering",
+                    quiet.as_secs_f64(),
+                    self.stall.as_secs()
+                ),
+            });
+        }
+        if self.watch.is_lost() {
+            return Err(cancelled(&self.watch));
+        }
+        Ok(())
+    }
+
     /// Sends `out` in the current round, waits for the round to end everywhere, and
     /// returns what this worker received in it.
     fn exchange(&mut self, out: Vec<(u32, Msg)>) -> Result<Vec<Msg>, ClusterError> {
@@ -137,12 +210,13 @@ impl Rounds<'_> {
         }
         self.round += 1;
         self.tick = 0;
-        self.input.advance_to(round_start(self.round));
-        while self.probe.less_than(self.input.time()) {
-            if self.watch.is_lost() {
-                return Err(ClusterError::Lost(self.watch.lost().map(|l| l.0)));
-            }
+        let next = round_start(self.round);
+        self.input.advance_to(next);
+        self.ticked = Instant::now();
+        while self.probe.less_than(&next) {
+            self.alive()?;
             self.worker.step_or_park(Some(Duration::from_millis(50)));
+            self.heartbeat();
         }
         Ok(self
             .inbox
@@ -152,12 +226,14 @@ impl Rounds<'_> {
     }
 
     /// Runs `work` (which counts what it has done in its argument) on a helper thread
-    /// while this thread keeps the dataflow going and tells worker 0 how far it is, about
-    /// once a second; worker 0 prints the cluster's progress every few seconds when
-    /// `report` is set.
-    fn with_progress<R: Send>(
+    /// while this thread keeps the dataflow and the heartbeat going and watches the other
+    /// processes. With `progress`, tells worker 0 how far it is once a second, and worker
+    /// 0 prints the cluster's progress every [`PROGRESS_EVERY`] when `report` is set.
+    /// When another process is lost meanwhile, the passes are cancelled (they stop between
+    /// shapes) and this returns the loss.
+    fn while_working<R: Send>(
         &mut self,
-        total: usize,
+        progress: Option<PassProgress>,
         report: bool,
         workers: usize,
         work: impl FnOnce(&AtomicUsize) -> R + Send,
@@ -165,34 +241,38 @@ impl Rounds<'_> {
         let me = self.worker.index() as u32;
         let done = AtomicUsize::new(0);
         let started = Instant::now();
-        std::thread::scope(|sc| {
+        let r = std::thread::scope(|sc| {
             let h = sc.spawn(|| work(&done));
-            let mut sent = Instant::now();
             let mut printed = Instant::now();
             while !h.is_finished() {
+                // Once lost, the cancelled work ends soon; the driver's grace period
+                // bounds a long eigensolve.
+                let _ = self.alive();
                 self.worker.step_or_park(Some(Duration::from_millis(50)));
-                if sent.elapsed() >= Duration::from_secs(1) {
-                    let d = done.load(Ordering::Relaxed) as u32;
-                    self.input.send((0, Msg::Progress(me, d, total as u32)));
-                    // A later time in the same round: sends the message now.
-                    self.tick += 1;
-                    self.input
-                        .advance_to(round_start(self.round) | u64::from(self.tick));
-                    sent = Instant::now();
+                if self.ticked.elapsed() >= HEARTBEAT {
+                    if let Some((_, _, total)) = progress {
+                        let d = done.load(Ordering::Relaxed) as u32;
+                        self.input.send((0, Msg::Progress(me, d, total as u32)));
+                    }
+                    self.heartbeat();
                 }
-                if me == 0 && report && printed.elapsed() >= Duration::from_secs(5) {
-                    printed = Instant::now();
-                    let line = self.progress_line(workers, started);
-                    eprintln!("cluster: pass 1: {line}");
+                if let (Some((pass, unit, _)), true, 0) = (progress, report, me) {
+                    if printed.elapsed() >= PROGRESS_EVERY {
+                        printed = Instant::now();
+                        let line = self.progress_line(workers, started, unit);
+                        eprintln!("cluster: pass {pass}: {line}");
+                    }
                 }
             }
             h.join()
                 .map_err(|_| ClusterError::Failed("a pass thread panicked".into()))
-        })
+        })?;
+        self.alive()?;
+        Ok(r)
     }
 
     /// "37/120 shapes after 12 s (process 0: 12/40, …)" from each worker's latest report.
-    fn progress_line(&self, workers: usize, started: Instant) -> String {
+    fn progress_line(&self, workers: usize, started: Instant, unit: &str) -> String {
         let inbox = self.inbox.borrow();
         let mut latest: BTreeMap<u32, (u32, u32)> = BTreeMap::new();
         for m in inbox.get(&self.round).into_iter().flatten() {
@@ -213,7 +293,7 @@ impl Rounds<'_> {
             .map(|(p, (d, t))| format!("process {p}: {d}/{t}"))
             .collect();
         format!(
-            "{d}/{t} shapes after {:.0} s ({})",
+            "{d}/{t} {unit} after {:.0} s ({})",
             started.elapsed().as_secs_f64(),
             parts.join(", ")
         )
@@ -232,9 +312,20 @@ fn cancelled(watch: &Watch) -> ClusterError {
     ClusterError::Lost(watch.lost().map(|l| l.0))
 }
 
-/// Runs one worker's part of the index. Worker 0 gathers, trains, asks the caller to
-/// write, and returns the summary; every worker returns what it did.
+/// Runs one worker's part of the index (or of the add). Worker 0 gathers, trains (index),
+/// asks the caller to write, and returns the summary; every worker returns what it did.
+/// A worker's error is also noted in the watch, so that the driver does not wait for the
+/// other workers (which may be waiting for this one).
 pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError> {
+    let r = run_worker(worker, job);
+    if let Err(e) = &r {
+        job.watch.fail(e.to_string());
+    }
+    job.ended.fetch_add(1, Ordering::SeqCst);
+    r
+}
+
+fn run_worker(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError> {
     let me = worker.index() as u32;
     let inbox: Inbox = Rc::new(RefCell::new(BTreeMap::new()));
     let sink = inbox.clone();
@@ -269,7 +360,10 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
         inbox,
         round: 0,
         tick: 0,
+        ticked: Instant::now(),
         watch: job.watch.clone(),
+        traffic: job.traffic.clone(),
+        stall: job.stall,
     };
     let peers = r.peers();
     let pool = heatseek_ingest::thread_pool(job.threads_per_worker)
@@ -286,6 +380,35 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
             eprintln!("cluster: {what}");
         }
     };
+    let (rep, workers) = (job.report, job.workers);
+    // Passes run in steps of one file or shape per thread, so that the progress counts
+    // them; the results do not depend on the steps (each file's and shape's result depends
+    // on it alone, and the sample on the set of shapes offered).
+    let step = job.threads_per_worker.max(1);
+
+    // Add: the library's parameters and words, from worker 0 to every worker.
+    let mut library: Option<Index> = None;
+    let mut base: Option<Index> = None;
+    if let Some(lib) = &job.add {
+        let mut out = Vec::new();
+        if me == 0 {
+            let l =
+                lib.lock().ok().and_then(|mut g| g.take()).ok_or_else(|| {
+                    ClusterError::Failed("process 0 has no library to add to".into())
+                })?;
+            out = r.to_all(Msg::Words(Ok(words_only(&l))));
+            library = Some(l);
+        }
+        let got = r.exchange(out)?;
+        let Some(Msg::Words(Ok(b))) = got.into_iter().next() else {
+            return Err(ClusterError::Failed(
+                "no library words from worker 0".into(),
+            ));
+        };
+        params = b.params.clone();
+        base = Some(b);
+    }
+    let adding = base.is_some();
 
     // Round 0: pass 0 of my files.
     let mine: Vec<u32> = (0..job.files.len() as u32)
@@ -295,22 +418,29 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
         .iter()
         .map(|&i| job.files[i as usize].clone())
         .collect();
-    let scanned = pool.install(|| scan_files(&my_files, &params, &opts));
-    if opts.cancelled() {
-        return Err(cancelled(&job.watch));
-    }
-    let mut my_scanned: Vec<(u32, Scanned)> = Vec::new();
-    let mut out = Vec::new();
-    for (&i, s) in mine.iter().zip(scanned) {
-        if let Ok(s) = &s {
-            my_scanned.push((i, s.clone()));
+    let t = Instant::now();
+    let scanned = r.while_working(Some((0, "files", my_files.len())), rep, workers, |count| {
+        let mut out = Vec::with_capacity(my_files.len());
+        for chunk in my_files.chunks(step) {
+            out.extend(pool.install(|| scan_files(chunk, &params, &opts)));
+            count.fetch_add(chunk.len(), Ordering::Relaxed);
         }
-        out.push((0, Msg::Scanned(i, s)));
-    }
+        out
+    })?;
+    report.passes.push(PassReport {
+        pass: 0,
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    let out: Vec<(u32, Msg)> = mine
+        .iter()
+        .zip(scanned)
+        .map(|(&i, s)| (0, Msg::Scanned(i, s)))
+        .collect();
     report.files = mine.len();
+    drop(my_files);
     let got = r.exchange(out)?;
 
-    // Worker 0: the library's shapes in file order, and the window.
+    // Worker 0: the library's shapes in file order, the window, who describes what.
     let mut all_scanned: Vec<Scanned> = Vec::new();
     let mut skipped: Vec<Skipped> = Vec::new();
     let mut out = Vec::new();
@@ -324,40 +454,41 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
             .collect();
         rows.sort_by_key(|x| x.0);
         check_complete(rows.iter().map(|x| x.0), job.files.len(), "pass 0")?;
-        let mut kept = Vec::new();
-        for (i, s) in rows {
+        for (_, s) in rows {
             match s {
-                Ok(s) => {
-                    kept.push(i);
-                    all_scanned.push(s);
-                }
+                Ok(s) => all_scanned.push(s),
                 Err(k) => skipped.push(k),
             }
         }
         summary.timings.scan_s = t0.elapsed().as_secs_f64();
-        let (window, source) = library_window(&all_scanned, &params, opts.tau);
+        let (window, source) = if adding {
+            (params.descriptor.sihks.window, "index")
+        } else {
+            library_window(&all_scanned, &params, opts.tau)
+        };
         say(&format!(
-            "pass 0: {} file(s) read on {peers} worker(s) in {:.1} s, {} kept; τ window {}..{}",
+            "pass 0: {} file(s) read on {peers} worker(s) in {:.1} s, {} kept; τ window {}..{}{}",
             job.files.len(),
             summary.timings.scan_s,
-            kept.len(),
+            all_scanned.len(),
             window.min,
-            window.max
+            window.max,
+            if adding { " (the library's)" } else { "" }
         ));
-        let mut per: Vec<Vec<(u32, u32)>> = vec![Vec::new(); peers as usize];
-        for (id, &file) in kept.iter().enumerate() {
-            per[(file % peers) as usize].push((file, id as u32));
+        let mut per: Vec<Vec<(u32, Scanned)>> = vec![Vec::new(); peers as usize];
+        for (id, s) in all_scanned.iter().enumerate() {
+            per[owner(&s.hash, peers) as usize].push((id as u32, s.clone()));
         }
         out = per
             .into_iter()
             .enumerate()
-            .map(|(w, ids)| (w as u32, Msg::Plan(window, source.into(), ids)))
+            .map(|(w, plan)| (w as u32, Msg::Plan(window, source.into(), plan)))
             .collect();
     }
     let got = r.exchange(out)?;
 
     // Round 2: pass 1 of my shapes, with their library-wide ids.
-    let Some(Msg::Plan(window, source, kept)) = got.into_iter().next() else {
+    let Some(Msg::Plan(window, source, plan)) = got.into_iter().next() else {
         return Err(ClusterError::Failed(
             "round 1: no plan from worker 0".into(),
         ));
@@ -365,39 +496,27 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
     params.descriptor.sihks.window = window;
     summary.window = Some(window);
     summary.window_source = source;
-    let ids: Vec<u32> = my_scanned
-        .iter()
-        .map(|(i, _)| kept.binary_search_by_key(i, |x| x.0).map(|p| kept[p].1))
-        .collect::<Result<_, _>>()
-        .map_err(|_| ClusterError::Failed("round 1: a kept file is missing".into()))?;
-    if kept.len() != ids.len() {
-        return Err(ClusterError::Failed(format!(
-            "round 1: worker 0 lists {} kept file(s) for worker {me}, which kept {}",
-            kept.len(),
-            ids.len()
-        )));
-    }
-    drop(kept);
-    let local: Vec<Scanned> = my_scanned.into_iter().map(|x| x.1).collect();
+    let (ids, local): (Vec<u32>, Vec<Scanned>) = plan.into_iter().unzip();
     let t1 = Instant::now();
-    let sample = Sample::new(params.sample_cap);
-    // In steps of one shape per thread, so that the progress counts shapes; the result
-    // does not depend on the steps (each shape's descriptors depend on the shape only, and
-    // the sample on the set of shapes offered).
-    let step = job.threads_per_worker.max(1);
-    let done = r.with_progress(local.len(), job.report, job.workers, |count| {
+    // Add trains nothing: no sample.
+    let sample = (!adding).then(|| Sample::new(params.sample_cap));
+    let done = r.while_working(Some((1, "shapes", local.len())), rep, workers, |count| {
         let mut out = Vec::with_capacity(local.len());
         for (chunk, chunk_ids) in local.chunks(step).zip(ids.chunks(step)) {
             out.extend(pool.install(|| {
-                describe_shapes(chunk, Some(chunk_ids), &params, &opts, Some(&sample), None)
+                describe_shapes(
+                    chunk,
+                    Some(chunk_ids),
+                    &params,
+                    &opts,
+                    sample.as_ref(),
+                    None,
+                )
             }));
             count.fetch_add(chunk.len(), Ordering::Relaxed);
         }
         out
     })?;
-    if opts.cancelled() {
-        return Err(cancelled(&job.watch));
-    }
     report.shapes = local.len();
     let mut out = Vec::new();
     let mut my_good: Vec<(usize, Done)> = Vec::new();
@@ -415,14 +534,17 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
             Err(e) => out.push((0, Msg::Described(id, Err(e)))),
         }
     }
-    out.push((0, Msg::Sample(sample.into_rows())));
+    if let Some(sample) = sample {
+        out.push((0, Msg::Sample(sample.into_rows())));
+    }
     report.passes.push(PassReport {
         pass: 1,
         seconds: t1.elapsed().as_secs_f64(),
     });
     let got = r.exchange(out)?;
 
-    // Worker 0: the sample of the whole library, the words.
+    // Worker 0: the shapes described in order; for index, the sample of the whole
+    // library and the words.
     let mut all_good: Vec<(usize, Done)> = Vec::new();
     let mut out = Vec::new();
     if me == 0 {
@@ -444,34 +566,48 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
             done.len(),
             summary.timings.describe_s
         ));
-        let t2 = Instant::now();
-        let words = split_described(&all_scanned, done, std::mem::take(&mut skipped))
-            .and_then(|(good, sk)| {
-                all_good = good;
-                skipped = sk;
-                train_vocabularies(params.clone(), all, &mut summary)
-            })
-            .map_err(Abort::from_ingest);
-        summary.timings.vocabulary_s = t2.elapsed().as_secs_f64();
-        out = r.to_all(Msg::Words(words));
+        if adding {
+            all_good = described_or_skipped(&all_scanned, done, &mut skipped);
+        } else {
+            let t2 = Instant::now();
+            let words = r.while_working(None, rep, workers, |_| {
+                split_described(&all_scanned, done, std::mem::take(&mut skipped))
+                    .and_then(|(good, sk)| {
+                        all_good = good;
+                        skipped = sk;
+                        train_vocabularies(params.clone(), all, &mut summary)
+                    })
+                    .map_err(Abort::from_ingest)
+            })?;
+            summary.timings.vocabulary_s = t2.elapsed().as_secs_f64();
+            out = r.to_all(Msg::Words(words));
+        }
     }
-    let got = r.exchange(out)?;
+
+    // Round 3 (index): the words. Add bags with the library's.
+    let index = match base {
+        Some(b) => b,
+        None => match r.exchange(out)?.into_iter().next() {
+            Some(Msg::Words(Ok(index))) => index,
+            Some(Msg::Words(Err(a))) => return Err(a.into_error()),
+            _ => {
+                return Err(ClusterError::Failed(
+                    "round 3: no words from worker 0".into(),
+                ))
+            }
+        },
+    };
 
     // Round 4: pass 2 of my shapes.
-    let index = match got.into_iter().next() {
-        Some(Msg::Words(Ok(index))) => index,
-        Some(Msg::Words(Err(a))) => return Err(a.into_error()),
-        _ => {
-            return Err(ClusterError::Failed(
-                "round 3: no words from worker 0".into(),
-            ))
-        }
-    };
     let t3 = Instant::now();
-    let bags = pool.install(|| bag_shapes(&index, &local, &mut my_good, &opts, None));
-    if opts.cancelled() {
-        return Err(cancelled(&job.watch));
-    }
+    let bags = r.while_working(Some((2, "shapes", my_good.len())), rep, workers, |count| {
+        let mut out = Vec::with_capacity(my_good.len());
+        for chunk in my_good.chunks_mut(step) {
+            out.extend(pool.install(|| bag_shapes(&index, &local, chunk, &opts, None)));
+            count.fetch_add(chunk.len(), Ordering::Relaxed);
+        }
+        out
+    })?;
     drop(my_good);
     let out: Vec<(u32, Msg)> = good_ids
         .into_iter()
@@ -506,18 +642,32 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
             )));
         }
         let bags: Vec<Bags> = bags.into_iter().map(|x| x.1).collect();
-        let outcome = finish_index(index, &all_scanned, all_good, bags, skipped, &mut summary)
-            .map_err(Abort::from_ingest)
-            .and_then(|index| {
+        let commit = &job.commit;
+        let outcome = r.while_working(None, rep, workers, |_| {
+            let built = match library.take() {
+                Some(mut lib) => {
+                    add_records(
+                        &mut lib,
+                        &all_scanned,
+                        all_good,
+                        bags,
+                        skipped,
+                        &mut summary,
+                    );
+                    Ok(lib)
+                }
+                None => finish_index(index, &all_scanned, all_good, bags, skipped, &mut summary)
+                    .map_err(Abort::from_ingest),
+            };
+            built.and_then(|index| {
                 summary.timings.bags_s = t3.elapsed().as_secs_f64();
                 summary.timings.total_s = t0.elapsed().as_secs_f64();
                 say(&format!(
                     "pass 2: {} bag(s) in {:.1} s; writing the index",
-                    index.shapes.len(),
-                    summary.timings.bags_s
+                    summary.indexed, summary.timings.bags_s
                 ));
                 let (tx, rx) = mpsc::channel();
-                job.commit
+                commit
                     .send(CommitRequest {
                         index,
                         summary: summary.clone(),
@@ -527,7 +677,8 @@ pub fn run(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterError>
                 rx.recv()
                     .map_err(|_| Abort::Failed("the caller did not answer".into()))?
                     .map_err(Abort::Failed)
-            });
+            })
+        })?;
         result = Some(summary.clone());
         out = r.to_all(Msg::Outcome(outcome));
     }

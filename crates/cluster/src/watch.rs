@@ -23,6 +23,8 @@ pub struct Lost {
 /// The failure state of one run, shared by its threads.
 pub struct Watch {
     lost: Mutex<Option<(Lost, Instant)>>,
+    /// The first local worker that ended with an error, and when.
+    failed: Mutex<Option<(String, Instant)>>,
     /// Set when the run must stop (a process is lost): ingest's cancel flag.
     pub cancel: Arc<AtomicBool>,
 }
@@ -31,6 +33,7 @@ impl Watch {
     pub fn new() -> Arc<Self> {
         Arc::new(Self {
             lost: Mutex::new(None),
+            failed: Mutex::new(None),
             cancel: Arc::new(AtomicBool::new(false)),
         })
     }
@@ -48,6 +51,20 @@ impl Watch {
     /// The lost process and since when, if any.
     pub fn lost(&self) -> Option<(Lost, Instant)> {
         self.lost.lock().ok().and_then(|g| g.clone())
+    }
+
+    /// Records that a local worker ended with `error` (the first one wins).
+    pub fn fail(&self, error: String) {
+        if let Ok(mut g) = self.failed.lock() {
+            if g.is_none() {
+                *g = Some((error, Instant::now()));
+            }
+        }
+    }
+
+    /// The first local worker's error and since when, if any.
+    pub fn failed(&self) -> Option<(String, Instant)> {
+        self.failed.lock().ok().and_then(|g| g.clone())
     }
 
     pub fn is_lost(&self) -> bool {

@@ -6,9 +6,11 @@
 use std::path::Path;
 use std::time::Duration;
 
-use heatseek_cluster::{index_dir, read_hostfile, Cluster, ClusterError};
+use heatseek_cluster::{add_files, index_dir, read_hostfile, Cluster, ClusterError};
 use heatseek_index::Index;
-use heatseek_ingest::{ingest_dir, IngestError, IngestOptions, IngestSummary};
+use heatseek_ingest::{
+    file_entries, ingest_dir, ingest_files, scan_dir, IngestError, IngestOptions, IngestSummary,
+};
 use heatseek_mesh::io::{write, Format};
 use heatseek_mesh::subdivide::icosphere;
 
@@ -52,6 +54,7 @@ fn cluster(workers: usize) -> Cluster {
         workers,
         threads_per_worker: 1,
         connect_timeout: Duration::from_secs(10),
+        stall_timeout: Duration::from_secs(60),
         report: false,
     }
 }
@@ -112,6 +115,74 @@ fn any_number_of_workers_gives_the_ingest_index_byte_for_byte() {
     let (got, s) = clustered(&root, &opts(Some(&cache)), 2);
     assert!(got == want, "2 workers, warm cache: the index differs");
     assert_eq!((s.computed, s.cache_hits), (0, 9));
+}
+
+/// `heatseek add` across workers: the library of two classes, then the third class, a
+/// broken file and a replacement of an indexed path added with ingest's `add_files` and
+/// with the driver on 1..3 workers (cold and warm cache): the same library, byte for byte.
+#[test]
+fn add_across_workers_gives_the_ingest_add_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("lib");
+    library(&root);
+    let all = scan_dir(&root).unwrap();
+    let (first, _): (Vec<_>, Vec<_>) = all.iter().cloned().partition(|f| !f.1.starts_with("flat/"));
+    let (base, _) = ingest_files(&first, &opts(None)).unwrap();
+    let mut added: Vec<std::path::PathBuf> = all
+        .iter()
+        .filter(|f| f.1.starts_with("flat/"))
+        .map(|f| f.0.clone())
+        .collect();
+    added.push(root.join("round/broken.obj"));
+    added.push(root.join("round/round-0.obj"));
+    let entries = file_entries(&added, Some(&root), None);
+    let mut o = opts(None);
+    o.params = base.params.clone();
+    let mut want = base.clone();
+    let summary = heatseek_ingest::add_files(&mut want, &entries, &o).unwrap();
+    assert_eq!(summary.indexed, 4, "3 new shapes and a replacement");
+    assert_eq!(summary.skipped.len(), 1);
+    let want = want.to_bytes().unwrap();
+    let cache = dir.path().join("cache");
+    for (workers, cache) in [(1, None), (2, None), (3, Some(&cache)), (2, Some(&cache))] {
+        let mut o = opts(cache.map(|c| c.as_path()));
+        // Only process 0's library counts: the parameters come from it.
+        o.params.descriptor.spectrum.k = 7;
+        let mut got = None;
+        let report = add_files(
+            Some(base.clone()),
+            entries.clone(),
+            &o,
+            &cluster(workers),
+            &mut |index: &Index, s: &IngestSummary| {
+                got = Some((index.to_bytes().map_err(|e| e.to_string())?, s.clone()));
+                Ok(())
+            },
+        )
+        .unwrap();
+        let (got, s) = got.expect("commit was called");
+        assert!(
+            got == want,
+            "{workers} worker(s), cache {cache:?}: the library differs"
+        );
+        assert_eq!(s.indexed, 4);
+        assert_eq!(s.skipped, summary.skipped);
+        assert_eq!(s.window_source, "index");
+        assert_eq!(report.local.iter().map(|w| w.files).sum::<usize>(), 5);
+        if cache.is_some() && workers == 2 {
+            assert_eq!((s.computed, s.cache_hits), (0, 4), "warm cache");
+        }
+    }
+    // Process 0 must bring the library.
+    let e = add_files(
+        None,
+        entries,
+        &o,
+        &cluster(1),
+        &mut |_: &Index, _: &IngestSummary| panic!("nothing to commit"),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("needs the library"), "{e}");
 }
 
 #[test]

@@ -38,8 +38,10 @@
 //! with global shape ids, into a [`Sample`]; samples of disjoint shape sets merge with
 //! [`Sample::add`] into the sample of their union) → [`split_described`] →
 //! [`train_vocabularies`] → [`bag_shapes`] (pass 2) → [`finish_index`] (records in file
-//! order, ids, skipped files, idf). Every piece's input and output is serde-serialisable
-//! so that it can cross a network.
+//! order, ids, skipped files, idf). [`add_files`] likewise: [`scan_files`] →
+//! [`describe_shapes`] (no sample) → [`described_or_skipped`] → [`bag_shapes`] with the
+//! library's words ([`words_only`]) → [`add_records`]. Every piece's input and output is
+//! serde-serialisable so that it can cross a network.
 
 use std::collections::{BTreeMap, BinaryHeap};
 use std::io::IsTerminal;
@@ -1086,6 +1088,21 @@ pub fn split_described(
     done: Vec<Result<Done, String>>,
     mut skipped: Vec<Skipped>,
 ) -> Result<(Described1, Vec<Skipped>), IngestError> {
+    let good = described_or_skipped(scanned, done, &mut skipped);
+    skipped.sort_by(|a, b| a.path.cmp(&b.path));
+    if good.is_empty() {
+        return Err(IngestError::NothingIndexed { skipped });
+    }
+    Ok((good, skipped))
+}
+
+/// Pass 1's results (one per `scanned` entry, in order): the shapes described (index into
+/// `scanned`, result), in order; each failure is appended to `skipped` (its path, why).
+pub fn described_or_skipped(
+    scanned: &[Scanned],
+    done: Vec<Result<Done, String>>,
+    skipped: &mut Vec<Skipped>,
+) -> Described1 {
     let mut good: Vec<(usize, Done)> = Vec::new();
     for (i, r) in done.into_iter().enumerate() {
         match r {
@@ -1096,11 +1113,7 @@ pub fn split_described(
             }),
         }
     }
-    skipped.sort_by(|a, b| a.path.cmp(&b.path));
-    if good.is_empty() {
-        return Err(IngestError::NothingIndexed { skipped });
-    }
-    Ok((good, skipped))
+    good
 }
 
 /// The vocabularies (k-means on the library's whole `sample`) and the index they start:
@@ -1281,6 +1294,11 @@ fn records_from(
 
 /// Adds (or replaces, by relative path) shapes in `index` with its existing vocabulary
 /// and τ window. Failures are listed in the summary and in `index.skipped`.
+///
+/// As pieces (for a driver that runs them on several machines): [`scan_files`] (pass 0
+/// with `index.params`) → [`describe_shapes`] (pass 1, no sample) →
+/// [`described_or_skipped`] → [`bag_shapes`] with `index` (pass 2; only its params and
+/// words are used, see [`words_only`]) → [`add_records`].
 pub fn add_files(
     index: &mut Index,
     files: &[FileEntry],
@@ -1290,11 +1308,7 @@ pub fn add_files(
     create_cache_dir(opts)?;
     let pool = pool(opts.jobs)?;
     pool.install(|| {
-        let mut summary = IngestSummary {
-            window: Some(index.params.descriptor.sihks.window),
-            window_source: "index".into(),
-            ..Default::default()
-        };
+        let mut summary = IngestSummary::default();
         let params = index.params.clone();
         let (scanned, mut skipped) = pass0(files, &params, opts);
         opts.check_cancel()?;
@@ -1303,40 +1317,62 @@ pub fn add_files(
         let done = describe_shapes(&scanned, None, &params, opts, None, None);
         opts.check_cancel()?;
         summary.timings.describe_s = t1.elapsed().as_secs_f64();
-        let mut good = Vec::new();
-        for (i, r) in done.into_iter().enumerate() {
-            match r {
-                Ok(d) => good.push((i, d)),
-                Err(reason) => skipped.push(Skipped {
-                    path: scanned[i].rel.clone(),
-                    reason,
-                }),
-            }
-        }
+        let mut good = described_or_skipped(&scanned, done, &mut skipped);
         let t3 = Instant::now();
         let bags = bag_shapes(index, &scanned, &mut good, opts, None);
         opts.check_cancel()?;
-        let first = index.next_id();
-        let (records, more) = records_from(index, &scanned, good, bags, first, &mut summary);
-        skipped.extend(more);
+        add_records(index, &scanned, good, bags, skipped, &mut summary);
         summary.timings.bags_s = t3.elapsed().as_secs_f64();
-        for r in records {
-            index.skipped.retain(|k| k.path != r.path);
-            index.shapes.retain(|s| s.path != r.path);
-            index.shapes.push(r);
-        }
-        for k in &skipped {
-            index.skipped.retain(|x| x.path != k.path);
-            index.skipped.push(k.clone());
-        }
-        index.shapes.sort_by(|a, b| a.path.cmp(&b.path));
-        index.skipped.sort_by(|a, b| a.path.cmp(&b.path));
-        index.refresh_idf();
-        skipped.sort_by(|a, b| a.path.cmp(&b.path));
-        summary.skipped = skipped;
         summary.timings.total_s = t0.elapsed().as_secs_f64();
         Ok(summary)
     })
+}
+
+/// `index`'s parameters and words without its shapes, skipped files or idf: all that pass
+/// 2 ([`bag_shapes`]) needs, small enough to send to every worker of a cluster.
+pub fn words_only(index: &Index) -> Index {
+    Index {
+        params: index.params.clone(),
+        vocabulary: index.vocabulary.clone(),
+        local_vocabulary: index.local_vocabulary.clone(),
+        shapes: Vec::new(),
+        skipped: Vec::new(),
+        idf: Vec::new(),
+    }
+}
+
+/// The last step of [`add_files`]: one record per shape of `good` (index into `scanned`,
+/// in order; ids from `index.next_id()`) whose bag in `bags` was made, replacing any
+/// record or skipped entry of the same path; `skipped` (pass 0's and pass 1's failures, in
+/// that order) and the failed bags recorded in `index.skipped`; idf recomputed. `summary`
+/// gets the window (the index's), the per-shape counts and the skipped files (by path).
+pub fn add_records(
+    index: &mut Index,
+    scanned: &[Scanned],
+    good: Described1,
+    bags: Vec<Bags>,
+    mut skipped: Vec<Skipped>,
+    summary: &mut IngestSummary,
+) {
+    summary.window = Some(index.params.descriptor.sihks.window);
+    summary.window_source = "index".into();
+    let first = index.next_id();
+    let (records, more) = records_from(index, scanned, good, bags, first, summary);
+    skipped.extend(more);
+    for r in records {
+        index.skipped.retain(|k| k.path != r.path);
+        index.shapes.retain(|s| s.path != r.path);
+        index.shapes.push(r);
+    }
+    for k in &skipped {
+        index.skipped.retain(|x| x.path != k.path);
+        index.skipped.push(k.clone());
+    }
+    index.shapes.sort_by(|a, b| a.path.cmp(&b.path));
+    index.skipped.sort_by(|a, b| a.path.cmp(&b.path));
+    index.refresh_idf();
+    skipped.sort_by(|a, b| a.path.cmp(&b.path));
+    summary.skipped = skipped;
 }
 
 /// Removes shapes (and skipped entries) by relative path; returns the paths that matched

@@ -1,8 +1,10 @@
-//! `heatseek index --cluster` (issue 18): 2 and 3 processes of the binary on 127.0.0.1
-//! write the file that single-process `heatseek index` writes, byte for byte, for the
-//! bundled poses plus files from the bad-input corpus (skipped and refined ones alike);
-//! a process killed mid-run ends the run on every process with the message, the previous
-//! index stays as it was, and the rerun completes from the descriptor cache.
+//! `heatseek index --cluster` and `heatseek add --cluster` (issue 18): 2 and 3 processes
+//! of the binary on 127.0.0.1 write the file that single-process `heatseek index` / `add`
+//! writes, byte for byte, for the bundled poses plus files from the bad-input corpus
+//! (skipped and refined ones alike); a process killed mid-run ends the run on every
+//! process with the message, the previous index stays as it was, and the rerun completes
+//! from the descriptor cache; a process stopped mid-run (SIGSTOP: its sockets stay open)
+//! ends it within the stall deadline.
 //!
 //! Small parameters (K = 20 eigenpairs, a 3000-row vocabulary sample) keep each run at a
 //! few seconds; every child is killed if it outlives `LIMIT`.
@@ -102,10 +104,15 @@ struct Proc {
 
 impl Proc {
     fn spawn(args: &[&str], logs: &Path, name: &str) -> Proc {
+        Self::spawn_env(args, &[], logs, name)
+    }
+
+    fn spawn_env(args: &[&str], env: &[(&str, &str)], logs: &Path, name: &str) -> Proc {
         let out = logs.join(format!("{name}.out"));
         let err = logs.join(format!("{name}.err"));
         let child = Command::new(env!("CARGO_BIN_EXE_heatseek"))
             .args(args)
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(File::create(&out).unwrap())
             .stderr(File::create(&err).unwrap())
@@ -367,4 +374,156 @@ fn cluster_arguments_are_checked_before_any_work() {
         );
     }
     assert!(!out.exists());
+}
+
+/// `heatseek add --cluster`: a library of the cats and horses, then the lions, the
+/// bad-input files and a replaced cat added by 2 processes (process 0 showing its live
+/// progress) and by single-process `heatseek add`: the same file, byte for byte.
+#[test]
+fn add_with_two_processes_writes_the_single_process_library_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path();
+    let coll = collection(dir.path());
+    // The library before the add: cat and horse only.
+    let first = dir.path().join("first");
+    for class in ["cat", "horse"] {
+        std::fs::create_dir_all(first.join(class)).unwrap();
+        for e in std::fs::read_dir(coll.join(class)).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), first.join(class).join(e.file_name())).unwrap();
+        }
+    }
+    let base = dir.path().join("base.hsx");
+    let mut args = vec!["index", p(&first), "-o", p(&base), "--no-cache"];
+    args.extend(PARAMS);
+    let (st, o, e) = Proc::spawn(&args, logs, "base").wait(LIMIT);
+    assert!(st.success(), "base index failed:\n{o}\n{e}");
+    let mut files: Vec<PathBuf> = Vec::new();
+    for class in ["lion", "bad"] {
+        let mut f: Vec<PathBuf> = std::fs::read_dir(coll.join(class))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        f.sort();
+        files.extend(f);
+    }
+    let cat = std::fs::read_dir(coll.join("cat")).unwrap().next().unwrap();
+    files.push(cat.unwrap().path());
+    let files: Vec<&str> = files.iter().map(|f| p(f)).collect();
+    let add = |lib: &Path| -> Vec<String> {
+        let mut a: Vec<String> = vec![
+            "add".into(),
+            p(lib).into(),
+            "--root".into(),
+            p(&coll).into(),
+        ];
+        a.extend(files.iter().map(|f| f.to_string()));
+        a
+    };
+
+    let single = dir.path().join("single.hsx");
+    std::fs::copy(&base, &single).unwrap();
+    let args = add(&single);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (st, o, e) = Proc::spawn(&[&args[..], &["-q"]].concat(), logs, "add-single").wait(LIMIT);
+    assert!(st.success(), "single-process add failed:\n{o}\n{e}");
+    let want = std::fs::read(&single).unwrap();
+    assert!(o.contains("indexed 6 shape(s) this run"), "{o}");
+    assert!(o.contains("skipped 5 file(s)"), "{o}");
+
+    let two = dir.path().join("two.hsx");
+    std::fs::copy(&base, &two).unwrap();
+    let hosts = hostfile(dir.path(), 2);
+    let args = add(&two);
+    let mut procs = Vec::new();
+    for i in [1, 0] {
+        let i_s = i.to_string();
+        let mut a: Vec<&str> = args.iter().map(String::as_str).collect();
+        a.extend([
+            "--cluster",
+            p(&hosts),
+            "--process",
+            &i_s,
+            "--connect-timeout",
+            "60",
+        ]);
+        if i == 1 {
+            a.push("-q");
+        }
+        // Process 0 prints its progress lines every 5 heartbeats of 20 ms.
+        let env = [("HEATSEEK_CLUSTER_TICK_MS", "20")];
+        procs.push(Proc::spawn_env(&a, &env, logs, &format!("add-two-p{i}")));
+    }
+    let res: Vec<_> = procs.into_iter().map(|pr| pr.wait(LIMIT)).collect();
+    let (p1, p0) = (&res[0], &res[1]);
+    assert!(p0.0.success(), "process 0 failed:\n{}\n{}", p0.1, p0.2);
+    assert!(p1.0.success(), "process 1 failed:\n{}\n{}", p1.1, p1.2);
+    assert!(p0.1.contains("indexed 6 shape(s) this run"), "{}", p0.1);
+    assert!(p0.1.contains("[index]"), "the library's window: {}", p0.1);
+    assert!(p1.1.contains("process 0 wrote"), "{}", p1.1);
+    assert!(
+        std::fs::read(&two).unwrap() == want,
+        "2 processes: the library differs from the single-process add"
+    );
+    // Live progress of pass 1 on process 0, per process.
+    assert!(
+        p0.2.lines().any(|l| l.starts_with("cluster: pass 1: ")
+            && l.contains(" shapes after ")
+            && l.contains("(process 0: ")
+            && l.contains(", process 1: ")),
+        "no progress line for pass 1:\n{}",
+        p0.2
+    );
+}
+
+/// A process that stops answering but keeps its sockets open (SIGSTOP): the others end
+/// within the stall deadline (`--stall-timeout 5`) with the message, no index written.
+#[cfg(unix)]
+#[test]
+fn a_stopped_process_ends_the_run_within_the_stall_deadline() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path();
+    let coll = collection(dir.path());
+    let lib = dir.path().join("lib.hsx");
+    std::fs::write(&lib, b"the previous index").unwrap();
+    let hosts = hostfile(dir.path(), 3);
+    let cache = dir.path().join("lib.cache");
+    let extra = ["--cache", p(&cache), "--stall-timeout", "5"];
+    let mut procs = start(&coll, &lib, &hosts, 3, &extra, logs, "stopped");
+    // Mid-run: once pass 1 has written a first descriptor to the shared cache.
+    let t0 = Instant::now();
+    while std::fs::read_dir(&cache).map(|d| d.count()).unwrap_or(0) == 0 {
+        if let Some(s) = procs[2].child.try_wait().unwrap() {
+            panic!("process 2 exited ({s}) before pass 1 wrote anything");
+        }
+        assert!(t0.elapsed() < LIMIT, "no cache entry appeared");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut victim = procs.pop().unwrap();
+    let pid = victim.child.id().to_string();
+    let st = Command::new("kill").args(["-STOP", &pid]).status().unwrap();
+    assert!(st.success(), "kill -STOP failed");
+    let stopped_at = Instant::now();
+    let mut waited = Duration::ZERO;
+    for (i, pr) in procs.into_iter().enumerate() {
+        let (st, o, e) = pr.wait(LIMIT);
+        waited = waited.max(stopped_at.elapsed());
+        assert_eq!(st.code(), Some(1), "process {i}:\n{o}\n{e}");
+        assert!(
+            e.contains("lost the connection to process 2")
+                && e.contains("stopped answering")
+                && e.contains("no index is written"),
+            "process {i} does not say what happened:\n{e}"
+        );
+    }
+    let _ = victim.child.kill();
+    let _ = victim.child.wait();
+    eprintln!("survivors of the SIGSTOP ended {waited:?} after it");
+    // The stall deadline (5 s) plus slack for a loaded machine; the grace period is not
+    // needed, the survivors' workers stop at once.
+    assert!(
+        waited < Duration::from_secs(5) + heatseek_cluster::GRACE + Duration::from_secs(10),
+        "the survivors took {waited:?} to stop"
+    );
+    assert_eq!(std::fs::read(&lib).unwrap(), b"the previous index");
 }

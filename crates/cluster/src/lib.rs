@@ -321,10 +321,10 @@ fn run_job(
     if cluster.workers == 0 {
         return Err(ClusterError::Config("--workers must be at least 1".into()));
     }
-    if cluster.stall_timeout < 2 * rounds::HEARTBEAT {
+    if cluster.stall_timeout < 2 * rounds::heartbeat_every() {
         return Err(ClusterError::Config(format!(
             "--stall-timeout must be at least {} s (twice the heartbeat)",
-            (2 * rounds::HEARTBEAT).as_secs()
+            (2 * rounds::heartbeat_every()).as_secs()
         )));
     }
     heatseek_ingest::create_cache_dir(opts)?;

@@ -49,11 +49,27 @@ use crate::watch::{Lost, Watch};
 use crate::{ClusterError, PassReport, WorkerReport};
 
 /// How often every worker moves its time forward within a round (the heartbeat) and
-/// reports its progress to worker 0.
+/// reports its progress to worker 0, unless `HEATSEEK_CLUSTER_TICK_MS` says otherwise
+/// ([`heartbeat_every`]).
 pub const HEARTBEAT: Duration = Duration::from_secs(1);
 
-/// How often process 0 prints the cluster's progress during a pass.
-pub const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+/// Process 0 prints the cluster's progress during a pass every this many heartbeats (5 s).
+pub const PROGRESS_EVERY: u32 = 5;
+
+/// The heartbeat: [`HEARTBEAT`], or `HEATSEEK_CLUSTER_TICK_MS` milliseconds (for tests
+/// that want the progress lines of a run of a few seconds; it also sets how often
+/// progress is printed, every [`PROGRESS_EVERY`] heartbeats).
+pub fn heartbeat_every() -> Duration {
+    static EVERY: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
+    *EVERY.get_or_init(|| {
+        std::env::var("HEATSEEK_CLUSTER_TICK_MS")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+            .filter(|ms| *ms > 0)
+            .map(Duration::from_millis)
+            .unwrap_or(HEARTBEAT)
+    })
+}
 
 /// The worker that describes and bags a kept shape: its content hash (the first 8 bytes of
 /// the blake3 of the file, little-endian) mod the number of workers. The same content
@@ -173,7 +189,7 @@ type PassProgress = (u32, &'static str, usize);
 impl Rounds<'_> {
     /// Moves this worker's time forward within the round, about once a second.
     fn heartbeat(&mut self) {
-        if self.ticked.elapsed() >= HEARTBEAT {
+        if self.ticked.elapsed() >= heartbeat_every() {
             self.tick += 1;
             self.input
                 .advance_to(round_start(self.round) | u64::from(self.tick));
@@ -249,7 +265,7 @@ impl Rounds<'_> {
                 // bounds a long eigensolve.
                 let _ = self.alive();
                 self.worker.step_or_park(Some(Duration::from_millis(50)));
-                if self.ticked.elapsed() >= HEARTBEAT {
+                if self.ticked.elapsed() >= heartbeat_every() {
                     if let Some((_, _, total)) = progress {
                         let d = done.load(Ordering::Relaxed) as u32;
                         self.input.send((0, Msg::Progress(me, d, total as u32)));
@@ -257,10 +273,12 @@ impl Rounds<'_> {
                     self.heartbeat();
                 }
                 if let (Some((pass, unit, _)), true, 0) = (progress, report, me) {
-                    if printed.elapsed() >= PROGRESS_EVERY {
+                    if printed.elapsed() >= heartbeat_every() * PROGRESS_EVERY {
                         printed = Instant::now();
-                        let line = self.progress_line(workers, started, unit);
-                        eprintln!("cluster: pass {pass}: {line}");
+                        let secs = started.elapsed().as_secs_f64();
+                        if let Some(line) = progress_text(&self.latest(), workers, secs, unit) {
+                            eprintln!("cluster: pass {pass}: {line}");
+                        }
                     }
                 }
             }
@@ -271,8 +289,8 @@ impl Rounds<'_> {
         Ok(r)
     }
 
-    /// "37/120 shapes after 12 s (process 0: 12/40, …)" from each worker's latest report.
-    fn progress_line(&self, workers: usize, started: Instant, unit: &str) -> String {
+    /// Each worker's latest progress report in this round: worker → (done, total).
+    fn latest(&self) -> BTreeMap<u32, (u32, u32)> {
         let inbox = self.inbox.borrow();
         let mut latest: BTreeMap<u32, (u32, u32)> = BTreeMap::new();
         for m in inbox.get(&self.round).into_iter().flatten() {
@@ -281,22 +299,7 @@ impl Rounds<'_> {
                 e.0 = e.0.max(*d);
             }
         }
-        let mut per: BTreeMap<usize, (u32, u32)> = BTreeMap::new();
-        for (w, (d, t)) in latest {
-            let e = per.entry(w as usize / workers.max(1)).or_default();
-            e.0 += d;
-            e.1 += t;
-        }
-        let (d, t) = per.values().fold((0, 0), |a, x| (a.0 + x.0, a.1 + x.1));
-        let parts: Vec<String> = per
-            .iter()
-            .map(|(p, (d, t))| format!("process {p}: {d}/{t}"))
-            .collect();
-        format!(
-            "{d}/{t} {unit} after {:.0} s ({})",
-            started.elapsed().as_secs_f64(),
-            parts.join(", ")
-        )
+        latest
     }
 
     fn peers(&self) -> u32 {
@@ -306,6 +309,35 @@ impl Rounds<'_> {
     fn to_all(&self, m: Msg) -> Vec<(u32, Msg)> {
         (0..self.peers()).map(|w| (w, m.clone())).collect()
     }
+}
+
+/// "37/120 shapes after 12 s (process 0: 12/40, process 1: 25/80)" from each worker's
+/// latest report (worker → (done, total); worker w runs in process w / `workers`); `None`
+/// before any report.
+pub fn progress_text(
+    latest: &BTreeMap<u32, (u32, u32)>,
+    workers: usize,
+    secs: f64,
+    unit: &str,
+) -> Option<String> {
+    if latest.is_empty() {
+        return None;
+    }
+    let mut per: BTreeMap<usize, (u32, u32)> = BTreeMap::new();
+    for (w, (d, t)) in latest {
+        let e = per.entry(*w as usize / workers.max(1)).or_default();
+        e.0 += d;
+        e.1 += t;
+    }
+    let (d, t) = per.values().fold((0, 0), |a, x| (a.0 + x.0, a.1 + x.1));
+    let parts: Vec<String> = per
+        .iter()
+        .map(|(p, (d, t))| format!("process {p}: {d}/{t}"))
+        .collect();
+    Some(format!(
+        "{d}/{t} {unit} after {secs:.0} s ({})",
+        parts.join(", ")
+    ))
 }
 
 fn cancelled(watch: &Watch) -> ClusterError {
@@ -717,4 +749,36 @@ fn check_complete(
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_lines_sum_the_workers_of_each_process() {
+        let mut latest = BTreeMap::new();
+        assert_eq!(progress_text(&latest, 2, 3.0, "files"), None);
+        // Workers 0, 1 on process 0; 2, 3 on process 1 (worker 3 not heard from yet).
+        latest.insert(0, (3, 8));
+        latest.insert(1, (2, 8));
+        latest.insert(2, (7, 7));
+        assert_eq!(
+            progress_text(&latest, 2, 12.4, "shapes").unwrap(),
+            "12/23 shapes after 12 s (process 0: 5/16, process 1: 7/7)"
+        );
+    }
+
+    #[test]
+    fn owners_follow_the_content_hash_and_cover_every_worker() {
+        let mut seen = [0usize; 3];
+        for i in 0..300u32 {
+            let h = *blake3::hash(&i.to_le_bytes()).as_bytes();
+            let w = owner(&h, 3);
+            assert_eq!(w, owner(&h, 3));
+            seen[w as usize] += 1;
+        }
+        assert!(seen.iter().all(|n| *n > 60), "{seen:?}");
+        assert_eq!(owner(&[7; 32], 1), 0);
+    }
 }

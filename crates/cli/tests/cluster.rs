@@ -527,3 +527,56 @@ fn a_stopped_process_ends_the_run_within_the_stall_deadline() {
     );
     assert_eq!(std::fs::read(&lib).unwrap(), b"the previous index");
 }
+
+/// The 31 shared poses (only with `HEATSEEK_SHARED_DATA`; a missing file is a failure):
+/// 2 processes × 1 worker write the single-process index byte for byte, and process 0
+/// shows the live progress of passes 0 and 1 per process. `--k 20 --sample-cap 3000`
+/// keep it at ≈ 30 s on 2 loaded cores (each run ≈ 13 s).
+#[test]
+fn extra_two_processes_index_the_31_shared_poses_byte_for_byte() {
+    let Some(data) = heatseek_suite::shared() else {
+        return;
+    };
+    let poses = data.poses();
+    assert_eq!(poses.len(), 31, "the shared poses");
+    let coll = data.poses_dir();
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path();
+    let want = single(&coll, &dir.path().join("single.hsx"), logs);
+    let index = heatseek_index::Index::from_bytes(&want, Path::new("single.hsx")).unwrap();
+    assert_eq!(index.shapes.len(), 31);
+
+    let out = dir.path().join("two.hsx");
+    let hosts = hostfile(dir.path(), 2);
+    let mut procs = Vec::new();
+    for i in [1, 0] {
+        let i_s = i.to_string();
+        let mut a = cluster_index(&coll, &out, &hosts, &i_s, &["--no-cache"]);
+        a.extend(&PARAMS[..4]);
+        if i == 1 {
+            a.push("-q");
+        }
+        let env = [("HEATSEEK_CLUSTER_TICK_MS", "20")];
+        procs.push(Proc::spawn_env(&a, &env, logs, &format!("shared-p{i}")));
+    }
+    let res: Vec<_> = procs.into_iter().map(|pr| pr.wait(LIMIT)).collect();
+    for (st, o, e) in &res {
+        assert!(st.success(), "a process failed:\n{o}\n{e}");
+    }
+    assert!(res[1].1.contains("indexed 31 shape(s)"), "{}", res[1].1);
+    assert!(
+        std::fs::read(&out).unwrap() == want,
+        "2 processes: the index of the 31 shared poses differs from the single-process one"
+    );
+    let err = &res[1].2;
+    for (pass, unit) in [(0, "files"), (1, "shapes")] {
+        let head = format!("cluster: pass {pass}: ");
+        assert!(
+            err.lines().any(|l| l.starts_with(&head)
+                && l.contains(&format!(" {unit} after "))
+                && l.contains("(process 0: ")
+                && l.contains(", process 1: ")),
+            "no progress line for pass {pass}:\n{err}"
+        );
+    }
+}

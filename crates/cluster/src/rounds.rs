@@ -205,8 +205,8 @@ impl Rounds<'_> {
             self.watch.lose(Lost {
                 process: Some(p),
                 cause: format!(
-                    "nothing received from it for {:.0} s, the stall deadline (--stall-timeout {}): \
-                     it stopped answering",
+                    "nothing received from it for {:.0} s, the stall deadline set by \
+                     --stall-timeout {}; it stopped answering",
                     quiet.as_secs_f64(),
                     self.stall.as_secs()
                 ),
@@ -581,12 +581,12 @@ fn run_worker(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterErr
     let mut out = Vec::new();
     if me == 0 {
         summary.timings.describe_s = t1.elapsed().as_secs_f64();
-        let all = Sample::new(params.sample_cap);
+        let mut samples: Vec<SampleRows> = Vec::new();
         let mut described: Vec<(u32, Result<Done, String>)> = Vec::new();
         for m in got {
             match m {
                 Msg::Described(id, d) => described.push((id, d)),
-                Msg::Sample(rows) => all.add(rows),
+                Msg::Sample(rows) => samples.push(rows),
                 _ => {}
             }
         }
@@ -603,6 +603,11 @@ fn run_worker(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterErr
         } else {
             let t2 = Instant::now();
             let words = r.while_working(None, rep, workers, |_| {
+                // The workers' samples into the library's (order-independent).
+                let all = Sample::new(params.sample_cap);
+                for rows in samples {
+                    all.add(rows);
+                }
                 split_described(&all_scanned, done, std::mem::take(&mut skipped))
                     .and_then(|(good, sk)| {
                         all_good = good;

@@ -188,7 +188,8 @@ Exit status: 0 when something was added; 1 when nothing was (or on an error); 2 
 Cluster (--cluster HOSTFILE --process I [--workers W]): as for `heatseek index`: run the
 same command once per process; every process must see the files, the library and the
 cache at the same paths. Process 0 takes the lock, sends the library's words and window to
-the others and writes LIBRARY, byte-identical to a single-machine `heatseek add`.
+the others and writes LIBRARY, byte-identical to a single-machine `heatseek add`. In a
+cluster, --jobs is the threads of each worker (default 1).
 
 Examples:
   heatseek add poses.hsx --root ../shared/data/poses ../shared/data/poses/cat/cat-01.obj

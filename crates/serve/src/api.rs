@@ -498,6 +498,8 @@ fn format_of_type(ct: &str) -> Option<Format> {
         | "model/x.stl-ascii"
         | "application/sla"
         | "application/vnd.ms-pki.stl" => Format::Stl,
+        // No registered type; what point-cloud tools send (not chemical/x-xyz: molecules).
+        "text/x-xyz" | "application/x-xyz" | "model/x-xyz" => Format::Xyz,
         _ => return None,
     })
 }
@@ -612,7 +614,7 @@ async fn upload(app: &Arc<App>, req: Request) -> Result<Upload, Response> {
     if data.is_empty() {
         return Err(error(
             StatusCode::BAD_REQUEST,
-            "the upload is empty: send a mesh file (OBJ, OFF, PLY or STL)",
+            "the upload is empty: send a mesh file (OBJ, OFF, PLY or STL) or a point cloud (XYZ, or PLY/OBJ with vertices only)",
         ));
     }
     let name = label(&name);
@@ -624,7 +626,7 @@ async fn upload(app: &Arc<App>, req: Request) -> Result<Upload, Response> {
         .ok_or_else(|| {
             error(
                 StatusCode::BAD_REQUEST,
-                format!("{name}: cannot tell the mesh format: name the file .obj, .off, .ply or .stl, or pass ?format="),
+                format!("{name}: cannot tell the mesh format: name the file .obj, .off, .ply, .stl or .xyz, or pass ?format="),
             )
         })?;
     Ok(Upload { name, data, format })
@@ -745,6 +747,8 @@ mod tests {
         assert_eq!(format_named("PLY"), Some(Format::Ply));
         assert_eq!(format_named("exe"), None);
         assert_eq!(format_of_type("model/stl; x=y"), Some(Format::Stl));
+        assert_eq!(format_named("xyz"), Some(Format::Xyz));
+        assert_eq!(format_of_type("text/x-xyz"), Some(Format::Xyz));
     }
 
     #[test]

@@ -487,3 +487,63 @@ fn the_default_address_is_loopback() {
     assert!(c.addr.ip().is_loopback());
     assert_eq!(c.addr.port(), 7878);
 }
+
+#[test]
+fn point_cloud_uploads_answer_what_the_library_call_answers() {
+    // A cloud sampled from the biped query, as .xyz, a vertex-only PLY and a `v`-only OBJ:
+    // each upload is read by the same `heatseek_mesh::load_shape_bytes` as `heatseek query`
+    // (through `Searcher::search_bytes`), so it must get the hits `search_file` gives.
+    let l = libs("serve-api");
+    let s = serve(config(l, &l.a));
+    let (mesh, _) = heatseek_mesh::load(&biped_query()).unwrap();
+    let cloud = heatseek_mesh::sample::sample_surface(&mesh, 3000, 4).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let xyz = dir.path().join("biped cloud.xyz");
+    let ply = dir.path().join("biped-cloud.ply");
+    let obj = dir.path().join("biped-cloud.obj");
+    use heatseek_mesh::io::write_points;
+    use heatseek_mesh::Format;
+    write_points(&xyz, &cloud.positions, Format::Xyz).unwrap();
+    write_points(&ply, &cloud.positions, Format::Ply).unwrap();
+    let v: String = cloud
+        .positions
+        .iter()
+        .map(|p| format!("v {:?} {:?} {:?}\n", p[0], p[1], p[2]))
+        .collect();
+    std::fs::write(&obj, v).unwrap();
+    let searcher = Searcher::open(&l.a).unwrap();
+    let expected = searcher.search_file(&xyz, 5).unwrap();
+    assert_eq!(expected.hits[0].class, "biped", "{:?}", expected.hits);
+    let want = report::query_json("biped cloud.xyz", &expected);
+    for file in [&xyz, &ply, &obj] {
+        let r = post_file(s.addr, "/api/query?k=5", file);
+        assert_eq!(r.status, 200, "{}: {}", file.display(), r.text());
+        // The same points in three formats (the OBJ's `{:?}` prints each f64 exactly).
+        assert_eq!(json(&r)["hits"], want["hits"], "{}", file.display());
+    }
+    // Raw bodies: the format from ?format=xyz and from a Content-Type.
+    let data = std::fs::read(&xyz).unwrap();
+    for (path, ct) in [
+        ("/api/query?k=5&format=xyz", "application/octet-stream"),
+        ("/api/query?k=5", "text/x-xyz"),
+    ] {
+        let r = request(s.addr, "POST", path, &[("Content-Type", ct)], &data).unwrap();
+        assert_eq!(r.status, 200, "{path} {ct}: {}", r.text());
+        assert_eq!(json(&r)["hits"], want["hits"], "{path} {ct}");
+    }
+    // A broken cloud is refused with the reader's own message, naming the file and line.
+    let r = request(
+        s.addr,
+        "POST",
+        "/api/query?name=bad.xyz",
+        &[("Content-Type", "application/octet-stream")],
+        b"0 0 0\n1 0 0\n1 2\n",
+    )
+    .unwrap();
+    assert_eq!(r.status, 400, "{}", r.text());
+    let msg = json(&r)["error"].as_str().unwrap().to_string();
+    assert!(
+        msg.starts_with("bad.xyz: line 3:") && msg.contains("fewer than 3 coordinates"),
+        "{msg}"
+    );
+}

@@ -103,8 +103,9 @@ fn twice_the_density_gives_nearly_the_same_bag_and_another_class_is_farther() {
         to_mesh(1),
         2 * POINTS
     );
-    // Measured (L1, bags sum to 1): 0.040 for twice the density against 0.26 for another
-    // class; each cloud is 0.27–0.29 from the cat-01 mesh's own bag.
+    // Measured (L1, bags sum to 1; main of session 3): 0.080 for twice the density against
+    // 0.44 for another class; each cloud is 0.38 from the cat-01 mesh's own bag (cat-01
+    // touches itself: see the issue-13 note, session 3).
     assert!(same < 0.1, "density changed the bag by {same}");
     assert!(same < other / 3.0, "same {same} vs another class {other}");
     assert!((to_mesh(1) - to_mesh(0)).abs() < 0.1);
@@ -182,23 +183,107 @@ fn a_cloud_is_translation_and_order_invariant() {
     assert!(d < 1e-3, "moved cloud's bag differs by {d}");
 }
 
+/// Per query: class precision in the first 10, average precision, NN.
+fn class_metrics(hits: &[String], class: &str) -> (f64, f64, bool) {
+    let relevant = hits.iter().filter(|h| *h == class).count().max(1);
+    let (mut found, mut ap) = (0usize, 0.0);
+    for (i, h) in hits.iter().enumerate() {
+        if h == class {
+            found += 1;
+            ap += found as f64 / (i + 1) as f64;
+        }
+    }
+    let p10 = hits.iter().take(10).filter(|h| *h == class).count() as f64 / 10.0;
+    (p10, ap / relevant as f64, hits[0] == class)
+}
+
 #[test]
-fn extra_a_cat_cloud_retrieves_cats_from_the_31_pose_library() {
+fn extra_a_cloud_from_each_of_the_31_poses_retrieves_its_class() {
+    // The issue's check: a cloud sampled from each pose, queried against the index of the
+    // 31 pose meshes (the whole ranking, through `Searcher::search`), and the bag at twice
+    // the density. `cargo run --release -p heatseek-eval --example cloud_retrieval --
+    // ../shared/data/poses --density` prints the same table for other settings.
     let Some(data) = shared() else { return };
     let s = library(&data, 31);
-    let n_cats = s.index().shapes.iter().filter(|r| r.class == "cat").count();
-    for pose in ["01", "05"] {
-        let c = cloud(&data, "cat", pose, 8000, 21);
-        let hits = top_classes(&s, &c, n_cats);
-        let cats = hits.iter().filter(|h| *h == "cat").count();
+    let n = s.index().shapes.len();
+    let shapes: Vec<(String, String)> = s
+        .index()
+        .shapes
+        .iter()
+        .map(|r| (r.path.clone(), r.class.clone()))
+        .collect();
+    let rows: Vec<(String, String, Vec<String>, Option<f32>)> = shapes
+        .par_iter()
+        .enumerate()
+        .map(|(i, (path, class))| {
+            let (mesh, _) = load(&data.poses_dir().join(path)).unwrap();
+            let c = sample_surface(&mesh, POINTS, 100 + i as u64).unwrap();
+            let hits = top_classes(&s, &c, n);
+            // Twice the density for the first pose of each class.
+            let twice = (path.ends_with("-01.obj")).then(|| {
+                let c2 = sample_surface(&mesh, 2 * POINTS, 200 + i as u64).unwrap();
+                let (a, b) = (
+                    s.index().bag_for_mesh(&c).unwrap(),
+                    s.index().bag_for_mesh(&c2).unwrap(),
+                );
+                s.index()
+                    .params
+                    .distance
+                    .eval(&a.bag, &b.bag, &s.index().idf)
+            });
+            (path.clone(), class.clone(), hits, twice)
+        })
+        .collect();
+    let mut per_class: std::collections::BTreeMap<&str, Vec<(f64, f64, bool)>> = Default::default();
+    for (path, class, hits, twice) in &rows {
+        let m = class_metrics(hits, class);
         println!(
-            "cat-{pose} cloud: {cats} of the first {n_cats} hits are cats: {}",
-            hits.join(" ")
+            "{path:<26} P@10 {:.1} AP {:.3} NN {} {}{}",
+            m.0,
+            m.1,
+            m.2 as u8,
+            hits[..10].iter().map(|h| &h[..1]).collect::<String>(),
+            twice.map_or(String::new(), |t| format!("  2× density: {t:.3}"))
         );
-        // Measured (cat-01): cat cat horse horse horse cat horse horse cat horse — the
-        // first hits are cats, the rest of the top 10 is mostly horse (the cloud–mesh bag
-        // offset, see the issue-13 note).
-        assert_eq!(hits[0], "cat", "cat-{pose}: {hits:?}");
+        per_class.entry(class).or_default().push(m);
+    }
+    let mean = |v: &[(f64, f64, bool)], f: fn(&(f64, f64, bool)) -> f64| {
+        v.iter().map(f).sum::<f64>() / v.len() as f64
+    };
+    let all: Vec<_> = per_class.values().flatten().cloned().collect();
+    for (class, v) in &per_class {
+        println!(
+            "{class}: NN {:.2}, P@10 {:.2}, mAP {:.3}",
+            mean(v, |m| m.2 as u8 as f64),
+            mean(v, |m| m.0),
+            mean(v, |m| m.1)
+        );
+    }
+    println!(
+        "all {POINTS}-point clouds: NN {:.3}, P@10 {:.3}, mAP {:.3}",
+        mean(&all, |m| m.2 as u8 as f64),
+        mean(&all, |m| m.0),
+        mean(&all, |m| m.1)
+    );
+    // Measured (6000 points, k = 30; 117 s under load): every cat and horse cloud's first
+    // hit is its class; P@10 cats 0.92, horses 1.00, lions 0.71; all: NN 0.903, P@10 0.881,
+    // mAP 0.918. lion-01, -04, -07 miss: the cloud bridges places where the pose touches
+    // itself (see the issue-13 note, session 3). 2× density: 0.095 / 0.151 / 0.098.
+    let cats = &per_class["cat"];
+    assert!(
+        cats.iter().all(|m| m.2),
+        "a cat cloud's first hit is not a cat"
+    );
+    assert!(
+        mean(cats, |m| m.0) >= 0.8,
+        "cat P@10 {}",
+        mean(cats, |m| m.0)
+    );
+    assert!(mean(&all, |m| m.1) >= 0.85, "mAP {}", mean(&all, |m| m.1));
+    for (path, _, _, twice) in &rows {
+        if let Some(t) = twice {
+            assert!(*t < 0.25, "{path}: twice the density moved the bag by {t}");
+        }
     }
 }
 

@@ -43,6 +43,40 @@ use crate::robust::{cross, dot, sub};
 /// (`heatseek_mesh::clean_points` makes them so); nothing panics otherwise, but the
 /// result is then meaningless.
 pub fn local_triangles(points: &[[f64; 3]], k: usize) -> Vec<[u32; 3]> {
+    local_triangles_with(points, &CloudOptions::with_neighbours(k))
+}
+
+/// How the local triangulations are built (see [`local_triangles_with`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CloudOptions {
+    /// Neighbours per point in the local triangulation.
+    pub k: usize,
+    /// Neighbours (the nearest ones, ≤ `k`) the normal is estimated from.
+    pub normal_k: usize,
+    /// Neighbours whose offset leaves the tangent plane by more than this angle (radians)
+    /// are left out of the local triangulation; `None` keeps all.
+    pub max_tilt: Option<f64>,
+    /// Neighbours farther from the tangent plane than this many local spacings (the mean
+    /// distance of the 6 nearest neighbours) are left out: another sheet of surface
+    /// passing closer than the neighbourhood's radius. `None` keeps all.
+    pub max_offset: Option<f64>,
+}
+
+impl CloudOptions {
+    /// `k` neighbours for both the normal and the triangulation, none left out.
+    pub fn with_neighbours(k: usize) -> Self {
+        CloudOptions {
+            k,
+            normal_k: k,
+            max_tilt: None,
+            max_offset: None,
+        }
+    }
+}
+
+/// [`local_triangles`] with every option.
+pub fn local_triangles_with(points: &[[f64; 3]], o: &CloudOptions) -> Vec<[u32; 3]> {
+    let k = o.k;
     let n = points.len();
     let k = k.min(n.saturating_sub(1));
     if k < 2 || points.iter().any(|p| p.iter().any(|x| !x.is_finite())) {
@@ -75,11 +109,37 @@ pub fn local_triangles(points: &[[f64; 3]], k: usize) -> Vec<[u32; 3]> {
         }
         let offsets: Vec<[f64; 3]> = neigh.iter().map(|&j| sub(points[j], c)).collect();
         // PCA about the neighbourhood's centroid (the centre point included).
-        let m = offsets.len() as f64;
-        let mean = [0, 1, 2].map(|a| offsets.iter().map(|d| d[a]).sum::<f64>() / m);
-        let centred: Vec<[f64; 3]> = offsets.iter().map(|&d| sub(d, mean)).collect();
+        let nk = (o.normal_k + 1).clamp(3, offsets.len());
+        let m = nk as f64;
+        let mean = [0, 1, 2].map(|a| offsets[..nk].iter().map(|d| d[a]).sum::<f64>() / m);
+        let centred: Vec<[f64; 3]> = offsets[..nk].iter().map(|&d| sub(d, mean)).collect();
         let normal = least_spread_direction(&centred);
         let (bx, by) = tangent_basis(normal);
+        if o.max_tilt.is_some() || o.max_offset.is_some() {
+            let s = o.max_tilt.map_or(f64::INFINITY, f64::sin);
+            let near = offsets.len().min(7);
+            let spacing = offsets[1..near]
+                .iter()
+                .map(|d| dot(*d, *d).sqrt())
+                .sum::<f64>()
+                / (near - 1).max(1) as f64;
+            let off = o.max_offset.map_or(f64::INFINITY, |c| c * spacing);
+            let mut w = 1;
+            for r in 1..neigh.len() {
+                let d = offsets[r];
+                let len = dot(d, d).sqrt();
+                let h = dot(normal, d).abs();
+                if h <= s * len && h <= off {
+                    neigh[w] = neigh[r];
+                    w += 1;
+                }
+            }
+            neigh.truncate(w);
+            if neigh.len() < 3 {
+                continue;
+            }
+        }
+        let offsets: Vec<[f64; 3]> = neigh.iter().map(|&j| sub(points[j], c)).collect();
         coords.clear();
         coords.extend(offsets.iter().map(|&d| [dot(bx, d), dot(by, d)]));
         let scale = coords
@@ -125,6 +185,14 @@ pub fn laplacian_of_union(union: &TriMesh) -> Laplacian {
 /// The point-cloud Laplacian of `points` with `k` neighbours per point.
 pub fn cloud_laplacian(points: &[[f64; 3]], k: usize) -> Laplacian {
     laplacian_of_union(&union_mesh(points, k))
+}
+
+/// [`cloud_laplacian`] with every option.
+pub fn cloud_laplacian_with(points: &[[f64; 3]], o: &CloudOptions) -> Laplacian {
+    laplacian_of_union(&TriMesh::new(
+        points.to_vec(),
+        local_triangles_with(points, o),
+    ))
 }
 
 /// Unit eigenvector of the smallest eigenvalue of Σ dᵢdᵢᵀ (cyclic Jacobi on the 3×3).
@@ -416,5 +484,51 @@ mod tests {
             .collect();
         let mean = inner.iter().sum::<f64>() / inner.len() as f64;
         assert!((mean / cell - 1.0).abs() < 0.02, "{}", mean / cell);
+    }
+
+    #[test]
+    fn the_sheet_filters_keep_a_plane_whole_and_cut_a_close_second_sheet() {
+        // Two jittered 20×20 grids (spacing 1/19) 1.5 spacings apart: 30 neighbours reach
+        // across, so the plain construction joins the sheets. Leaving out neighbours more
+        // than one spacing off the tangent plane keeps the sheets apart (but at the corners), and on one
+        // plane changes nothing. The defaults are the reference construction.
+        let m = 20;
+        let h = 1.0 / (m - 1) as f64;
+        let sheet = |z: f64| {
+            let mut pts = Vec::new();
+            for i in 0..m {
+                for j in 0..m {
+                    let a = ((i * 31 + j * 17) % 13) as f64 / 13.0 - 0.5;
+                    let b = ((i * 11 + j * 29) % 7) as f64 / 7.0 - 0.5;
+                    pts.push([(i as f64 + 0.3 * a) * h, (j as f64 + 0.3 * b) * h, z]);
+                }
+            }
+            pts
+        };
+        let one = sheet(0.0);
+        let mut two = one.clone();
+        two.extend(sheet(1.5 * h));
+        let plain = CloudOptions::with_neighbours(30);
+        assert_eq!(
+            local_triangles_with(&one, &plain),
+            local_triangles(&one, 30)
+        );
+        let cut = CloudOptions {
+            max_offset: Some(1.0),
+            ..plain.clone()
+        };
+        let n = one.len() as u32;
+        let across = |t: &[[u32; 3]]| {
+            t.iter()
+                .filter(|f| f.iter().any(|&v| v < n) && f.iter().any(|&v| v >= n))
+                .count()
+        };
+        let (joined, kept) = (
+            across(&local_triangles_with(&two, &plain)),
+            across(&local_triangles_with(&two, &cut)),
+        );
+        // A few remain at the corners, where the point below is among the 6 nearest.
+        assert!(joined > 100 && kept * 20 < joined, "{joined} → {kept}");
+        assert_eq!(local_triangles_with(&one, &cut), local_triangles(&one, 30));
     }
 }

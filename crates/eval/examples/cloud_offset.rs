@@ -190,9 +190,9 @@ fn main() {
             let l1 = c0.first_nonzero().unwrap();
             let rm = ratios(&s_mesh);
             let k = c0.values.len().min(rm.len());
-            for i in 0..k {
-                if c0.values[i] > 0.0 {
-                    c0.values[i] = rm[i] * l1;
+            for (v, r) in c0.values.iter_mut().zip(&rm) {
+                if *v > 0.0 {
+                    *v = r * l1;
                 }
             }
             c0.values.truncate(k);

@@ -31,6 +31,18 @@ use rayon::prelude::*;
 /// spacings); `CloudOptions::with_neighbours(30)` is what `heatseek` uses.
 type Setting = (usize, Option<f64>, Option<f64>);
 
+/// One query's line: path, metrics, hits of its class in the first 10, its own mesh's rank,
+/// bag distance to its own mesh, to the 2× density cloud, the top-10 classes' initials.
+type Row = (
+    String,
+    heatseek_eval::metrics::QueryMetrics,
+    usize,
+    usize,
+    f32,
+    Option<f32>,
+    String,
+);
+
 fn cloud_spectrum(c: &PointCloud, (k, tilt, offset): Setting, pairs: usize) -> ShapeSpectrum {
     let o = heatseek_spectral::cloud::CloudOptions {
         k,
@@ -144,7 +156,7 @@ fn main() {
         } else {
             Vec::new()
         };
-        let rows: Vec<_> = (0..n)
+        let rows: Vec<Row> = (0..n)
             .into_par_iter()
             .map(|q| {
                 let rec = &index.shapes[q];
@@ -221,17 +233,7 @@ fn main() {
                 twice.map_or("-".into(), |t| format!("{t:.3}"))
             );
         }
-        let mean = |f: &dyn Fn(
-            &(
-                String,
-                heatseek_eval::metrics::QueryMetrics,
-                usize,
-                usize,
-                f32,
-                Option<f32>,
-                String,
-            ),
-        ) -> f64| { rows.iter().map(f).sum::<f64>() / rows.len() as f64 };
+        let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;
         println!(
             "k = {k_label}: NN {:.3}, P@10 {:.3}, mAP {:.3}, own mesh first {:.3}, bag to own mesh {:.3}{}",
             mean(&|r| r.1.nn),

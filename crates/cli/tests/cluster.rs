@@ -505,17 +505,28 @@ fn a_stopped_process_ends_the_run_within_the_stall_deadline() {
     assert!(st.success(), "kill -STOP failed");
     let stopped_at = Instant::now();
     let mut waited = Duration::ZERO;
+    // Every survivor ends with a loss. The first to reach the deadline names process 2
+    // as stopped; the other may instead see that survivor's sockets close just before its
+    // own deadline (under load), and then names it.
+    let mut stalled = 0;
+    let mut errs = Vec::new();
     for (i, pr) in procs.into_iter().enumerate() {
         let (st, o, e) = pr.wait(LIMIT);
         waited = waited.max(stopped_at.elapsed());
         assert_eq!(st.code(), Some(1), "process {i}:\n{o}\n{e}");
         assert!(
-            e.contains("lost the connection to process 2")
-                && e.contains("stopped answering")
-                && e.contains("no index is written"),
+            e.contains("lost the connection to process") && e.contains("no index is written"),
             "process {i} does not say what happened:\n{e}"
         );
+        if e.contains("lost the connection to process 2") && e.contains("stopped answering") {
+            stalled += 1;
+        }
+        errs.push(e);
     }
+    assert!(
+        stalled >= 1,
+        "no survivor names the stopped process:\n{errs:#?}"
+    );
     let _ = victim.child.kill();
     let _ = victim.child.wait();
     eprintln!("survivors of the SIGSTOP ended {waited:?} after it");

@@ -1,6 +1,7 @@
 """Laplacian, eigenpairs, HKS and SI-HKS against scipy/ARPACK and against themselves."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -115,7 +116,10 @@ def test_window_functions(cat):
     assert fits and k == -20
     lo, hi = heatseek.weyl_band(1.0, 100)
     assert lo < hi
-    assert heatseek.AREA_NORMALISED_WINDOW.samples == 225
+    # The area-normalised window is that band of a unit-area part, snapped to whole τ.
+    w = heatseek.AREA_NORMALISED_WINDOW
+    assert (w.min, w.max) == (math.floor(lo), math.ceil(hi)) == (-17.0, 2.0)
+    assert w.samples == 153
 
 
 def test_trimesh_style_inputs(cat):

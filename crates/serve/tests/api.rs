@@ -519,7 +519,11 @@ fn point_cloud_uploads_answer_what_the_library_call_answers() {
         let r = post_file(s.addr, "/api/query?k=5", file);
         assert_eq!(r.status, 200, "{}: {}", file.display(), r.text());
         // The same points in three formats (the OBJ's `{:?}` prints each f64 exactly).
-        assert_eq!(json(&r)["hits"], want["hits"], "{}", file.display());
+        same_hits(
+            &json(&r)["hits"],
+            &want["hits"],
+            &file.display().to_string(),
+        );
     }
     // Raw bodies: the format from ?format=xyz and from a Content-Type.
     let data = std::fs::read(&xyz).unwrap();
@@ -529,7 +533,7 @@ fn point_cloud_uploads_answer_what_the_library_call_answers() {
     ] {
         let r = request(s.addr, "POST", path, &[("Content-Type", ct)], &data).unwrap();
         assert_eq!(r.status, 200, "{path} {ct}: {}", r.text());
-        assert_eq!(json(&r)["hits"], want["hits"], "{path} {ct}");
+        same_hits(&json(&r)["hits"], &want["hits"], &format!("{path} {ct}"));
     }
     // A broken cloud is refused with the reader's own message, naming the file and line.
     let r = request(
@@ -546,4 +550,24 @@ fn point_cloud_uploads_answer_what_the_library_call_answers() {
         msg.starts_with("bad.xyz: line 3:") && msg.contains("fewer than 3 coordinates"),
         "{msg}"
     );
+}
+
+/// The same hits (paths, ids, classes, ranks) at the same distances up to the eigensolver's
+/// last bits, which vary between solves of the same points (~1e-14 relative).
+fn same_hits(got: &Value, want: &Value, what: &str) {
+    let (g, w) = (got.as_array().unwrap(), want.as_array().unwrap());
+    assert_eq!(g.len(), w.len(), "{what}: {got} vs {want}");
+    for (a, b) in g.iter().zip(w) {
+        for key in ["path", "shape_id", "class", "rank"] {
+            assert_eq!(a[key], b[key], "{what}: {got} vs {want}");
+        }
+        let (da, db) = (
+            a["distance"].as_f64().unwrap(),
+            b["distance"].as_f64().unwrap(),
+        );
+        assert!(
+            (da - db).abs() <= 1e-9 * db.abs().max(1.0),
+            "{what}: distance {da} vs {db}"
+        );
+    }
 }

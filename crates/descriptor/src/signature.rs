@@ -99,6 +99,14 @@ impl Default for SiHksParams {
 }
 
 impl SiHksParams {
+    /// Whether a shape's band has to lie inside the window: in absolute time only. In
+    /// area-normalised time nothing moves along τ with scale and the window is a chosen
+    /// sub-band ([`crate::area_normalised_window`]) that no rescale could move a band into,
+    /// so every band counts as fitting and none is reported out of window.
+    pub fn bands_must_fit(&self) -> bool {
+        !self.area_normalised
+    }
+
     /// Area-normalised time on [`TauWindow::AREA_NORMALISED`]: what an index uses.
     pub fn area_normalised() -> Self {
         Self {

@@ -509,10 +509,8 @@ impl Index {
             _ => None,
         };
         let sihks = &self.params.descriptor.sihks;
-        // In area-normalised time the window is a fixed choice of times that no rescale
-        // moves a band into: every band "fits".
         let fits_window =
-            sihks.area_normalised || fit(d.band, d.rescaled_by, &sihks.window, (1.0, 1.0));
+            !sihks.bands_must_fit() || fit(d.band, d.rescaled_by, &sihks.window, (1.0, 1.0));
         let mut timings = d.timings;
         timings.bag_s = t.elapsed().as_secs_f64();
         Ok(MeshBag {

@@ -1249,10 +1249,8 @@ fn records_from(
             }),
             Ok((bag, parts, local)) => {
                 let moved = shift_band(d.band, d.rescaled_by);
-                // Area-normalised time: the window is a chosen sub-band that no rescale
-                // could move a band into, so there is nothing to fit.
                 let fit = window_fit(moved, &window, range);
-                let fit_matters = !index.params.descriptor.sihks.area_normalised;
+                let fit_matters = index.params.descriptor.sihks.bands_must_fit();
                 if d.rescaled_by != 0 {
                     summary.rescaled.push((s.rel.clone(), d.rescaled_by));
                 }

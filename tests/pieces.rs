@@ -2,7 +2,8 @@
 //! beside it finds the three poses of its class ahead of every other shape, and poses cut
 //! in two are ranked better (mean average precision) by their local signature than by
 //! SI-HKS alone (the index without local bags) — on these 9 shapes SI-HKS puts the horses
-//! first for every split query. The README's ablation makes the comparison at scale.
+//! first for every split query — and with fairing (`--fairing 1e-4`) both kinds still find
+//! their class first. The README's ablation makes the comparison at scale.
 use std::sync::OnceLock;
 
 use heatseek_eval::variants::{make, Kind};
@@ -92,6 +93,25 @@ fn shapes_in_pieces_rank_their_own_object_better_with_the_local_signature() {
         split_ap.0, split_ap.1
     );
     assert!(split_ap.0 > split_ap.1 + 0.05, "{split_ap:?}");
+}
+
+#[test]
+fn with_fairing_split_and_add_part_queries_still_find_their_class_first() {
+    let root = fixtures().poses_dir();
+    let mut opts = IngestOptions::default();
+    opts.params.descriptor.spectrum.fairing = 1e-4;
+    let (index, _) = ingest_dir(&root, &opts).expect("ingest");
+    let searcher = Searcher::new(index.clone()).unwrap();
+    for class in ["cat", "horse", "lion"] {
+        let path = fixtures().pose(class, "02");
+        let (mesh, _) = heatseek_mesh::load(&path).unwrap();
+        for (kind, strength) in [(Kind::Split, 3), (Kind::AddPart, 3)] {
+            let v = make(&mesh, kind, strength, 7).unwrap();
+            let (v, _) = heatseek_mesh::clean(v).unwrap();
+            let c = classes(&searcher, &v);
+            assert_eq!(own_in_top3(&c, class), 3, "{class} {kind:?}: {c:?}");
+        }
+    }
 }
 
 #[test]

@@ -130,6 +130,10 @@ pub struct EvalArgs {
     /// (Sharp & Crane 2020). Part of the spectra cache key, so both can share a cache.
     #[arg(long, value_enum)]
     pub laplacian: Option<crate::cmd_spectrum::Lap>,
+    /// Fairing step of the SI-HKS index and the HKS baseline, in units of each part's area
+    /// (default 0: off, as `heatseek index`). Part of the spectra cache key.
+    #[arg(long, value_name = "F")]
+    pub fairing: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long, short = 'j', default_value_t = 0)]
     pub jobs: usize,
@@ -425,6 +429,13 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(l) = a.laplacian {
         opts.params.descriptor.spectrum.laplacian = l.into();
+    }
+    if let Some(f) = a.fairing {
+        anyhow::ensure!(
+            f.is_finite() && (0.0..=0.01).contains(&f),
+            "--fairing must be between 0 and 0.01; got {f}"
+        );
+        opts.params.descriptor.spectrum.fairing = f;
     }
     if let Some(n) = a.per_class {
         let mut seen = std::collections::BTreeMap::<String, usize>::new();

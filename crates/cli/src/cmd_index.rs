@@ -95,6 +95,12 @@ pub struct IndexArgs {
     /// index, so queries use the same.
     #[arg(long, value_enum)]
     pub laplacian: Option<crate::cmd_spectrum::Lap>,
+    /// Implicit fairing before the eigensolve: one backward-Euler step of mean-curvature
+    /// flow of length F × each part's area (default 0: off). 1e-4 removes vertex noise and
+    /// spikes (noisy scans), at some cost on clean shapes of similar classes (README,
+    /// sixth pass). Stored in the index, so queries use the same.
+    #[arg(long, value_name = "F")]
+    pub fairing: Option<f64>,
     /// SI-HKS frequency bins kept (descriptor dimension).
     #[arg(long, value_name = "B")]
     pub bins: Option<usize>,
@@ -445,6 +451,13 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
     if let Some(l) = a.laplacian {
         params.descriptor.spectrum.laplacian = l.into();
     }
+    if let Some(f) = a.fairing {
+        anyhow::ensure!(
+            f.is_finite() && (0.0..=0.01).contains(&f),
+            "--fairing must be between 0 and 0.01 (a step of 1% of the area already melts limbs); got {f}"
+        );
+        params.descriptor.spectrum.fairing = f;
+    }
     if let Some(b) = a.bins {
         anyhow::ensure!(b >= 1, "--bins must be at least 1");
         params.descriptor.sihks.bins = b;
@@ -767,14 +780,19 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
     writeln!(
         o,
         "spectrum     k = {}, {} Laplacian, mass {:?}, per component {}, coarse parts refined to {} faces × area share, \
-         noise = under {} vertices and {}% of the area",
+         noise = under {} vertices and {}% of the area, fairing {}",
         d.spectrum.k,
         d.spectrum.laplacian.name(),
         d.spectrum.mass,
         d.spectrum.per_component,
         d.spectrum.refine_faces,
         d.spectrum.min_component_vertices,
-        100.0 * d.spectrum.noise_area_fraction
+        100.0 * d.spectrum.noise_area_fraction,
+        if d.spectrum.fairing > 0.0 {
+            format!("{} × area", d.spectrum.fairing)
+        } else {
+            "off".to_string()
+        }
     )?;
     writeln!(
         o,

@@ -61,6 +61,14 @@ pub struct SpectrumParams {
     /// [`ShapeSpectrum::refinement`]) only when it is under `min_component_vertices`
     /// vertices *and* under this share of the shape's area.
     pub noise_area_fraction: f64,
+    /// Implicit fairing before anything else: one backward-Euler step of mean-curvature
+    /// flow of length `fairing` × each connected component's surface area, under
+    /// `laplacian` ([`heatseek_spectral::implicit_fairing`]); 0 (the default, also an
+    /// index's) describes the mesh as given. 1e-4 removes vertex noise and spikes, the
+    /// detail the heat kernel's small times see most, but costs clean shapes of similar
+    /// classes (README, sixth pass of the ablation: noise 0.81 → 0.95 on the shared poses,
+    /// leave-one-out 0.997 → 0.981), so it is an option (`heatseek index --fairing F`).
+    pub fairing: f64,
 }
 
 /// Default [`SpectrumParams::refine_faces`]. Measured (`tests/coarse.rs`, against the same
@@ -90,6 +98,7 @@ impl Default for SpectrumParams {
             min_component_vertices: DEFAULT_MIN_COMPONENT_VERTICES,
             refine_faces: DEFAULT_REFINE_FACES,
             noise_area_fraction: DEFAULT_NOISE_AREA_FRACTION,
+            fairing: 0.0,
         }
     }
 }
@@ -270,6 +279,22 @@ pub fn surface<'a>(
     match shape.into() {
         ShapeRef::Mesh(mesh) => {
             check_mesh(mesh)?;
+            if params.fairing > 0.0 {
+                let faired = fair(mesh, params.fairing, |m| {
+                    params.laplacian.build(m, params.mass)
+                });
+                let (refined, refinement, noise) = crate::refine::prepare(&faired, params)?;
+                let refined = match refined {
+                    Cow::Owned(m) => Some(m),
+                    Cow::Borrowed(_) => None,
+                };
+                return Ok(Surface {
+                    mesh: Cow::Owned(refined.unwrap_or(faired)),
+                    cloud: false,
+                    refinement,
+                    noise,
+                });
+            }
             let (mesh, refinement, noise) = crate::refine::prepare(mesh, params)?;
             Ok(Surface {
                 mesh,
@@ -278,8 +303,47 @@ pub fn surface<'a>(
                 noise,
             })
         }
-        ShapeRef::Cloud(cloud) => cloud_surface(cloud),
+        ShapeRef::Cloud(cloud) => {
+            let mut surf = cloud_surface(cloud)?;
+            if params.fairing > 0.0 {
+                let faired = fair(&surf.mesh, params.fairing, |m| {
+                    heatseek_spectral::cloud::laplacian_of_union(m)
+                });
+                surf.mesh = Cow::Owned(faired);
+            }
+            Ok(surf)
+        }
     }
+}
+
+/// `mesh` after one implicit fairing step under the operator `build` makes, each
+/// connected component with a step of `fraction` × its own area (so, like its spectrum,
+/// no part's fairing depends on another part's size: a shape with a ball beside it keeps
+/// its own faired geometry). Each is solved at about unit area (a power-of-two scale,
+/// undone exactly), so a part at any scale gets the same step.
+fn fair(
+    mesh: &TriMesh,
+    fraction: f64,
+    build: impl Fn(&TriMesh) -> heatseek_spectral::Laplacian,
+) -> TriMesh {
+    let mut out = mesh.clone();
+    for vertices in connected_components(mesh).members() {
+        let mut part = mesh.submesh(&vertices);
+        if part.face_count() == 0 {
+            continue;
+        }
+        let beta = unit_area_factor(part.total_area());
+        if beta != 1.0 {
+            heatseek_mesh::transform::scale(&mut part, beta);
+        }
+        let lap = build(&part);
+        let area: f64 = lap.mass.iter().sum();
+        let faired = heatseek_spectral::implicit_fairing(&part.positions, &lap, fraction * area);
+        for (&v, p) in vertices.iter().zip(faired) {
+            out.positions[v as usize] = p.map(|x| x / beta);
+        }
+    }
+    out
 }
 
 fn cloud_surface(cloud: &PointCloud) -> Result<Surface<'static>, DescriptorError> {

@@ -6,7 +6,10 @@
 //! issue 12); the others are the recipes measured against it (see the README's ablation).
 //!
 //! cargo run --release -p heatseek-eval --example explore -- COLLECTION --cache DIR
-//!     [--variant-sources N] [--strengths 1,3,5] [--methods a,b] [--seed 1]
+//!     [--variant-sources N] [--strengths 1,3,5] [--methods a,b] [--seed 1] [--fairing F]
+//!
+//! `--fairing F` sets the index's fairing step (`SpectrumParams::fairing`; default the
+//! index's, 0: off); the spectra are `heatseek eval`'s, under the same cache keys.
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -33,76 +36,6 @@ struct Sig {
     /// Spatially-sensitive bags (Shape Google's SS-BoF, Fᵀ A K_t A F, upper triangle,
     /// summing to 1), one per time of [`SS_TIMES`].
     ss: Vec<Vec<f32>>,
-}
-
-/// One implicit smoothing step (Desbrun et al. 1999): (M + h W) x' = M x per coordinate,
-/// W the cotangent stiffness and M the lumped mass of `mesh` itself, h = `h_frac` × the
-/// mesh's area (a diffusion length that is a fixed share of the shape's size, whatever
-/// its resolution or scale). Solved by Jacobi-preconditioned conjugate gradients.
-fn smooth_implicit(mesh: &heatseek_mesh::TriMesh, h_frac: f64) -> heatseek_mesh::TriMesh {
-    let lap = heatseek_spectral::laplacian(mesh, heatseek_spectral::MassKind::Barycentric);
-    let area: f64 = lap.mass.iter().sum();
-    let h = h_frac * area;
-    let n = lap.mass.len();
-    let w = &lap.stiffness;
-    let apply = |x: &[f64], y: &mut [f64]| {
-        for (i, yi) in y.iter_mut().enumerate() {
-            *yi = lap.mass[i] * x[i];
-        }
-        for (col, v) in w.outer_iterator().enumerate() {
-            for (row, &a) in v.iter() {
-                y[row] += h * a * x[col];
-            }
-        }
-    };
-    let mut diag = lap.mass.clone();
-    for (col, v) in w.outer_iterator().enumerate() {
-        for (row, &a) in v.iter() {
-            if row == col {
-                diag[col] += h * a;
-            }
-        }
-    }
-    let mut out = mesh.clone();
-    for c in 0..3 {
-        let x0: Vec<f64> = mesh.positions.iter().map(|p| p[c]).collect();
-        let b: Vec<f64> = x0.iter().zip(&lap.mass).map(|(x, m)| x * m).collect();
-        let mut x = x0.clone();
-        let mut ax = vec![0.0; n];
-        apply(&x, &mut ax);
-        let mut r: Vec<f64> = b.iter().zip(&ax).map(|(b, a)| b - a).collect();
-        let mut z: Vec<f64> = r.iter().zip(&diag).map(|(r, d)| r / d).collect();
-        let mut p = z.clone();
-        let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-        let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
-        let mut ap = vec![0.0; n];
-        for _ in 0..500 {
-            if r.iter().map(|v| v * v).sum::<f64>().sqrt() <= 1e-10 * bn {
-                break;
-            }
-            apply(&p, &mut ap);
-            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
-            if pap.is_nan() || pap <= 0.0 {
-                break;
-            }
-            let alpha = rz / pap;
-            for i in 0..n {
-                x[i] += alpha * p[i];
-                r[i] -= alpha * ap[i];
-                z[i] = r[i] / diag[i];
-            }
-            let rz2: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-            let beta = rz2 / rz;
-            rz = rz2;
-            for i in 0..n {
-                p[i] = z[i] + beta * p[i];
-            }
-        }
-        for (pos, v) in out.positions.iter_mut().zip(&x) {
-            pos[c] = *v;
-        }
-    }
-    out
 }
 
 /// Times of the spatially-sensitive bags, in units of each component's area.
@@ -660,7 +593,7 @@ fn main() {
     let mut strengths: Vec<u8> = vec![1, 2, 3, 4, 5];
     let mut only: Option<Vec<String>> = None;
     let mut seed = 1u64;
-    let mut smooth: Option<f64> = None;
+    let mut fairing: Option<f64> = None;
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -680,8 +613,8 @@ fn main() {
                 only = Some(args[i + 1].split(',').map(String::from).collect());
                 i += 1;
             }
-            "--smooth" => {
-                smooth = Some(args[i + 1].parse().unwrap());
+            "--fairing" => {
+                fairing = Some(args[i + 1].parse().unwrap());
                 i += 1;
             }
             "--seed" => {
@@ -695,7 +628,10 @@ fn main() {
     let root = root.expect("COLLECTION");
     let cache_dir = cache_dir.expect("--cache DIR");
     let shapes = scan_collection(&root).unwrap();
-    let params = IndexParams::default();
+    let mut params = IndexParams::default();
+    if let Some(f) = fairing {
+        params.descriptor.spectrum.fairing = f;
+    }
     let sp = params.descriptor.spectrum.clone();
     let cache = SpectraCache::new(Some(&cache_dir));
     let generator = Generator::new(&root);
@@ -729,19 +665,14 @@ fn main() {
                 .to_string()
         })
         .collect();
-    let smooth_tag = smooth.map_or(String::new(), |f| format!("-smooth{f}"));
     let coll_spec: Vec<ShapeSpectrum> = shapes
         .par_iter()
         .zip(&hashes)
         .map(|(s, h)| {
-            let key = SpectraCache::shape_key(h, &sp) + &smooth_tag;
+            let key = SpectraCache::shape_key(h, &sp);
             cache
                 .get_or_compute(&key, || {
                     let (m, _) = heatseek_mesh::load(&s.file).map_err(|e| e.to_string())?;
-                    let m = match smooth {
-                        Some(f) => smooth_implicit(&m, f),
-                        None => m,
-                    };
                     heatseek_descriptor::spectrum(&m, &sp).map_err(|e| e.to_string())
                 })
                 .unwrap()
@@ -900,17 +831,12 @@ fn main() {
                 Some(k) => {
                     let kind = &kinds[k];
                     let vs = variant_seed(seed, &shapes[si].path);
-                    let key =
-                        SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp) + &smooth_tag;
+                    let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp);
                     let r = cache.get_or_compute(&key, || {
                         let (m, _) =
                             heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
                         let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?;
                         let (v, _) = heatseek_mesh::clean(v).map_err(|e| e.to_string())?;
-                        let v = match smooth {
-                            Some(f) => smooth_implicit(&v, f),
-                            None => v,
-                        };
                         heatseek_descriptor::spectrum(&v, &sp).map_err(|e| e.to_string())
                     });
                     match r {

@@ -106,8 +106,16 @@ impl SpectraCache {
     }
 }
 
+/// The parameters as they enter a key. Without fairing the key is what it was before
+/// `SpectrumParams::fairing` existed, so spectra cached then stay valid.
 fn params_bytes(p: &SpectrumParams) -> Vec<u8> {
-    serde_json::to_vec(p).unwrap_or_default()
+    let mut v = serde_json::to_value(p).unwrap_or_default();
+    if p.fairing == 0.0 {
+        if let Some(o) = v.as_object_mut() {
+            o.remove("fairing");
+        }
+    }
+    serde_json::to_vec(&v).unwrap_or_default()
 }
 
 #[cfg(test)]
@@ -128,6 +136,21 @@ mod tests {
         let key = SpectraCache::variant_key("abc", "noise", 3, 7, &p);
         assert_ne!(key, SpectraCache::variant_key("abc", "noise", 4, 7, &p));
         assert_ne!(key, SpectraCache::shape_key("abc", &p));
+        let faired = SpectrumParams {
+            fairing: 1e-4,
+            ..p.clone()
+        };
+        assert_ne!(
+            key,
+            SpectraCache::variant_key("abc", "noise", 3, 7, &faired)
+        );
+        // Keys without fairing are those of caches written before the field existed.
+        assert!(!String::from_utf8(params_bytes(&p))
+            .unwrap()
+            .contains("fairing"));
+        assert!(String::from_utf8(params_bytes(&faired))
+            .unwrap()
+            .contains("fairing"));
         let (a, hit) = cache.get_or_compute(&key, || spectrum(&m, &p)).unwrap();
         assert!(!hit);
         let (b, hit) = cache

@@ -47,15 +47,16 @@ pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary, SIGMA_FACTOR};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 3 (version 2 added
+/// The index file's container kind: magic `HSXINDEX`, format version 4 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
-/// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); older files are refused
-/// with a message that says how to rebuild them, see [`IndexError::Outdated`]).
+/// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing
+/// step `SpectrumParams::fairing`; older files are refused with a message that says how to
+/// rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 3,
-    oldest: 3,
+    version: 4,
+    oldest: 4,
     what: "heatseek index",
 };
 

@@ -6,7 +6,8 @@
 //! point-cloud Laplacian built on it (local tangent-plane Delaunay triangulations);
 //! [`eigs`] returns the k smallest eigenpairs of `W φ = λ A φ`, ascending, A-orthonormal,
 //! with every connected component's zero mode exactly separated; [`quality`] measures the
-//! result (residual and A-orthogonality).
+//! result (residual and A-orthogonality); [`implicit_fairing`] one backward-Euler step of
+//! mean-curvature flow under an operator (the descriptor's denoising step).
 //!
 //! ```
 //! use heatseek_spectral::{eigs, laplacian, quality, EigOptions, MassKind};
@@ -23,12 +24,14 @@ pub mod cloud;
 mod dense;
 mod eigs;
 mod factor;
+pub mod fairing;
 mod lanczos;
 pub mod laplacian;
 pub mod robust;
 pub mod simd;
 
 pub use eigs::{eigs, eigs_with_stats, quality, EigOptions, EigStats, Eigenpairs, Quality};
+pub use fairing::implicit_fairing;
 pub use laplacian::{laplacian, Laplacian, MassKind};
 pub use robust::{robust_laplacian, robust_laplacian_with_stats, RobustStats};
 

@@ -1,0 +1,98 @@
+//! The fairing step (`SpectrumParams::fairing`, issue 12): it brings a noisy mesh's spectrum
+//! back toward the clean one's, it is exact under power-of-two scaling, and a part's faired
+//! spectrum does not depend on another part beside it. Small spheres (dense eigensolver
+//! path) keep this fast.
+
+use heatseek_descriptor::{spectrum, ShapeSpectrum, SpectrumParams};
+use heatseek_mesh::subdivide::icosphere;
+use heatseek_mesh::{transform, TriMesh};
+
+fn params(fairing: f64) -> SpectrumParams {
+    SpectrumParams {
+        k: 20,
+        fairing,
+        ..Default::default()
+    }
+}
+
+/// λᵢ · area of the first component: the scale-free spectrum.
+fn normalised(s: &ShapeSpectrum) -> Vec<f64> {
+    let c = &s.components[0];
+    c.values[1..].iter().map(|l| l * c.area).collect()
+}
+
+fn noisy(mesh: &TriMesh, sigma: f64) -> TriMesh {
+    let mut m = mesh.clone();
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    for p in &mut m.positions {
+        for x in p.iter_mut() {
+            s = s
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            *x += sigma * (((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5);
+        }
+    }
+    m
+}
+
+fn relative_error(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| ((x - y) / y).abs())
+        .sum::<f64>()
+        / a.len() as f64
+}
+
+#[test]
+fn fairing_brings_a_noisy_spectrum_back_toward_the_clean_one() {
+    let clean = icosphere(3); // 642 vertices, edges ≈ 0.16
+    let noise = noisy(&clean, 0.1);
+    let reference = normalised(&spectrum(&clean, &params(0.0)).unwrap());
+    let raw = relative_error(
+        &normalised(&spectrum(&noise, &params(0.0)).unwrap()),
+        &reference,
+    );
+    // 1e-3 × area is about half a squared edge here, the step 1e-4 is on the shared
+    // poses (7k–10k vertices).
+    let faired = relative_error(
+        &normalised(&spectrum(&noise, &params(1e-3)).unwrap()),
+        &reference,
+    );
+    assert!(
+        faired < 0.5 * raw,
+        "mean relative error of λ·A: {raw:.4} unfaired, {faired:.4} faired"
+    );
+}
+
+#[test]
+fn a_shape_scaled_by_a_power_of_two_gets_the_same_faired_spectrum_exactly() {
+    let m = noisy(&icosphere(3), 0.05);
+    let a = spectrum(&m, &params(1e-4)).unwrap();
+    let mut big = m.clone();
+    transform::scale(&mut big, 1024.0);
+    let b = spectrum(&big, &params(1e-4)).unwrap();
+    let (ca, cb) = (&a.components[0], &b.components[0]);
+    for (x, y) in ca.values.iter().zip(&cb.values) {
+        assert_eq!(*x, y * 1024.0 * 1024.0);
+    }
+    for (x, y) in ca.vectors.iter().zip(&cb.vectors) {
+        assert_eq!(*x, y * 1024.0);
+    }
+}
+
+#[test]
+fn a_part_is_faired_on_its_own_whatever_lies_beside_it() {
+    let body = noisy(&icosphere(3), 0.05);
+    let mut ball = icosphere(2);
+    transform::scale(&mut ball, 0.5);
+    transform::translate(&mut ball, [4.0, 0.0, 0.0]);
+    let mut both = body.clone();
+    both.append(&ball);
+    let alone = spectrum(&body, &params(1e-4)).unwrap();
+    let with_ball = spectrum(&both, &params(1e-4)).unwrap();
+    assert_eq!(with_ball.components.len(), 2);
+    assert_eq!(alone.components[0], with_ball.components[0]);
+    // ... while the shape as a whole did change: the body is faired, not left alone.
+    let unfaired = spectrum(&body, &params(0.0)).unwrap();
+    assert_ne!(unfaired.components[0].values, alone.components[0].values);
+}

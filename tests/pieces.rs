@@ -54,6 +54,20 @@ fn without_local(index: &Index) -> Index {
     i
 }
 
+/// Pose 02 of each class cut in two and with a ball beside it (strength 3), cleaned:
+/// (class, kind, query).
+fn queries_in_pieces() -> Vec<(&'static str, Kind, heatseek_mesh::TriMesh)> {
+    let mut out = Vec::new();
+    for class in ["cat", "horse", "lion"] {
+        let (mesh, _) = heatseek_mesh::load(&fixtures().pose(class, "02")).unwrap();
+        for kind in [Kind::Split, Kind::AddPart] {
+            let v = make(&mesh, kind, 3, 7).unwrap();
+            out.push((class, kind, heatseek_mesh::clean(v).unwrap().0));
+        }
+    }
+    out
+}
+
 #[test]
 fn shapes_in_pieces_rank_their_own_object_better_with_the_local_signature() {
     let index = library();
@@ -65,27 +79,21 @@ fn shapes_in_pieces_rank_their_own_object_better_with_the_local_signature() {
     let with = Searcher::new(index.clone()).unwrap();
     let without = Searcher::new(without_local(index)).unwrap();
     let mut split_ap = (0.0, 0.0);
-    for class in ["cat", "horse", "lion"] {
-        let path = fixtures().pose(class, "02");
-        let (mesh, _) = heatseek_mesh::load(&path).unwrap();
-        for (kind, strength) in [(Kind::Split, 3), (Kind::AddPart, 3)] {
-            let v = make(&mesh, kind, strength, 7).unwrap();
-            let (v, _) = heatseek_mesh::clean(v).unwrap();
-            let mb = index.bag_for_mesh(&v).unwrap();
-            assert!(
-                mb.parts.len() >= 2,
-                "{kind:?} of {class}: {} parts",
-                mb.parts.len()
-            );
-            assert!(mb.local.is_some());
-            let (a, b) = (classes(&with, &v), classes(&without, &v));
-            eprintln!("{class} {kind:?}: {a:?} (SI-HKS only: {b:?})");
-            if kind == Kind::Split {
-                split_ap.0 += ap(&a, class) / 3.0;
-                split_ap.1 += ap(&b, class) / 3.0;
-            } else {
-                assert_eq!(own_in_top3(&a, class), 3, "{class} {kind:?}: {a:?}");
-            }
+    for (class, kind, v) in queries_in_pieces() {
+        let mb = index.bag_for_mesh(&v).unwrap();
+        assert!(
+            mb.parts.len() >= 2,
+            "{kind:?} of {class}: {} parts",
+            mb.parts.len()
+        );
+        assert!(mb.local.is_some());
+        let (a, b) = (classes(&with, &v), classes(&without, &v));
+        eprintln!("{class} {kind:?}: {a:?} (SI-HKS only: {b:?})");
+        if kind == Kind::Split {
+            split_ap.0 += ap(&a, class) / 3.0;
+            split_ap.1 += ap(&b, class) / 3.0;
+        } else {
+            assert_eq!(own_in_top3(&a, class), 3, "{class} {kind:?}: {a:?}");
         }
     }
     eprintln!(
@@ -101,16 +109,10 @@ fn with_fairing_split_and_add_part_queries_still_find_their_class_first() {
     let mut opts = IngestOptions::default();
     opts.params.descriptor.spectrum.fairing = 1e-4;
     let (index, _) = ingest_dir(&root, &opts).expect("ingest");
-    let searcher = Searcher::new(index.clone()).unwrap();
-    for class in ["cat", "horse", "lion"] {
-        let path = fixtures().pose(class, "02");
-        let (mesh, _) = heatseek_mesh::load(&path).unwrap();
-        for (kind, strength) in [(Kind::Split, 3), (Kind::AddPart, 3)] {
-            let v = make(&mesh, kind, strength, 7).unwrap();
-            let (v, _) = heatseek_mesh::clean(v).unwrap();
-            let c = classes(&searcher, &v);
-            assert_eq!(own_in_top3(&c, class), 3, "{class} {kind:?}: {c:?}");
-        }
+    let searcher = Searcher::new(index).unwrap();
+    for (class, kind, v) in queries_in_pieces() {
+        let c = classes(&searcher, &v);
+        assert_eq!(own_in_top3(&c, class), 3, "{class} {kind:?}: {c:?}");
     }
 }
 

@@ -132,7 +132,7 @@ pub struct EvalArgs {
     pub laplacian: Option<crate::cmd_spectrum::Lap>,
     /// Fairing step of the SI-HKS index and the HKS baseline, in units of each part's area
     /// (default 0: off, as `heatseek index`). Part of the spectra cache key.
-    #[arg(long, value_name = "F")]
+    #[arg(long, value_name = "F", value_parser = crate::cmd_spectrum::parse_fairing)]
     pub fairing: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long, short = 'j', default_value_t = 0)]
@@ -431,10 +431,6 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
         opts.params.descriptor.spectrum.laplacian = l.into();
     }
     if let Some(f) = a.fairing {
-        anyhow::ensure!(
-            f.is_finite() && (0.0..=0.01).contains(&f),
-            "--fairing must be between 0 and 0.01; got {f}"
-        );
         opts.params.descriptor.spectrum.fairing = f;
     }
     if let Some(n) = a.per_class {

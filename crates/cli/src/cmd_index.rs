@@ -99,7 +99,7 @@ pub struct IndexArgs {
     /// flow of length F × each part's area (default 0: off). 1e-4 removes vertex noise and
     /// spikes (noisy scans), at some cost on clean shapes of similar classes (README,
     /// sixth pass). Stored in the index, so queries use the same.
-    #[arg(long, value_name = "F")]
+    #[arg(long, value_name = "F", value_parser = crate::cmd_spectrum::parse_fairing)]
     pub fairing: Option<f64>,
     /// SI-HKS frequency bins kept (descriptor dimension).
     #[arg(long, value_name = "B")]
@@ -452,10 +452,6 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         params.descriptor.spectrum.laplacian = l.into();
     }
     if let Some(f) = a.fairing {
-        anyhow::ensure!(
-            f.is_finite() && (0.0..=0.01).contains(&f),
-            "--fairing must be between 0 and 0.01 (a step of 1% of the area already melts limbs); got {f}"
-        );
         params.descriptor.spectrum.fairing = f;
     }
     if let Some(b) = a.bins {

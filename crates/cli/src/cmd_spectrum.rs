@@ -53,6 +53,21 @@ pub enum Lap {
     Robust,
 }
 
+/// `--fairing` values (shared with `index` and `eval`): a step in units of a part's area,
+/// 0 (off) to 0.01.
+pub fn parse_fairing(s: &str) -> Result<f64, String> {
+    let f: f64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number (a step in units of the area, e.g. 1e-4)"))?;
+    if f.is_finite() && (0.0..=0.01).contains(&f) {
+        Ok(f)
+    } else {
+        Err(format!(
+            "the fairing step must be between 0 and 0.01; got {s}"
+        ))
+    }
+}
+
 impl From<Lap> for LaplacianKind {
     fn from(l: Lap) -> LaplacianKind {
         match l {
@@ -170,4 +185,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_fairing;
+
+    #[test]
+    fn fairing_steps_outside_0_to_1_percent_or_not_numbers_are_refused() {
+        assert_eq!(parse_fairing("1e-4"), Ok(1e-4));
+        assert_eq!(parse_fairing("0"), Ok(0.0));
+        for bad in ["0.02", "-1e-4", "NaN", "inf", "abc", ""] {
+            assert!(parse_fairing(bad).is_err(), "{bad}");
+        }
+    }
 }

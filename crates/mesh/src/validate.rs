@@ -316,8 +316,15 @@ pub fn clean_raw(raw: RawRead) -> Result<(TriMesh, MeshReport), MeshError> {
 
 /// For every vertex, the first vertex (in file order) within [`WELD_REL`] × the bounding-box
 /// diagonal of it, among those `used` (by a face; every point of a cloud) (itself when
-/// there is none). The bounding box is that of the used vertices. Grid hashing
-/// with cells of the tolerance, so each vertex looks at 27 cells.
+/// there is none). The bounding box is that of the used vertices.
+///
+/// A grid of cells five tolerances wide, each cell one sorted `u64` key found by binary
+/// search (no hashing: SipHash lookups were 60% of a fuzzed STL read, and a fast hash could
+/// be driven into collisions by a crafted file). The vertices within a tolerance of a point
+/// lie in the cells that its box of half-width 1.001 × tolerance touches, 2.7 on average:
+/// the key is a monotone function of each coordinate, and rounding to nearest is monotone,
+/// so no rounding hides one. The kept vertices of a cell are more than a tolerance apart,
+/// so a cell holds a bounded number of them.
 pub(crate) fn weld_near(positions: &[[f64; 3]], used: &[bool]) -> Vec<u32> {
     let n = positions.len();
     let mut rep: Vec<u32> = (0..n as u32).collect();
@@ -333,21 +340,36 @@ pub(crate) fn weld_near(positions: &[[f64; 3]], used: &[bool]) -> Vec<u32> {
     if !(tol > 0.0 && tol.is_finite()) {
         return rep;
     }
-    let cell =
-        |p: [f64; 3]| -> [i64; 3] { [0, 1, 2].map(|k| ((p[k] - lo[k]) / tol).floor() as i64) };
-    let mut grid: std::collections::HashMap<[i64; 3], Vec<u32>> = std::collections::HashMap::new();
+    // Cell coordinates run from 0 to 1 + diag / width = 2·10⁶ + 1 < 2²¹: three fit a u64.
+    const BITS: u32 = 21;
+    let width = 5.0 * tol;
+    let reach = 1.001 * tol;
+    // Truncation of a value ≥ 0 is its floor; it and the clamp are monotone whatever the input.
+    let axis = |x: f64, k: usize| (((x - lo[k]) / width + 1.0) as u64).min((1 << BITS) - 1);
+    let key = |c: [u64; 3]| (c[0] << (2 * BITS)) | (c[1] << BITS) | c[2];
+    let cell = |p: [f64; 3]| key([0, 1, 2].map(|k| axis(p[k], k)));
+    let mut cells: Vec<u64> = (0..n)
+        .filter(|&i| used[i])
+        .map(|i| cell(positions[i]))
+        .collect();
+    cells.sort_unstable();
+    cells.dedup();
+    // The vertices kept so far (those welded to none before them), per occupied cell.
+    let mut kept: Vec<Vec<u32>> = vec![Vec::new(); cells.len()];
     for i in 0..n {
         if !used[i] {
             continue;
         }
         let p = positions[i];
-        let c = cell(p);
+        // At most two cells per axis in exact arithmetic; three bounds any rounding.
+        let first = [0, 1, 2].map(|k| axis(p[k] - reach, k));
+        let last = [0, 1, 2].map(|k| axis(p[k] + reach, k).min(first[k] + 2));
         let mut found: Option<u32> = None;
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
-                        for &j in list {
+        for cx in first[0]..=last[0] {
+            for cy in first[1]..=last[1] {
+                for cz in first[2]..=last[2] {
+                    if let Ok(id) = cells.binary_search(&key([cx, cy, cz])) {
+                        for &j in &kept[id] {
                             let d = crate::norm(crate::sub(positions[j as usize], p));
                             if d <= tol && found.is_none_or(|f| j < f) {
                                 found = Some(j);
@@ -359,7 +381,12 @@ pub(crate) fn weld_near(positions: &[[f64; 3]], used: &[bool]) -> Vec<u32> {
         }
         match found {
             Some(j) => rep[i] = j,
-            None => grid.entry(c).or_default().push(i as u32),
+            None => {
+                // Always found: `cells` holds every used vertex's cell.
+                if let Ok(own) = cells.binary_search(&cell(p)) {
+                    kept[own].push(i as u32);
+                }
+            }
         }
     }
     rep
@@ -692,5 +719,54 @@ f 1 2 3\nf 4 5 6\nf 2 7 3\n";
         let (m, r) = load_bytes(far, Format::Obj).unwrap();
         assert_eq!(r.repairs.near_vertices_welded, 0);
         assert_eq!(m.vertex_count(), 5);
+    }
+
+    /// The grid search is the plain definition: each used vertex goes to the first earlier
+    /// kept vertex within the tolerance (itself when none), on clusters straddling cells.
+    #[test]
+    fn weld_near_agrees_with_the_quadratic_definition() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut unit = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut positions = Vec::new();
+        for _ in 0..300 {
+            // Cluster centres on a coarse lattice; members within ±2 tolerances of them.
+            let c = [0, 1, 2].map(|_| (unit() * 4.0).floor());
+            for _ in 0..1 + (unit() * 4.0) as usize {
+                positions.push(c.map(|x| x + (unit() - 0.5) * 4e-7 * 3f64.sqrt() * 3.0));
+            }
+        }
+        let used: Vec<bool> = (0..positions.len()).map(|i| i % 7 != 3).collect();
+        let rep = super::weld_near(&positions, &used);
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for (p, _) in positions.iter().zip(&used).filter(|(_, &u)| u) {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let tol = super::WELD_REL * crate::norm(crate::sub(hi, lo));
+        let mut expected: Vec<u32> = (0..positions.len() as u32).collect();
+        let mut welded = 0;
+        for i in 0..positions.len() {
+            if !used[i] {
+                continue;
+            }
+            let near = (0..i).find(|&j| {
+                used[j]
+                    && expected[j] == j as u32
+                    && crate::norm(crate::sub(positions[j], positions[i])) <= tol
+            });
+            if let Some(j) = near {
+                expected[i] = j as u32;
+                welded += 1;
+            }
+        }
+        assert!(welded > 100 && welded < positions.len() / 2, "{welded}");
+        assert_eq!(rep, expected);
     }
 }

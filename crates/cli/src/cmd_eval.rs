@@ -130,10 +130,14 @@ pub struct EvalArgs {
     /// (Sharp & Crane 2020). Part of the spectra cache key, so both can share a cache.
     #[arg(long, value_enum)]
     pub laplacian: Option<crate::cmd_spectrum::Lap>,
-    /// Fairing step of the SI-HKS index and the HKS baseline, in units of each part's area
-    /// (default 0: off, as `heatseek index`). Part of the spectra cache key.
+    /// Fairing step of the SI-HKS index and the HKS baseline for meshes that look noisy,
+    /// in units of each part's area (default 1e-4, as `heatseek index`; 0: off). Part of
+    /// the spectra cache key.
     #[arg(long, value_name = "F", value_parser = crate::cmd_spectrum::parse_fairing)]
     pub fairing: Option<f64>,
+    /// Fair every mesh, not only those that look noisy (as `heatseek index --fair-every-mesh`).
+    #[arg(long)]
+    pub fair_every_mesh: bool,
     /// Worker threads (default: all cores).
     #[arg(long, short = 'j', default_value_t = 0)]
     pub jobs: usize,
@@ -432,6 +436,9 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(f) = a.fairing {
         opts.params.descriptor.spectrum.fairing = f;
+    }
+    if a.fair_every_mesh {
+        opts.params.descriptor.spectrum.fairing_only_noisy = false;
     }
     if let Some(n) = a.per_class {
         let mut seen = std::collections::BTreeMap::<String, usize>::new();

@@ -95,12 +95,17 @@ pub struct IndexArgs {
     /// index, so queries use the same.
     #[arg(long, value_enum)]
     pub laplacian: Option<crate::cmd_spectrum::Lap>,
-    /// Implicit fairing before the eigensolve: one backward-Euler step of mean-curvature
-    /// flow of length F × each part's area (default 0: off). 1e-4 removes vertex noise and
-    /// spikes (noisy scans), at some cost on clean shapes of similar classes (README,
-    /// sixth pass). Stored in the index, so queries use the same.
+    /// Implicit fairing before the eigensolve of a mesh that looks noisy (it bends both
+    /// ways about equally): one backward-Euler step of mean-curvature flow of length F ×
+    /// each part's area (default 1e-4; 0: off). Removes vertex noise and spikes; clean
+    /// meshes are described as given (README, seventh pass). Stored in the index, so
+    /// queries use the same.
     #[arg(long, value_name = "F", value_parser = crate::cmd_spectrum::parse_fairing)]
     pub fairing: Option<f64>,
+    /// Fair every mesh, not only those that look noisy (costs clean shapes of similar
+    /// classes: README, sixth pass).
+    #[arg(long)]
+    pub fair_every_mesh: bool,
     /// SI-HKS frequency bins kept (descriptor dimension).
     #[arg(long, value_name = "B")]
     pub bins: Option<usize>,
@@ -454,6 +459,9 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
     if let Some(f) = a.fairing {
         params.descriptor.spectrum.fairing = f;
     }
+    if a.fair_every_mesh {
+        params.descriptor.spectrum.fairing_only_noisy = false;
+    }
     if let Some(b) = a.bins {
         anyhow::ensure!(b >= 1, "--bins must be at least 1");
         params.descriptor.sihks.bins = b;
@@ -785,7 +793,12 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
         d.spectrum.min_component_vertices,
         100.0 * d.spectrum.noise_area_fraction,
         if d.spectrum.fairing > 0.0 {
-            format!("{} × area", d.spectrum.fairing)
+            let which = if d.spectrum.fairing_only_noisy {
+                "meshes that look noisy"
+            } else {
+                "every mesh"
+            };
+            format!("{} × area, {which}", d.spectrum.fairing)
         } else {
             "off".to_string()
         }

@@ -33,6 +33,7 @@
 pub mod local;
 pub mod pictures;
 pub mod refine;
+pub mod roughness;
 pub mod signature;
 pub mod spectrum;
 pub mod window;

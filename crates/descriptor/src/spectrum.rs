@@ -67,8 +67,35 @@ pub struct SpectrumParams {
     /// index's) describes the mesh as given. 1e-4 removes vertex noise and spikes, the
     /// detail the heat kernel's small times see most, but costs clean shapes of similar
     /// classes (README, sixth pass of the ablation: noise 0.81 → 0.95 on the shared poses,
-    /// leave-one-out 0.997 → 0.981), so it is an option (`heatseek index --fairing F`).
+    /// leave-one-out 0.997 → 0.981) when every mesh gets it; see `fairing_only_noisy`.
     pub fairing: f64,
+    /// Fair only a mesh that looks noisy ([`crate::roughness::looks_noisy`]: it bends both
+    /// ways about equally), not a smooth one; a point cloud, which has no faces to judge,
+    /// is not faired. An index's default (with `fairing` 1e-4): noisy queries are
+    /// denoised, clean shapes are described as given. [`SpectrumParams::for_shape`]
+    /// resolves it for one shape.
+    #[serde(default)]
+    pub fairing_only_noisy: bool,
+}
+
+impl SpectrumParams {
+    /// The parameters `shape` is described with: `fairing_only_noisy` decided for it
+    /// (the step kept when it looks noisy, 0 when not) and then off. A cache keyed by
+    /// the result shares entries with the explicit settings.
+    pub fn for_shape<'a>(&self, shape: impl Into<ShapeRef<'a>>) -> SpectrumParams {
+        let mut p = self.clone();
+        if p.fairing_only_noisy {
+            let noisy = match shape.into() {
+                ShapeRef::Mesh(m) => crate::roughness::looks_noisy(m),
+                ShapeRef::Cloud(_) => false,
+            };
+            if !noisy {
+                p.fairing = 0.0;
+            }
+            p.fairing_only_noisy = false;
+        }
+        p
+    }
 }
 
 /// Default [`SpectrumParams::refine_faces`]. Measured (`tests/coarse.rs`, against the same
@@ -99,6 +126,7 @@ impl Default for SpectrumParams {
             refine_faces: DEFAULT_REFINE_FACES,
             noise_area_fraction: DEFAULT_NOISE_AREA_FRACTION,
             fairing: 0.0,
+            fairing_only_noisy: false,
         }
     }
 }
@@ -276,7 +304,9 @@ pub fn surface<'a>(
     shape: impl Into<ShapeRef<'a>>,
     params: &SpectrumParams,
 ) -> Result<Surface<'a>, DescriptorError> {
-    match shape.into() {
+    let shape = shape.into();
+    let params = &params.for_shape(shape);
+    match shape {
         ShapeRef::Mesh(mesh) => {
             check_mesh(mesh)?;
             if params.fairing > 0.0 {

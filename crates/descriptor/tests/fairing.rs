@@ -96,3 +96,39 @@ fn a_part_is_faired_on_its_own_whatever_lies_beside_it() {
     let unfaired = spectrum(&body, &params(0.0)).unwrap();
     assert_ne!(unfaired.components[0].values, alone.components[0].values);
 }
+
+/// `fairing_only_noisy` (the index's default): a smooth mesh is described exactly as
+/// without fairing, a noisy one exactly as with it, and a point cloud is not faired.
+#[test]
+fn only_noisy_fairing_leaves_a_smooth_mesh_as_given_and_fairs_a_noisy_one() {
+    let only_noisy = SpectrumParams {
+        fairing_only_noisy: true,
+        ..params(1e-3)
+    };
+    let clean = icosphere(3);
+    assert!(!heatseek_descriptor::roughness::looks_noisy(&clean));
+    assert_eq!(only_noisy.for_shape(&clean), params(0.0));
+    assert_eq!(
+        spectrum(&clean, &only_noisy).unwrap(),
+        spectrum(&clean, &params(0.0)).unwrap()
+    );
+    // Radial noise of about an edge: it bends both ways.
+    let mut rough = clean.clone();
+    let mut s = 7u64;
+    for p in &mut rough.positions {
+        s = s
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let r = 1.0 + 0.4 * (((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5);
+        *p = p.map(|x| x * r);
+    }
+    assert!(heatseek_descriptor::roughness::looks_noisy(&rough));
+    assert_eq!(only_noisy.for_shape(&rough), params(1e-3));
+    let faired = spectrum(&rough, &only_noisy).unwrap();
+    assert_eq!(faired, spectrum(&rough, &params(1e-3)).unwrap());
+    assert_ne!(faired, spectrum(&rough, &params(0.0)).unwrap());
+    let cloud = heatseek_mesh::PointCloud {
+        positions: rough.positions.clone(),
+    };
+    assert_eq!(only_noisy.for_shape(&cloud).fairing, 0.0);
+}

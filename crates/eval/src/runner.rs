@@ -464,9 +464,10 @@ fn run_in_pool(
         .par_iter()
         .map(|s| {
             let r = load_hashed(&s.file).and_then(|(hash, m)| {
-                let key = SpectraCache::shape_key(&hash, &spectrum_params);
+                let sp = spectrum_params.for_shape(&m);
+                let key = SpectraCache::shape_key(&hash, &sp);
                 cache
-                    .get_or_compute(&key, || spectrum(&m, &spectrum_params))
+                    .get_or_compute(&key, || spectrum(&m, &sp))
                     .map(|(sp, _)| (hash, m, sp))
                     .map_err(|e| e.to_string())
             });
@@ -775,15 +776,8 @@ fn run_in_pool(
                 let shape = &shapes[src.source];
                 let kind = &all_kinds[k];
                 let seed = crate::variants::variant_seed(opts.seed, &shape.path);
-                let key = SpectraCache::variant_key(
-                    &src.content_hash,
-                    kind,
-                    s,
-                    seed,
-                    &params.descriptor.spectrum,
-                );
                 let (mut generate, mut eig) = (0.0, 0.0);
-                let sp = cache.get_or_compute(&key, || {
+                let make = |generate: &mut f64| {
                     let t0 = Instant::now();
                     let source = coll_mesh[ci]
                         .as_ref()
@@ -793,12 +787,32 @@ fn run_in_pool(
                             .map(|(m, _)| m)
                             .map_err(|e| e.to_string())
                     })?;
-                    let t1 = Instant::now();
-                    let sp = spectrum(&m, &params.descriptor.spectrum).map_err(|e| e.to_string());
-                    generate = (t1 - t0).as_secs_f64();
-                    eig = t1.elapsed().as_secs_f64();
-                    sp
-                });
+                    *generate = t0.elapsed().as_secs_f64();
+                    Ok::<_, String>(m)
+                };
+                let describe =
+                    |m: &TriMesh, p: &heatseek_descriptor::SpectrumParams, eig: &mut f64| {
+                        let t1 = Instant::now();
+                        let sp = spectrum(m, p).map_err(|e| e.to_string());
+                        *eig = t1.elapsed().as_secs_f64();
+                        sp
+                    };
+                let sp = if params.descriptor.spectrum.fairing_only_noisy {
+                    // Whether the variant is faired depends on the variant: made first
+                    // (cheap), keyed by the resolved parameters.
+                    make(&mut generate).and_then(|m| {
+                        let p = params.descriptor.spectrum.for_shape(&m);
+                        let key = SpectraCache::variant_key(&src.content_hash, kind, s, seed, &p);
+                        cache.get_or_compute(&key, || describe(&m, &p, &mut eig))
+                    })
+                } else {
+                    let p = &params.descriptor.spectrum;
+                    let key = SpectraCache::variant_key(&src.content_hash, kind, s, seed, p);
+                    cache.get_or_compute(&key, || {
+                        let m = make(&mut generate)?;
+                        describe(&m, p, &mut eig)
+                    })
+                };
                 {
                     let mut g = sums.lock().expect("sums");
                     g.generate += generate;

@@ -107,12 +107,17 @@ impl SpectraCache {
 }
 
 /// The parameters as they enter a key. Without fairing the key is what it was before
-/// `SpectrumParams::fairing` existed, so spectra cached then stay valid.
+/// `SpectrumParams::fairing` existed, so spectra cached then stay valid; likewise without
+/// `fairing_only_noisy`, which callers resolve per shape first (`SpectrumParams::for_shape`),
+/// so a faired noisy variant shares its entry with an explicit `--fairing` run.
 fn params_bytes(p: &SpectrumParams) -> Vec<u8> {
     let mut v = serde_json::to_value(p).unwrap_or_default();
-    if p.fairing == 0.0 {
-        if let Some(o) = v.as_object_mut() {
+    if let Some(o) = v.as_object_mut() {
+        if p.fairing == 0.0 {
             o.remove("fairing");
+        }
+        if !p.fairing_only_noisy {
+            o.remove("fairing_only_noisy");
         }
     }
     serde_json::to_vec(&v).unwrap_or_default()

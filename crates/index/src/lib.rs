@@ -51,14 +51,22 @@ pub use vocab::{VocabError, Vocabulary, SIGMA_FACTOR};
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing
-/// step `SpectrumParams::fairing`; older files are refused with a message that says how to
-/// rebuild them, see [`IndexError::Outdated`]).
+/// step `SpectrumParams::fairing`; version 5 `SpectrumParams::fairing_only_noisy`, and
+/// fairing of noisy meshes by default; older files are refused with a message that says how
+/// to rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 4,
-    oldest: 4,
+    version: 5,
+    oldest: 5,
     what: "heatseek index",
 };
+
+/// The index's fairing step (`SpectrumParams::fairing`, in units of each part's area),
+/// applied by default only to meshes that look noisy (`fairing_only_noisy`). Fixed before
+/// measuring (about a third of a squared edge on the shared poses; README, sixth and seventh
+/// passes): on the development poses noise 0.79 → 0.98 and shot noise 0.87 → 0.98 with the
+/// clean shapes described as given.
+pub const DEFAULT_FAIRING: f64 = 1e-4;
 
 /// At most this many part bags per shape (its largest components by area). A shape broken
 /// into more pieces than that is mostly described by its largest ones, and every part is one
@@ -103,7 +111,11 @@ impl Default for IndexParams {
             descriptor: Params {
                 sihks: heatseek_descriptor::SiHksParams::area_normalised(),
                 local: heatseek_descriptor::LocalParams::standard(),
-                ..Params::default()
+                spectrum: heatseek_descriptor::SpectrumParams {
+                    fairing: DEFAULT_FAIRING,
+                    fairing_only_noisy: true,
+                    ..Default::default()
+                },
             },
             vocab_size: 48,
             sample_cap: 100_000,

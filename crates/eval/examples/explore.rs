@@ -38,6 +38,10 @@ struct Sig {
     ss: Vec<Vec<f32>>,
 }
 
+/// The fairing step of `--fairing auto` for a variant that looks noisy (the option's
+/// measured value).
+const AUTO_FAIRING: f64 = 1e-4;
+
 /// Times of the spatially-sensitive bags, in units of each component's area.
 const SS_TIMES: [f64; 3] = [0.005, 0.02, 0.08];
 
@@ -593,6 +597,9 @@ fn main() {
     let mut strengths: Vec<u8> = vec![1, 2, 3, 4, 5];
     let mut only: Option<Vec<String>> = None;
     let mut seed = 1u64;
+    // `--fairing auto`: each variant faired with AUTO_FAIRING when it looks noisy
+    // (`heatseek_descriptor::roughness::looks_noisy`), not at all otherwise.
+    let mut fairing_auto = false;
     let mut fairing: Option<f64> = None;
     let mut i = 0;
     while i < args.len() {
@@ -614,7 +621,11 @@ fn main() {
                 i += 1;
             }
             "--fairing" => {
-                fairing = Some(args[i + 1].parse().unwrap());
+                if args[i + 1] == "auto" {
+                    fairing_auto = true;
+                } else {
+                    fairing = Some(args[i + 1].parse().unwrap());
+                }
                 i += 1;
             }
             "--seed" => {
@@ -823,11 +834,31 @@ fn main() {
         }
     }
     let done = AtomicUsize::new(0);
+    let auto_faired = AtomicUsize::new(0);
     let entries: Vec<Entry> = jobs
         .par_iter()
         .filter_map(|&(si, k, st)| {
             let spec = match k {
                 None => coll_spec[si].clone(),
+                Some(k) if fairing_auto => {
+                    let kind = &kinds[k];
+                    let vs = variant_seed(seed, &shapes[si].path);
+                    let (m, _) = heatseek_mesh::load(&shapes[si].file).ok()?;
+                    let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs).ok()?;
+                    let (v, _) = heatseek_mesh::clean(v).ok()?;
+                    let mut spv = sp.clone();
+                    if heatseek_descriptor::roughness::looks_noisy(&v) {
+                        spv.fairing = AUTO_FAIRING;
+                        auto_faired.fetch_add(1, Ordering::Relaxed);
+                    }
+                    let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &spv);
+                    match cache.get_or_compute(&key, || {
+                        heatseek_descriptor::spectrum(&v, &spv).map_err(|e| e.to_string())
+                    }) {
+                        Ok((s, _)) => s,
+                        Err(_) => return None,
+                    }
+                }
                 Some(k) => {
                     let kind = &kinds[k];
                     let vs = variant_seed(seed, &shapes[si].path);
@@ -866,6 +897,22 @@ fn main() {
         })
         .collect();
 
+    if fairing_auto {
+        println!(
+            "auto fairing: {} variants faired",
+            auto_faired.load(Ordering::Relaxed)
+        );
+        for (si, s) in shapes.iter().enumerate() {
+            let noisy = heatseek_mesh::load(&s.file)
+                .is_ok_and(|(m, _)| heatseek_descriptor::roughness::looks_noisy(&m));
+            if noisy {
+                println!(
+                    "auto fairing: collection shape {si} {} looks noisy (not faired here)",
+                    s.path
+                );
+            }
+        }
+    }
     // Protocol 2 per (method, distance).
     let queries: Vec<usize> = (0..entries.len())
         .filter(|&q| entries[q].kind.is_some())
@@ -987,6 +1034,10 @@ fn main() {
         v.sort_by(|a, b| a.total_cmp(b));
         v.get(v.len() / 2).copied().unwrap_or(1.0).max(1e-9)
     };
+    // EXPLORE_DIAG=KIND: for the gate3 rows, which kinds of other classes' shapes take the
+    // relevant ranks of KIND's queries.
+    let diag = std::env::var("EXPLORE_DIAG").ok();
+    let diag_counts = std::sync::Mutex::new(BTreeMap::<String, usize>::new());
     for (name, parts, how) in &evals {
         let scales: Vec<f32> = if *how == "gate2" {
             parts.iter().map(|&(m, d)| median_of(m, d)).collect()
@@ -1005,10 +1056,12 @@ fn main() {
                     let qs = qe.sigs[mi].as_ref()?;
                     let mut dist = Vec::new();
                     let mut rel = Vec::new();
+                    let mut who = Vec::new();
                     for (j, e) in entries.iter().enumerate() {
                         if j == q || (e.source == qe.source && e.kind == qe.kind) {
                             continue;
                         }
+                        who.push(j);
                         let Some(_) = e.sigs[mi].as_ref() else {
                             continue;
                         };
@@ -1101,6 +1154,19 @@ fn main() {
                     let order = rank_by_distance(&dist);
                     let ranked: Vec<bool> = order.iter().map(|&o| rel[o]).collect();
                     let relevant = rel.iter().filter(|&&r| r).count();
+                    if *how == "gate3" && diag.as_deref() == qe.kind.map(|k| kinds[k].as_str()) {
+                        // Who takes the places of the relevant: the other classes' shapes in
+                        // the first `relevant` ranks, by kind.
+                        let mut d = diag_counts.lock().unwrap();
+                        for &o in order.iter().take(relevant) {
+                            if !rel[o] {
+                                let e = &entries[who[o]];
+                                let k = e.kind.map_or("original", |k| kinds[k].as_str());
+                                *d.entry(format!("{name} {k}")).or_insert(0) += 1;
+                            }
+                        }
+                        *d.entry(format!("{name} (queries)")).or_insert(0) += 1;
+                    }
                     let mm = query_metrics(&ranked, relevant).ok()?;
                     Some((q, mm.ap, mm.nn))
                 })
@@ -1137,6 +1203,9 @@ fn main() {
                 cells.join(" ")
             );
         }
+    }
+    for (k, n) in diag_counts.into_inner().unwrap() {
+        println!("diag {k}: {n}");
     }
 }
 

@@ -112,16 +112,8 @@ fn only_noisy_fairing_leaves_a_smooth_mesh_as_given_and_fairs_a_noisy_one() {
         spectrum(&clean, &only_noisy).unwrap(),
         spectrum(&clean, &params(0.0)).unwrap()
     );
-    // Radial noise of about an edge: it bends both ways.
-    let mut rough = clean.clone();
-    let mut s = 7u64;
-    for p in &mut rough.positions {
-        s = s
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        let r = 1.0 + 0.4 * (((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5);
-        *p = p.map(|x| x * r);
-    }
+    // Noise of about an edge (0.16 here) at every vertex: it bends both ways.
+    let rough = noisy(&clean, 0.2);
     assert!(heatseek_descriptor::roughness::looks_noisy(&rough));
     assert_eq!(only_noisy.for_shape(&rough), params(1e-3));
     let faired = spectrum(&rough, &only_noisy).unwrap();

@@ -47,7 +47,7 @@ pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary, SIGMA_FACTOR};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 4 (version 2 added
+/// The index file's container kind: magic `HSXINDEX`, format version 5 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing

@@ -7,9 +7,12 @@
 //!
 //! cargo run --release -p heatseek-eval --example explore -- COLLECTION --cache DIR
 //!     [--variant-sources N] [--strengths 1,3,5] [--methods a,b] [--seed 1] [--fairing F]
+//!     [--fair-every-mesh]
 //!
 //! `--fairing F` sets the index's fairing step (`SpectrumParams::fairing`; default the
-//! index's, 0: off); the spectra are `heatseek eval`'s, under the same cache keys.
+//! index's, 1e-4 on meshes that look noisy; 0: off), `--fair-every-mesh` fairs clean meshes
+//! too; the spectra are `heatseek eval`'s, under the same cache keys
+//! (`SpectraCache::variant_spectrum`).
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -37,10 +40,6 @@ struct Sig {
     /// summing to 1), one per time of [`SS_TIMES`].
     ss: Vec<Vec<f32>>,
 }
-
-/// The fairing step of `--fairing auto` for a variant that looks noisy (the option's
-/// measured value).
-const AUTO_FAIRING: f64 = 1e-4;
 
 /// Times of the spatially-sensitive bags, in units of each component's area.
 const SS_TIMES: [f64; 3] = [0.005, 0.02, 0.08];
@@ -597,9 +596,7 @@ fn main() {
     let mut strengths: Vec<u8> = vec![1, 2, 3, 4, 5];
     let mut only: Option<Vec<String>> = None;
     let mut seed = 1u64;
-    // `--fairing auto`: each variant faired with AUTO_FAIRING when it looks noisy
-    // (`heatseek_descriptor::roughness::looks_noisy`), not at all otherwise.
-    let mut fairing_auto = false;
+    let mut fair_every_mesh = false;
     let mut fairing: Option<f64> = None;
     let mut i = 0;
     while i < args.len() {
@@ -621,13 +618,10 @@ fn main() {
                 i += 1;
             }
             "--fairing" => {
-                if args[i + 1] == "auto" {
-                    fairing_auto = true;
-                } else {
-                    fairing = Some(args[i + 1].parse().unwrap());
-                }
+                fairing = Some(args[i + 1].parse().unwrap());
                 i += 1;
             }
+            "--fair-every-mesh" => fair_every_mesh = true,
             "--seed" => {
                 seed = args[i + 1].parse().unwrap();
                 i += 1;
@@ -642,6 +636,9 @@ fn main() {
     let mut params = IndexParams::default();
     if let Some(f) = fairing {
         params.descriptor.spectrum.fairing = f;
+    }
+    if fair_every_mesh {
+        params.descriptor.spectrum.fairing_only_noisy = false;
     }
     let sp = params.descriptor.spectrum.clone();
     let cache = SpectraCache::new(Some(&cache_dir));
@@ -834,42 +831,26 @@ fn main() {
         }
     }
     let done = AtomicUsize::new(0);
-    let auto_faired = AtomicUsize::new(0);
     let entries: Vec<Entry> = jobs
         .par_iter()
         .filter_map(|&(si, k, st)| {
             let spec = match k {
                 None => coll_spec[si].clone(),
-                Some(k) if fairing_auto => {
-                    let kind = &kinds[k];
-                    let vs = variant_seed(seed, &shapes[si].path);
-                    let (m, _) = heatseek_mesh::load(&shapes[si].file).ok()?;
-                    let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs).ok()?;
-                    let (v, _) = heatseek_mesh::clean(v).ok()?;
-                    let mut spv = sp.clone();
-                    if heatseek_descriptor::roughness::looks_noisy(&v) {
-                        spv.fairing = AUTO_FAIRING;
-                        auto_faired.fetch_add(1, Ordering::Relaxed);
-                    }
-                    let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &spv);
-                    match cache.get_or_compute(&key, || {
-                        heatseek_descriptor::spectrum(&v, &spv).map_err(|e| e.to_string())
-                    }) {
-                        Ok((s, _)) => s,
-                        Err(_) => return None,
-                    }
-                }
                 Some(k) => {
                     let kind = &kinds[k];
                     let vs = variant_seed(seed, &shapes[si].path);
-                    let key = SpectraCache::variant_key(&hashes[si], kind, st, vs, &sp);
-                    let r = cache.get_or_compute(&key, || {
+                    let make = || {
                         let (m, _) =
                             heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
                         let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?;
-                        let (v, _) = heatseek_mesh::clean(v).map_err(|e| e.to_string())?;
-                        heatseek_descriptor::spectrum(&v, &sp).map_err(|e| e.to_string())
-                    });
+                        heatseek_mesh::clean(v)
+                            .map(|(v, _)| v)
+                            .map_err(|e| e.to_string())
+                    };
+                    let describe = |v: &heatseek_mesh::TriMesh, p: &_| {
+                        heatseek_descriptor::spectrum(v, p).map_err(|e| e.to_string())
+                    };
+                    let r = cache.variant_spectrum(&hashes[si], kind, st, vs, &sp, make, describe);
                     match r {
                         Ok((s, _)) => s,
                         Err(_) => return None,
@@ -897,22 +878,6 @@ fn main() {
         })
         .collect();
 
-    if fairing_auto {
-        println!(
-            "auto fairing: {} variants faired",
-            auto_faired.load(Ordering::Relaxed)
-        );
-        for (si, s) in shapes.iter().enumerate() {
-            let noisy = heatseek_mesh::load(&s.file)
-                .is_ok_and(|(m, _)| heatseek_descriptor::roughness::looks_noisy(&m));
-            if noisy {
-                println!(
-                    "auto fairing: collection shape {si} {} looks noisy (not faired here)",
-                    s.path
-                );
-            }
-        }
-    }
     // Protocol 2 per (method, distance).
     let queries: Vec<usize> = (0..entries.len())
         .filter(|&q| entries[q].kind.is_some())

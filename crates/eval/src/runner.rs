@@ -777,7 +777,7 @@ fn run_in_pool(
                 let kind = &all_kinds[k];
                 let seed = crate::variants::variant_seed(opts.seed, &shape.path);
                 let (mut generate, mut eig) = (0.0, 0.0);
-                let make = |generate: &mut f64| {
+                let make = || {
                     let t0 = Instant::now();
                     let source = coll_mesh[ci]
                         .as_ref()
@@ -787,32 +787,24 @@ fn run_in_pool(
                             .map(|(m, _)| m)
                             .map_err(|e| e.to_string())
                     })?;
-                    *generate = t0.elapsed().as_secs_f64();
-                    Ok::<_, String>(m)
+                    generate = t0.elapsed().as_secs_f64();
+                    Ok(m)
                 };
-                let describe =
-                    |m: &TriMesh, p: &heatseek_descriptor::SpectrumParams, eig: &mut f64| {
-                        let t1 = Instant::now();
-                        let sp = spectrum(m, p).map_err(|e| e.to_string());
-                        *eig = t1.elapsed().as_secs_f64();
-                        sp
-                    };
-                let sp = if params.descriptor.spectrum.fairing_only_noisy {
-                    // Whether the variant is faired depends on the variant: made first
-                    // (cheap), keyed by the resolved parameters.
-                    make(&mut generate).and_then(|m| {
-                        let p = params.descriptor.spectrum.for_shape(&m);
-                        let key = SpectraCache::variant_key(&src.content_hash, kind, s, seed, &p);
-                        cache.get_or_compute(&key, || describe(&m, &p, &mut eig))
-                    })
-                } else {
-                    let p = &params.descriptor.spectrum;
-                    let key = SpectraCache::variant_key(&src.content_hash, kind, s, seed, p);
-                    cache.get_or_compute(&key, || {
-                        let m = make(&mut generate)?;
-                        describe(&m, p, &mut eig)
-                    })
+                let describe = |m: &TriMesh, p: &heatseek_descriptor::SpectrumParams| {
+                    let t1 = Instant::now();
+                    let sp = spectrum(m, p).map_err(|e| e.to_string());
+                    eig = t1.elapsed().as_secs_f64();
+                    sp
                 };
+                let sp = cache.variant_spectrum(
+                    &src.content_hash,
+                    kind,
+                    s,
+                    seed,
+                    &params.descriptor.spectrum,
+                    make,
+                    describe,
+                );
                 {
                     let mut g = sums.lock().expect("sums");
                     g.generate += generate;

@@ -77,6 +77,34 @@ impl SpectraCache {
         h.finalize().to_hex().to_string()
     }
 
+    /// The spectrum of one variant through the cache: `make` builds the (clean) variant,
+    /// `describe` solves it under the parameters it is given. With `fairing_only_noisy`,
+    /// whether the variant is faired depends on the variant, so it is made first (cheap
+    /// next to an eigensolve) and keyed by the parameters resolved for it
+    /// (`SpectrumParams::for_shape`); otherwise it is made only on a miss. The bool says
+    /// whether the spectrum came from the cache.
+    #[allow(clippy::too_many_arguments)]
+    pub fn variant_spectrum(
+        &self,
+        source_hash: &str,
+        kind: &str,
+        strength: u8,
+        seed: u64,
+        params: &SpectrumParams,
+        make: impl FnOnce() -> Result<heatseek_mesh::TriMesh, String>,
+        describe: impl FnOnce(&heatseek_mesh::TriMesh, &SpectrumParams) -> Result<ShapeSpectrum, String>,
+    ) -> Result<(ShapeSpectrum, bool), String> {
+        if params.fairing_only_noisy {
+            let m = make()?;
+            let p = params.for_shape(&m);
+            let key = Self::variant_key(source_hash, kind, strength, seed, &p);
+            self.get_or_compute(&key, || describe(&m, &p))
+        } else {
+            let key = Self::variant_key(source_hash, kind, strength, seed, params);
+            self.get_or_compute(&key, || describe(&make()?, params))
+        }
+    }
+
     /// The cached spectrum for `key`, or `compute()`'s (stored when it succeeds). The
     /// bool says whether it came from the cache.
     pub fn get_or_compute<E>(

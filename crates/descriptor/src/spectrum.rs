@@ -83,12 +83,21 @@ impl SpectrumParams {
     /// (the step kept when it looks noisy, 0 when not) and then off. A cache keyed by
     /// the result shares entries with the explicit settings.
     pub fn for_shape<'a>(&self, shape: impl Into<ShapeRef<'a>>) -> SpectrumParams {
+        if !self.fairing_only_noisy {
+            return self.clone();
+        }
+        let noisy = match shape.into() {
+            ShapeRef::Mesh(m) => crate::roughness::looks_noisy(m),
+            ShapeRef::Cloud(_) => false,
+        };
+        self.resolved(noisy)
+    }
+
+    /// `fairing_only_noisy` resolved for a shape already judged (`noisy`: whether
+    /// `roughness::looks_noisy` holds), as [`SpectrumParams::for_shape`] would.
+    pub fn resolved(&self, noisy: bool) -> SpectrumParams {
         let mut p = self.clone();
         if p.fairing_only_noisy {
-            let noisy = match shape.into() {
-                ShapeRef::Mesh(m) => crate::roughness::looks_noisy(m),
-                ShapeRef::Cloud(_) => false,
-            };
             if !noisy {
                 p.fairing = 0.0;
             }

@@ -95,13 +95,63 @@ impl SpectraCache {
         describe: impl FnOnce(&heatseek_mesh::TriMesh, &SpectrumParams) -> Result<ShapeSpectrum, String>,
     ) -> Result<(ShapeSpectrum, bool), String> {
         if params.fairing_only_noisy {
+            // The decision is cached too, so a rerun whose spectra are all cached makes no
+            // variant at all (it was most of a cached evaluation's time).
+            let dkey = Self::decision_key(&Self::variant_key(
+                source_hash,
+                kind,
+                strength,
+                seed,
+                params,
+            ));
+            if let Some(noisy) = self.decision(&dkey) {
+                let p = params.resolved(noisy);
+                let key = Self::variant_key(source_hash, kind, strength, seed, &p);
+                return self.get_or_compute(&key, || describe(&make()?, &p));
+            }
             let m = make()?;
             let p = params.for_shape(&m);
+            self.store_decision(&dkey, p.fairing != 0.0);
             let key = Self::variant_key(source_hash, kind, strength, seed, &p);
             self.get_or_compute(&key, || describe(&m, &p))
         } else {
             let key = Self::variant_key(source_hash, kind, strength, seed, params);
             self.get_or_compute(&key, || describe(&make()?, params))
+        }
+    }
+
+    /// The key of the only-noisy rule's decision for a variant, from `unresolved`, the
+    /// key of its spectrum under the parameters before the rule is resolved, and the
+    /// rule's threshold.
+    fn decision_key(unresolved: &str) -> String {
+        let mut h = blake3::Hasher::new();
+        h.update(b"heatseek eval fairing decision\0");
+        h.update(&heatseek_descriptor::roughness::NOISY_BALANCE.to_le_bytes());
+        h.update(unresolved.as_bytes());
+        h.finalize().to_hex().to_string()
+    }
+
+    /// A cached decision (whether the variant looks noisy); None on a miss or without a
+    /// cache. One byte, `1` or `0`; anything else is a miss.
+    fn decision(&self, key: &str) -> Option<bool> {
+        let dir = self.dir.as_ref()?;
+        match std::fs::read(dir.join(format!("{key}.fair")))
+            .ok()?
+            .as_slice()
+        {
+            b"1" => Some(true),
+            b"0" => Some(false),
+            _ => None,
+        }
+    }
+
+    fn store_decision(&self, key: &str, noisy: bool) {
+        let Some(dir) = &self.dir else { return };
+        // A failed write only costs making the variant again next time.
+        if std::fs::create_dir_all(dir).is_ok() {
+            let byte: &[u8] = if noisy { b"1" } else { b"0" };
+            let path = dir.join(format!("{key}.fair"));
+            let _ = format::write_atomic(&path, byte, format::Fault::default());
         }
     }
 
@@ -198,6 +248,48 @@ mod tests {
         std::fs::write(&f, b"garbage").unwrap();
         let (c, hit) = cache.get_or_compute(&key, || spectrum(&m, &p)).unwrap();
         assert!(!hit);
+        assert_eq!(a, c);
+    }
+
+    #[test]
+    fn a_cached_only_noisy_variant_is_not_made_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = SpectraCache::new(Some(dir.path()));
+        let p = SpectrumParams {
+            k: 10,
+            fairing: 1e-4,
+            fairing_only_noisy: true,
+            ..Default::default()
+        };
+        let describe = |m: &heatseek_mesh::TriMesh, q: &SpectrumParams| {
+            spectrum(m, q).map_err(|e| e.to_string())
+        };
+        let (a, hit) = cache
+            .variant_spectrum("abc", "noise", 1, 7, &p, || Ok(icosphere(2)), describe)
+            .unwrap();
+        assert!(!hit);
+        let (b, hit) = cache
+            .variant_spectrum(
+                "abc",
+                "noise",
+                1,
+                7,
+                &p,
+                || Err("must not be made".into()),
+                describe,
+            )
+            .unwrap();
+        assert!(hit);
+        assert_eq!(a, b);
+        // The clean sphere was not faired: its entry is the no-fairing one.
+        let plain = p.resolved(false);
+        let (c, hit) = cache
+            .get_or_compute(
+                &SpectraCache::variant_key("abc", "noise", 1, 7, &plain),
+                || -> Result<ShapeSpectrum, String> { Err("must be cached".into()) },
+            )
+            .unwrap();
+        assert!(hit);
         assert_eq!(a, c);
     }
 }

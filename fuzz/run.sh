@@ -62,6 +62,19 @@ malloc_mb_for() {
   esac
 }
 
+# The longest input libFuzzer makes. 4 kB for most targets; 8 kB for the descriptor cache
+# (an entry's header and one small shape's rows); 1 kB for binary STL: 84 bytes of header
+# and 50 per triangle, so 1 kB is 18 triangles, which reach every branch of the reader and
+# of the cleaning after it, while 4 kB inputs (80 triangles, four cleans each) ran at only
+# 150-300 executions per second under ASan.
+max_len_for() {
+  case "$1" in
+    descriptor_cache) echo 8192 ;;
+    read_stl_binary) echo 1024 ;;
+    *) echo 4096 ;;
+  esac
+}
+
 sanitizer="${FUZZ_SANITIZER:-address}"
 flags=(-O -a -s "$sanitizer")
 [ "$sanitizer" = address ] || flags+=(--target-dir "fuzz/target-$sanitizer")
@@ -85,7 +98,7 @@ printf '%-18s %12s %8s %8s %10s %s\n' target executions exec/s cov ft corpus >fu
 for t in "${targets[@]}"; do
   mkdir -p "fuzz/corpus/$t" "fuzz/artifacts/$t"
   args=(-max_total_time="$time_s" -rss_limit_mb=2048 -malloc_limit_mb="$(malloc_mb_for "$t")" -timeout=10
-        -max_len="$( [ "$t" = descriptor_cache ] && echo 8192 || echo 4096 )" -print_final_stats=1 -artifact_prefix="fuzz/artifacts/$t/")
+        -max_len="$(max_len_for "$t")" -print_final_stats=1 -artifact_prefix="fuzz/artifacts/$t/")
   d="$(dict_for "$t")"
   [ -n "$d" ] && args+=(-dict="$d")
   if [ "${FUZZ_JOBS:-1}" -gt 1 ]; then

@@ -814,9 +814,14 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
     )?;
     writeln!(
         o,
-        "vocabulary   {} words in {} dimensions, σ = {:.4}, {} Lloyd iteration(s){}, sample cap {}, seed {}",
+        "vocabulary   {} words in {} dimensions{}, σ = {:.4}, {} Lloyd iteration(s){}, sample cap {}, seed {}",
         index.vocabulary.len(),
         index.vocabulary.dim,
+        if index.vocabulary.scale.is_empty() {
+            ""
+        } else {
+            " (each standardised)"
+        },
         index.vocabulary.sigma,
         index.vocabulary.iterations,
         if index.vocabulary.converged { "" } else { " (cap reached)" },

@@ -100,7 +100,10 @@ fn index_info_add_remove_round_trip() {
     assert!(o.status.success(), "{}", text(&o));
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("shapes       6 in 2 class(es)"), "{s}");
-    assert!(s.contains("48 words in 6 dimensions"), "{s}");
+    assert!(
+        s.contains("48 words in 8 dimensions (each standardised)"),
+        "{s}"
+    );
     assert!(s.contains("      3  long"), "{s}");
 
     // add a shape from outside the library with an explicit class, then remove it.

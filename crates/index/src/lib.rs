@@ -47,17 +47,18 @@ pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{VocabError, Vocabulary, SIGMA_FACTOR};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 5 (version 2 added
+/// The index file's container kind: magic `HSXINDEX`, format version 6 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing
 /// step `SpectrumParams::fairing`; version 5 `SpectrumParams::fairing_only_noisy`, and
-/// fairing of noisy meshes by default; older files are refused with a message that says how
-/// to rebuild them, see [`IndexError::Outdated`]).
+/// fairing of noisy meshes by default; version 6 `IndexParams::standardise`,
+/// `Vocabulary::scale` and 8 SI-HKS bins; older files are refused with a message that says
+/// how to rebuild them, see [`IndexError::Outdated`]).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 5,
-    oldest: 5,
+    version: 6,
+    oldest: 6,
     what: "heatseek index",
 };
 
@@ -103,13 +104,26 @@ pub struct IndexParams {
     /// part ([`shape_distance`]), so a shape with a piece added or missing still matches
     /// its source. False = the plain whole-bag distance.
     pub part_matching: bool,
+    /// Whether the SI-HKS words are trained, and rows bagged, with every frequency bin
+    /// scaled to unit standard deviation over the training sample
+    /// ([`Vocabulary::train_standardised`]). The local vocabulary is not.
+    pub standardise: bool,
 }
+
+/// SI-HKS frequency bins of an index (1..=8). With [`IndexParams::standardise`], bins 7
+/// and 8 add to the first six what the first six alone did not show: on the development
+/// sets 0.963 → 0.967 (poses, cat + horse) and 0.919 → 0.931 (synth); 8 bins without the
+/// scaling, or 12 with it, did not gain (README, ablation, eighth pass).
+pub const INDEX_SIHKS_BINS: usize = 8;
 
 impl Default for IndexParams {
     fn default() -> Self {
         Self {
             descriptor: Params {
-                sihks: heatseek_descriptor::SiHksParams::area_normalised(),
+                sihks: heatseek_descriptor::SiHksParams {
+                    bins: INDEX_SIHKS_BINS,
+                    ..heatseek_descriptor::SiHksParams::area_normalised()
+                },
                 local: heatseek_descriptor::LocalParams::standard(),
                 spectrum: heatseek_descriptor::SpectrumParams {
                     fairing: DEFAULT_FAIRING,
@@ -123,6 +137,7 @@ impl Default for IndexParams {
             distance: Distance::L1,
             scale_range: DEFAULT_SCALE_RANGE,
             part_matching: true,
+            standardise: true,
         }
     }
 }
@@ -135,6 +150,7 @@ impl IndexParams {
     pub fn absolute_time() -> Self {
         Self {
             descriptor: Params::default(),
+            standardise: false,
             ..Self::default()
         }
     }

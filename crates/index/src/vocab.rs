@@ -72,6 +72,11 @@ pub struct Vocabulary {
     pub iterations: u32,
     /// Whether Lloyd converged (no assignment changed) before the cap.
     pub converged: bool,
+    /// Per-dimension factor applied to a descriptor row before it is compared with the
+    /// words (which live in the scaled space); empty: none. See
+    /// [`Vocabulary::train_standardised`].
+    #[serde(default)]
+    pub scale: Vec<f32>,
 }
 
 /// Exact nearest word by a linear scan (the reference the tree must agree with).
@@ -254,7 +259,7 @@ impl Vocabulary {
     /// Trains `v` words on `samples` (row-major `n x dim`) with per-sample `weights`
     /// (area weights; all ones when the sample was already drawn area-weighted):
     /// weighted k-means++ seeding from `seed` (ChaCha8), then weighted Lloyd iterations until
-    /// no assignment changes or [`MAX_LLOYD_ITERATIONS`]. σ = 2 × the weighted median
+    /// no assignment changes or [`MAX_LLOYD_ITERATIONS`]. σ = [`SIGMA_FACTOR`] × the weighted median
     /// distance from the samples to their nearest word.
     pub fn train(
         samples: &[f32],
@@ -428,7 +433,32 @@ impl Vocabulary {
             sigma,
             iterations,
             converged,
+            scale: Vec::new(),
         })
+    }
+
+    /// [`Vocabulary::train`] after scaling every dimension to unit (weighted) standard
+    /// deviation over the samples; the factors are kept in [`Vocabulary::scale`] and
+    /// applied to every row bagged later. SI-HKS's DFT magnitudes fall off with the
+    /// frequency, so without it the first bins decide every distance and the higher
+    /// ones, which tell local detail apart, hardly count (README, ablation, eighth pass).
+    /// A dimension that does not vary keeps factor 1.
+    pub fn train_standardised(
+        samples: &[f32],
+        dim: usize,
+        weights: &[f64],
+        v: usize,
+        seed: u64,
+    ) -> Result<Vocabulary, VocabError> {
+        check_samples(samples, dim, weights)?;
+        let scale = standardising_scale(samples, dim, weights);
+        let scaled: Vec<f32> = samples
+            .chunks_exact(dim)
+            .flat_map(|r| r.iter().zip(&scale).map(|(x, c)| x * c))
+            .collect();
+        let mut voc = Vocabulary::train(&scaled, dim, weights, v, seed)?;
+        voc.scale = scale;
+        Ok(voc)
     }
 
     /// Number of words V.
@@ -446,7 +476,8 @@ impl Vocabulary {
         &self.words[i * self.dim..(i + 1) * self.dim]
     }
 
-    /// Nearest-word search structure (k-d tree where supported).
+    /// Nearest-word search structure (k-d tree where supported), over the words as
+    /// stored: a row must be multiplied by [`Vocabulary::scale`] (when not empty) first.
     pub fn search(&self) -> WordSearch {
         WordSearch::new(&self.words, self.dim)
     }
@@ -466,6 +497,16 @@ impl Vocabulary {
         }
         if !(self.sigma > 0.0 && self.sigma.is_finite()) {
             return Err(VocabError::NonFinite(format!("sigma = {}", self.sigma)));
+        }
+        if !self.scale.is_empty()
+            && (self.scale.len() != self.dim
+                || self.scale.iter().any(|c| !(c.is_finite() && *c > 0.0)))
+        {
+            return Err(VocabError::Shape(format!(
+                "{} scale factors for dimension {} (each finite and positive)",
+                self.scale.len(),
+                self.dim
+            )));
         }
         Ok(())
     }
@@ -508,6 +549,7 @@ impl Vocabulary {
         let mut acc = vec![0.0f64; v];
         let mut total = 0.0f64;
         let mut d2 = vec![0.0f64; v];
+        let mut scaled = vec![0.0f32; dim];
         for (r, (x, &a)) in values.chunks_exact(dim).zip(areas).enumerate() {
             if valid.is_some_and(|m| !m[r]) {
                 continue;
@@ -521,6 +563,14 @@ impl Vocabulary {
             if x.iter().any(|t| !t.is_finite()) {
                 return Err(VocabError::NonFinite("descriptors".into()));
             }
+            let x = if self.scale.is_empty() {
+                x
+            } else {
+                for ((o, v), c) in scaled.iter_mut().zip(x).zip(&self.scale) {
+                    *o = v * c;
+                }
+                &scaled[..]
+            };
             let mut min = f64::INFINITY;
             for (i, d) in d2.iter_mut().enumerate() {
                 *d = sq(x, self.word(i));
@@ -544,6 +594,34 @@ impl Vocabulary {
         }
         Ok(acc.iter().map(|x| (x / total) as f32).collect())
     }
+}
+
+/// 1 / the weighted standard deviation of each dimension of `samples` (1 where it is 0
+/// or not finite): the factors [`Vocabulary::train_standardised`] keeps.
+pub fn standardising_scale(samples: &[f32], dim: usize, weights: &[f64]) -> Vec<f32> {
+    let (mut m1, mut m2, mut w) = (vec![0.0f64; dim], vec![0.0f64; dim], 0.0f64);
+    for (r, &a) in samples.chunks_exact(dim).zip(weights) {
+        if a > 0.0 {
+            w += a;
+            for (k, &x) in r.iter().enumerate() {
+                m1[k] += a * x as f64;
+                m2[k] += a * (x as f64) * (x as f64);
+            }
+        }
+    }
+    m1.iter()
+        .zip(&m2)
+        .map(|(s1, s2)| {
+            let mean = s1 / w;
+            let sd = (s2 / w - mean * mean).max(0.0).sqrt();
+            let c = (1.0 / sd) as f32;
+            if sd > 0.0 && c.is_finite() {
+                c
+            } else {
+                1.0
+            }
+        })
+        .collect()
 }
 
 /// Weighted median of `(value, weight)` pairs (lower median on ties); 0 for no input.

@@ -150,19 +150,19 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
 }
 
 #[test]
-fn an_index_older_than_version_5_is_refused_with_how_to_rebuild_it() {
-    // Version 5 added `SpectrumParams::fairing_only_noisy` (and fairing of noisy meshes by
-    // default); 4 and older are refused.
-    assert_eq!(INDEX_FORMAT.version, 5);
+fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
+    // Version 6 added `IndexParams::standardise` and `Vocabulary::scale` (and 8 SI-HKS
+    // bins by default); 5 and older are refused.
+    assert_eq!(INDEX_FORMAT.version, 6);
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("old.hsx");
-    for found in [1u32, 2, 3, 4] {
+    for found in [1u32, 2, 3, 4, 5] {
         let mut old = index(3, 3).to_bytes().unwrap();
         old[8..12].copy_from_slice(&found.to_le_bytes());
         std::fs::write(&p, &old).unwrap();
         let e = Index::open(&p).unwrap_err();
         assert!(
-            matches!(e, IndexError::Outdated { found: f, supported: 5, .. } if f == found),
+            matches!(e, IndexError::Outdated { found: f, supported: 6, .. } if f == found),
             "{e:?}"
         );
         let msg = e.to_string();

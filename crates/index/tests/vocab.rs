@@ -250,3 +250,70 @@ fn distances() {
     assert!((f[2] - (2.0f64.ln() + 1.0) as f32).abs() < 1e-6);
     assert!(f[2] > f[1] && f[1] > f[0]);
 }
+
+#[test]
+fn standardised_words_do_not_depend_on_the_units_of_a_dimension() {
+    // Two groups that differ only in the last dimension, whose values are 1000× smaller
+    // than the others': plain k-means splits along the large dimensions and mixes them;
+    // standardised k-means separates them, and scaling a dimension changes nothing.
+    // Dimension 0 is uniform over 0..10, 1..4 are constant (factor 1), the last is
+    // 0 or 0.01 (the group) plus a little noise. Standardised, four words split each
+    // group in two; in plain units they split dimension 0 only and mix the groups.
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let n = 2000;
+    let mut s = Vec::with_capacity(n * DIM);
+    for i in 0..n {
+        s.push(rng.random::<f32>() * 10.0);
+        s.extend([1.0; DIM - 2]);
+        s.push(if i % 2 == 0 { 0.0 } else { 0.01 } + rng.random::<f32>() * 1e-4);
+    }
+    let w = vec![1.0; n];
+    let voc = Vocabulary::train_standardised(&s, DIM, &w, 4, 5).unwrap();
+    voc.validate().unwrap();
+    assert_eq!(voc.scale.len(), DIM);
+    assert_eq!(voc.scale[1], 1.0);
+    let plain = Vocabulary::train(&s, DIM, &w, 4, 5).unwrap();
+    assert!(plain.scale.is_empty());
+    // The group of each row, from its bag under each vocabulary: standardised words tell
+    // the groups apart (bags of the two groups share little mass), plain ones do not.
+    let group_bag = |voc: &Vocabulary, g: usize| {
+        let rows: Vec<f32> = s
+            .chunks_exact(DIM)
+            .enumerate()
+            .filter(|(i, _)| i % 2 == g)
+            .flat_map(|(_, r)| r.iter().copied())
+            .collect();
+        voc.bag_rows(&rows, &vec![1.0; n / 2]).unwrap()
+    };
+    let d_std = Distance::L1.eval(&group_bag(&voc, 0), &group_bag(&voc, 1), &[]);
+    let d_plain = Distance::L1.eval(&group_bag(&plain, 0), &group_bag(&plain, 1), &[]);
+    assert!(
+        d_std > 1.0 && d_plain < 0.3,
+        "standardised {d_std}, plain {d_plain}"
+    );
+    // The same data with the last dimension in other units: the same bags.
+    let s2: Vec<f32> = s
+        .chunks_exact(DIM)
+        .flat_map(|r| {
+            let mut r = r.to_vec();
+            r[DIM - 1] *= 1e4;
+            r
+        })
+        .collect();
+    let voc2 = Vocabulary::train_standardised(&s2, DIM, &w, 4, 5).unwrap();
+    let a = voc.bag_rows(&s[..DIM * 10], &[1.0; 10]).unwrap();
+    let b = voc2.bag_rows(&s2[..DIM * 10], &[1.0; 10]).unwrap();
+    let d = Distance::L1.eval(&a, &b, &[]);
+    assert!(d < 1e-3, "{d}");
+}
+
+#[test]
+fn a_vocabulary_with_bad_scale_factors_is_refused() {
+    let s = clusters(&centres(), 50, 0.2, 1);
+    let n = s.len() / DIM;
+    let mut voc = Vocabulary::train_standardised(&s, DIM, &vec![1.0; n], 4, 1).unwrap();
+    voc.scale[2] = f32::NAN;
+    assert!(voc.validate().is_err());
+    voc.scale.pop();
+    assert!(voc.validate().is_err());
+}

@@ -462,8 +462,13 @@ fn load_file(file: &Path) -> Result<([u8; 32], Shape, Vec<u32>), String> {
 /// Weyl band estimate of a shape: union over the components the spectrum would describe
 /// (after the refinement of coarse components, without their noise; a point cloud's
 /// parts and areas from its local triangulations, [`heatseek_descriptor::surface`]).
+/// Without the fairing step: it moves no vertex between parts and barely changes an area
+/// (in area-normalised time areas do not enter at all), and pass 1 fairs the shape anyway.
 fn weyl_estimate(shape: &Shape, labels: &[u32], params: &IndexParams) -> (f64, f64) {
-    let sp = &params.descriptor.spectrum;
+    let sp = &heatseek_descriptor::SpectrumParams {
+        fairing: 0.0,
+        ..params.descriptor.spectrum.clone()
+    };
     let normalised = params.descriptor.sihks.area_normalised;
     let Ok(surf) = heatseek_descriptor::surface(shape, sp) else {
         return (f64::NAN, f64::NAN); // pass 1 reports why
@@ -669,6 +674,7 @@ impl Sample {
 fn train_words(
     reservoir: Mutex<Reservoir>,
     params: &IndexParams,
+    standardise: bool,
 ) -> Result<(Vocabulary, usize), IngestError> {
     let mut sample: Vec<SampleItem> = reservoir
         .into_inner()
@@ -680,7 +686,12 @@ fn train_words(
     let taken = sample.len();
     drop(sample);
     let n = rows.len().checked_div(dim).unwrap_or(0);
-    let words = Vocabulary::train(
+    let train = if standardise {
+        Vocabulary::train_standardised
+    } else {
+        Vocabulary::train
+    };
+    let words = train(
         &rows,
         dim.max(1),
         &vec![1.0; n],
@@ -1135,10 +1146,10 @@ pub fn train_vocabularies(
     sample: Sample,
     summary: &mut IngestSummary,
 ) -> Result<Index, IngestError> {
-    let (vocabulary, n) = train_words(sample.sihks, &params)?;
+    let (vocabulary, n) = train_words(sample.sihks, &params, params.standardise)?;
     summary.sample_size = n;
     let local_vocabulary = if params.descriptor.local.is_on() {
-        Some(train_words(sample.local, &params)?.0)
+        Some(train_words(sample.local, &params, false)?.0)
     } else {
         None
     };

@@ -39,6 +39,39 @@ struct Sig {
     /// Spatially-sensitive bags (Shape Google's SS-BoF, Fᵀ A K_t A F, upper triangle,
     /// summing to 1), one per time of [`SS_TIMES`].
     ss: Vec<Vec<f32>>,
+    /// [`NN_DENSE`] descriptor rows drawn area-weighted (stratified over the cumulative
+    /// area in vertex order), scaled as the words see them; every [`NN_SPARSE_STEP`]-th is
+    /// the sparse sample. For the nearest-neighbour (NBNN-style) distances.
+    pts: Vec<f32>,
+    dim: usize,
+}
+
+const NN_DENSE: usize = 512;
+const NN_SPARSE_STEP: usize = 8;
+
+/// Mean over `a`'s sparse rows of the distance to the nearest of `b`'s dense rows: how well
+/// `b` explains `a`, whatever `b` has beyond it.
+fn explained(a: &Sig, b: &Sig) -> f32 {
+    let d = a.dim;
+    let (mut sum, mut n) = (0.0f32, 0usize);
+    for x in a.pts.chunks_exact(d).step_by(NN_SPARSE_STEP) {
+        let mut best = f32::INFINITY;
+        for y in b.pts.chunks_exact(d) {
+            let mut s = 0.0f32;
+            for k in 0..d {
+                let t = x[k] - y[k];
+                s += t * t;
+            }
+            best = best.min(s);
+        }
+        sum += best.sqrt();
+        n += 1;
+    }
+    if n == 0 {
+        f32::INFINITY
+    } else {
+        sum / n as f32
+    }
 }
 
 /// Times of the spatially-sensitive bags, in units of each component's area.
@@ -46,6 +79,12 @@ const SS_TIMES: [f64; 3] = [0.005, 0.02, 0.08];
 
 /// Soft assignment of one descriptor row to the words (sums to 1), as `bag_rows_masked`.
 fn soft(voc: &Vocabulary, x: &[f32]) -> Vec<f64> {
+    let scaled: Vec<f32> = if voc.scale.is_empty() {
+        x.to_vec()
+    } else {
+        x.iter().zip(&voc.scale).map(|(a, c)| a * c).collect()
+    };
+    let x = &scaled[..];
     let inv = 1.0 / (2.0 * (voc.sigma as f64) * (voc.sigma as f64));
     let d2: Vec<f64> = (0..voc.len())
         .map(|i| {
@@ -138,6 +177,20 @@ enum Desc {
     /// the median vertex area of its component (a spike's long triangles must not
     /// dominate a bag).
     Capped(f64),
+    /// The product's SI-HKS with DFT bins first..first+bins; `unit`: each vertex's row
+    /// scaled to unit length (its shape across frequencies, not its amplitude).
+    /// `std`: each frequency scaled by 1 / its area-weighted standard deviation over
+    /// the collection (so the higher bins, small in amplitude, count as much as the first).
+    Bins {
+        first: usize,
+        bins: usize,
+        unit: bool,
+        std: bool,
+    },
+    /// The product's descriptors with each vertex's bag weight times
+    /// 1 − exp(−(d / (r·√A))²), d its distance along edges to the nearest boundary
+    /// vertex, A its component's area: an open boundary's Neumann ring must not count.
+    Boundary(f64),
     /// SI-HKS with time in units of each part's 1/λ₁ (a unit that noise barely moves),
     /// window = normalised collection band ± margin.
     Lambda1Sihks { margin: f64 },
@@ -180,6 +233,8 @@ struct Method {
     hks: Option<HksParams>,
     vocab: Option<Vocabulary>,
     abs_sihks: Option<heatseek_descriptor::SiHksParams>,
+    /// Per-dimension descriptor scale (`Bins { std: true }`), from the collection.
+    scale: Option<Vec<f32>>,
 }
 
 fn normalised(s: &ShapeSpectrum, per_part: bool) -> ShapeSpectrum {
@@ -264,6 +319,34 @@ impl Method {
                 sihks(s, &p)
             }
             Desc::Capped(f) => cap_areas(sihks(s, &lib.descriptor.sihks), *f),
+            Desc::Bins {
+                first,
+                bins,
+                unit,
+                std,
+            } => {
+                let mut p = lib.descriptor.sihks.clone();
+                p.first_bin = *first;
+                p.bins = *bins;
+                let mut d = sihks(s, &p);
+                if *std {
+                    let sc = self.scale.as_ref().expect("scale from prepare");
+                    for r in d.values.chunks_exact_mut(d.dim) {
+                        r.iter_mut().zip(sc).for_each(|(x, c)| *x *= c);
+                    }
+                }
+                if *unit {
+                    for r in d.values.chunks_exact_mut(d.dim) {
+                        let n = r.iter().map(|x| x * x).sum::<f32>().sqrt();
+                        if n > 0.0 {
+                            r.iter_mut().for_each(|x| *x /= n);
+                        }
+                    }
+                }
+                d
+            }
+            // Weighted in the entries loop, where the mesh is at hand.
+            Desc::Boundary(_) => sihks(s, &lib.descriptor.sihks),
             Desc::Absolute => sihks(s, self.abs_sihks.as_ref().expect("absolute params")),
             Desc::Lambda1Sihks { .. } => {
                 let p = heatseek_descriptor::SiHksParams {
@@ -337,7 +420,28 @@ impl Method {
     }
 
     /// Window / times from the collection's normalised bands.
-    fn prepare(&mut self, coll: &[ShapeSpectrum]) {
+    fn prepare(&mut self, coll: &[ShapeSpectrum], lib: &IndexParams) {
+        if let Desc::Bins {
+            first, bins, std, ..
+        } = &self.desc
+        {
+            if *std {
+                let mut p = lib.descriptor.sihks.clone();
+                p.first_bin = *first;
+                p.bins = *bins;
+                // The factors train_standardised would keep, over every described vertex.
+                let (mut rows, mut w) = (Vec::new(), Vec::new());
+                for s in coll {
+                    let d = sihks(s, &p);
+                    for v in (0..d.len()).filter(|&v| d.valid[v]) {
+                        rows.extend_from_slice(d.row(v));
+                        w.push(d.vertex_area[v]);
+                    }
+                }
+                self.scale = Some(heatseek_index::vocab::standardising_scale(&rows, *bins, &w));
+            }
+            return;
+        }
         if let Desc::Fixed { lo, hi, times } = &self.desc {
             let w = TauWindow {
                 min: lo.log2(),
@@ -407,6 +511,8 @@ impl Method {
             | Desc::Window { .. }
             | Desc::ProductVocab { .. }
             | Desc::Capped(_)
+            | Desc::Boundary(_)
+            | Desc::Bins { .. }
             | Desc::Absolute
             | Desc::Conv { .. }
             | Desc::Fixed { .. } => return,
@@ -439,6 +545,8 @@ impl Method {
             | Desc::Window { .. }
             | Desc::ProductVocab { .. }
             | Desc::Capped(_)
+            | Desc::Boundary(_)
+            | Desc::Bins { .. }
             | Desc::Absolute
             | Desc::Lambda1Sihks { .. }
             | Desc::Conv { .. }
@@ -450,6 +558,28 @@ impl Method {
         let voc = self.vocab.as_ref().expect("vocab");
         let valid = Some(d.valid.as_slice());
         let bag = voc.bag_rows_masked(&d.values, &d.vertex_area, valid).ok()?;
+        let pts = {
+            let total: f64 = (0..d.len())
+                .filter(|&v| d.valid[v])
+                .map(|v| d.vertex_area[v])
+                .sum();
+            let mut out = Vec::with_capacity(NN_DENSE * d.dim);
+            let (mut acc, mut next) = (0.0f64, 0usize);
+            for v in (0..d.len()).filter(|&v| d.valid[v]) {
+                acc += d.vertex_area[v];
+                while next < NN_DENSE && acc >= (next as f64 + 0.5) / NN_DENSE as f64 * total {
+                    let r = d.row(v);
+                    if voc.scale.is_empty() {
+                        out.extend_from_slice(r);
+                    } else {
+                        out.extend(r.iter().zip(&voc.scale).map(|(x, c)| x * c));
+                    }
+                    next += 1;
+                }
+            }
+            out
+        };
+        let dim = d.dim;
         let d = dp.unwrap_or(d);
         let total: f64 = d
             .vertex_area
@@ -502,7 +632,83 @@ impl Method {
             parts,
             dna,
             ss,
+            pts,
+            dim,
         })
+    }
+}
+
+/// Distance along edges from every vertex to the nearest boundary vertex (on an edge of
+/// one face); infinite without a boundary in its component.
+fn boundary_distance(m: &heatseek_mesh::TriMesh) -> Vec<f64> {
+    use std::collections::{BinaryHeap, HashMap};
+    let n = m.positions.len();
+    let mut uses: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut adj: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
+    for f in &m.faces {
+        for e in 0..3 {
+            let (a, b) = (f[e], f[(e + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_default() += 1;
+            let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+            let l = ((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2))
+                .sqrt();
+            adj[a as usize].push((b, l));
+            adj[b as usize].push((a, l));
+        }
+    }
+    let mut dist = vec![f64::INFINITY; n];
+    // Max-heap on the negated distance's bits (distances are ≥ 0).
+    let mut heap = BinaryHeap::new();
+    for (&(a, b), &c) in &uses {
+        if c == 1 {
+            for v in [a, b] {
+                dist[v as usize] = 0.0;
+                heap.push((std::cmp::Reverse(0u64), v));
+            }
+        }
+    }
+    while let Some((std::cmp::Reverse(db), v)) = heap.pop() {
+        let d = f64::from_bits(db);
+        if d > dist[v as usize] {
+            continue;
+        }
+        for &(w, l) in &adj[v as usize] {
+            let nd = d + l;
+            if nd < dist[w as usize] {
+                dist[w as usize] = nd;
+                heap.push((std::cmp::Reverse(nd.to_bits()), w));
+            }
+        }
+    }
+    dist
+}
+
+/// Multiplies each vertex's bag weight by 1 − exp(−(d / (r·√A))²) (A: its component's area).
+fn weigh_by_boundary(d: &mut Descriptors, s: &ShapeSpectrum, db: &[f64], r: f64) {
+    for c in &s.components {
+        let scale = r * c.area.sqrt();
+        let w: Vec<f64> = c
+            .vertices
+            .iter()
+            .map(|&v| match db.get(v as usize) {
+                Some(&x) if x.is_finite() && scale > 0.0 => 1.0 - (-(x / scale).powi(2)).exp(),
+                _ => 1.0,
+            })
+            .collect();
+        let before: f64 = c.vertices.iter().map(|&v| d.vertex_area[v as usize]).sum();
+        let after: f64 = c
+            .vertices
+            .iter()
+            .zip(&w)
+            .map(|(&v, w)| d.vertex_area[v as usize] * w)
+            .sum();
+        // A part that is all boundary ring keeps its weights (no empty bag).
+        if after < 0.05 * before {
+            continue;
+        }
+        for (&v, w) in c.vertices.iter().zip(&w) {
+            d.vertex_area[v as usize] *= w;
+        }
     }
 }
 
@@ -541,10 +747,15 @@ fn distance(name: &str, q: &Sig, l: &Sig) -> f32 {
             }
             best
         }
-        "part0" => part(0.0),
-        "part.5" => part(0.5),
-        "part1" => part(1.0),
+        // partP: part-aware, a part of area fraction w costs P · (1 − w) more.
+        n if n.starts_with("part") && n[4..].parse::<f32>().is_ok() => {
+            part(n[4..].parse().unwrap())
+        }
         "dna" => dna_dist(&q.dna, &l.dna),
+        "nnq" => explained(q, l),
+        "nnl" => explained(l, q),
+        "nnmin" => explained(q, l).min(explained(l, q)),
+        "nnsum" => explained(q, l) + explained(l, q),
         "l1+dna" => whole + 1.0 * dna_dist(&q.dna, &l.dna),
         "l1+.3dna" => whole + 0.3 * dna_dist(&q.dna, &l.dna),
         "part.5+.3dna" => part(0.5) + 0.3 * dna_dist(&q.dna, &l.dna),
@@ -563,7 +774,16 @@ fn distance(name: &str, q: &Sig, l: &Sig) -> f32 {
     }
 }
 
-const DISTANCES: [&str; 4] = ["l1", "part0", "contain", "part-contain"];
+const DISTANCES: [&str; 8] = [
+    "l1",
+    "part0",
+    "contain",
+    "part-contain",
+    "nnq",
+    "nnl",
+    "nnmin",
+    "nnsum",
+];
 
 /// How much of `q`'s mass `l` does not explain when only a share f of the shape is
 /// present: min over f of Σ max(0, f·q − l) + (1 − f)/2 (f = 1: half the L1 distance).
@@ -586,6 +806,64 @@ struct Entry {
     kind: Option<usize>,
     strength: u8,
     sigs: Vec<Option<Sig>>,
+    /// The longest open-boundary loop of the (cleaned) variant over √area; 0 when closed.
+    open: f64,
+}
+
+/// Length of the longest loop of boundary edges (edges of one face) over √(total area):
+/// large for a shape with a region cut away, small for a few holes, 0 when closed.
+fn longest_open_loop(m: &heatseek_mesh::TriMesh) -> f64 {
+    use std::collections::HashMap;
+    let p = &m.positions;
+    let len = |a: u32, b: u32| {
+        let (pa, pb) = (p[a as usize], p[b as usize]);
+        ((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2)).sqrt()
+    };
+    let mut uses: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut area = 0.0;
+    for f in &m.faces {
+        let (a, b, c) = (p[f[0] as usize], p[f[1] as usize], p[f[2] as usize]);
+        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        let x = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        area += 0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        for e in 0..3 {
+            let (a, b) = (f[e], f[(e + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut parent: Vec<u32> = (0..p.len() as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            parent[x as usize] = parent[parent[x as usize] as usize];
+            x = parent[x as usize];
+        }
+        x
+    }
+    let boundary: Vec<(u32, u32)> = uses
+        .iter()
+        .filter(|(_, &c)| c == 1)
+        .map(|(&e, _)| e)
+        .collect();
+    for &(a, b) in &boundary {
+        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        parent[ra as usize] = rb;
+    }
+    let mut loops: HashMap<u32, f64> = HashMap::new();
+    for &(a, b) in &boundary {
+        let r = find(&mut parent, a);
+        *loops.entry(r).or_default() += len(a, b);
+    }
+    let longest = loops.values().copied().fold(0.0, f64::max);
+    if area > 0.0 {
+        longest / area.sqrt()
+    } else {
+        0.0
+    }
 }
 
 fn main() {
@@ -697,6 +975,7 @@ fn main() {
             hks: None,
             vocab: None,
             abs_sihks: None,
+            scale: None,
         })
     };
     add("absolute", Desc::Absolute);
@@ -729,6 +1008,41 @@ fn main() {
                 add(&name, Desc::Window { min, max, bins });
             }
         }
+    }
+    for (first, bins) in [
+        (1, 4),
+        (1, 8),
+        (1, 12),
+        (2, 5),
+        (2, 8),
+        (3, 6),
+        (4, 8),
+        (5, 8),
+        (4, 12),
+    ] {
+        for (unit, std, u) in [(false, false, ""), (true, false, "u"), (false, true, "s")] {
+            add(
+                &format!("bins{first}+{bins}{u}"),
+                Desc::Bins {
+                    first,
+                    bins,
+                    unit,
+                    std,
+                },
+            );
+        }
+    }
+    add(
+        "unit",
+        Desc::Bins {
+            first: 1,
+            bins: 6,
+            unit: true,
+            std: false,
+        },
+    );
+    for r in [0.05, 0.1, 0.2, 0.4] {
+        add(&format!("bnd{r}"), Desc::Boundary(r));
     }
     add("capped-2", Desc::Capped(2.0));
     add("capped-1.25", Desc::Capped(1.25));
@@ -787,8 +1101,8 @@ fn main() {
 
     // Vocabularies from the collection.
     for m in &mut methods {
-        m.prepare(&coll_spec);
-        if let Desc::Product | Desc::Capped(_) = m.desc {
+        m.prepare(&coll_spec, &lib);
+        if let Desc::Product | Desc::Capped(_) | Desc::Boundary(_) = m.desc {
             m.vocab = Some(index.vocabulary.clone());
             continue;
         }
@@ -857,11 +1171,35 @@ fn main() {
                     }
                 }
             };
+            // Distances to the boundary, for the `bnd*` methods (made again: the cache
+            // holds only the spectrum; the collection's shapes are closed).
+            let remade = match k {
+                Some(k) => {
+                    let vs = variant_seed(seed, &shapes[si].path);
+                    heatseek_mesh::load(&shapes[si].file)
+                        .ok()
+                        .and_then(|(m, _)| {
+                            VariantMaker::make(&generator, &m, &shapes[si], &kinds[k], st, vs).ok()
+                        })
+                        .and_then(|v| heatseek_mesh::clean(v).ok())
+                        .map(|(v, _)| v)
+                }
+                None => None,
+            };
+            let open = remade.as_ref().map_or(0.0, longest_open_loop);
+            let to_boundary = remade
+                .as_ref()
+                .filter(|_| methods.iter().any(|m| matches!(m.desc, Desc::Boundary(_))))
+                .map(boundary_distance);
             let sigs = methods
                 .iter()
                 .map(|m| {
                     let parts = m.describe_parts(&spec, &lib);
-                    m.sig(&m.describe(&spec, &lib), parts.as_ref(), &spec)
+                    let mut d = m.describe(&spec, &lib);
+                    if let (Desc::Boundary(r), Some(db)) = (&m.desc, &to_boundary) {
+                        weigh_by_boundary(&mut d, &spec, db, *r);
+                    }
+                    m.sig(&d, parts.as_ref(), &spec)
                 })
                 .collect();
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -874,6 +1212,7 @@ fn main() {
                 kind: k,
                 strength: st,
                 sigs,
+                open,
             })
         })
         .collect();
@@ -902,11 +1241,34 @@ fn main() {
         }
         eprintln!("shapes of several parts, per kind: {multi:?}");
     }
+    // The longest open boundary loop (over √A) per kind and strength: min / median / max.
+    let mut opens: BTreeMap<(String, u8), Vec<f64>> = BTreeMap::new();
+    for e in &entries {
+        if let Some(k) = e.kind {
+            opens
+                .entry((kinds[k].clone(), e.strength))
+                .or_default()
+                .push(e.open);
+        }
+    }
+    for ((k, st), mut v) in opens {
+        v.sort_by(|a, b| a.total_cmp(b));
+        eprintln!(
+            "open loop {k} s{st}: {:.3} / {:.3} / {:.3}",
+            v[0],
+            v[v.len() / 2],
+            v[v.len() - 1]
+        );
+    }
     // (label, [(method, distance)] combined by "one" / "sum" / "min")
     type Eval<'a> = (String, Vec<(usize, &'a str)>, &'a str);
     let mut evals: Vec<Eval> = Vec::new();
     for (mi, m) in methods.iter().enumerate() {
         for dn in DISTANCES {
+            // EXPLORE_SKIP_NN=1: not the (slow) plain nearest-neighbour rows.
+            if dn.starts_with("nn") && std::env::var_os("EXPLORE_SKIP_NN").is_some() {
+                continue;
+            }
             evals.push((m.name.clone(), vec![(mi, dn)], "one"));
         }
         if matches!(m.desc, Desc::Product) {
@@ -922,14 +1284,23 @@ fn main() {
     let product = methods.iter().position(|m| m.name == "product");
     let others: Vec<String> = methods
         .iter()
-        .filter(|m| m.name.starts_with("fixed") || m.name.starts_with("conv-hks-16-0"))
+        .filter(|m| {
+            m.name.starts_with("fixed")
+                || m.name.starts_with("conv-hks-16-0")
+                || m.name.starts_with("bins")
+        })
         .map(|m| m.name.clone())
         .collect();
     // Gates with the product's SI-HKS or any `win*` window as the one-part recipe.
     let firsts: Vec<usize> = methods
         .iter()
         .enumerate()
-        .filter(|(_, m)| m.name.starts_with("win"))
+        .filter(|(_, m)| {
+            m.name.starts_with("win")
+                || m.name.starts_with("bnd")
+                || m.name.starts_with("bins")
+                || m.name == "unit"
+        })
         .map(|(i, _)| i)
         .chain(product)
         .collect();
@@ -959,6 +1330,69 @@ fn main() {
                     vec![(a, "part0"), (b, dn)],
                     "gate3",
                 ));
+                if dn == "part0" {
+                    for pen in ["part.1", "part.25", "part.5", "part1"] {
+                        evals.push((
+                            format!("{tag}gate3({other})"),
+                            vec![(a, pen), (b, dn)],
+                            "gate3",
+                        ));
+                    }
+                }
+                // gate6:c / gate7:c: gate3, and a one-part query whose longest open
+                // boundary loop is ≥ c·√A also takes min(SI-HKS, local whole) (gate6) or
+                // min(SI-HKS, SI-HKS containment) (gate7).
+                // gate10 / gate11 / gate12: a query in pieces takes min(local
+                // nearest-neighbour distance, best SI-HKS part), each over its median
+                // between collection shapes (10), unscaled (11), or the local
+                // nearest-neighbour distance alone (12); one-part queries as gate3.
+                if dn == "part0" {
+                    for nd in ["nnl", "nnmin", "l1"] {
+                        for g in ["gate13:0", "gate13:10", "gate13:50", "gate13:200", "gate14"] {
+                            evals.push((
+                                format!("{tag}{g}({other})"),
+                                vec![(a, "part0"), (b, nd)],
+                                g,
+                            ));
+                        }
+                    }
+                    for nd in ["nnl", "nnmin", "nnsum"] {
+                        for g in ["gate10", "gate11", "gate12"] {
+                            evals.push((
+                                format!("{tag}{g}({other})"),
+                                vec![(a, "part0"), (b, nd)],
+                                g,
+                            ));
+                        }
+                    }
+                }
+                // gate8: a query in pieces takes the sum of the local whole distance and
+                // the best SI-HKS part distance, each over its median between collection
+                // shapes; gate9:c: gate8, and an open query (as gate6) the scaled sum of
+                // the local whole and the SI-HKS part-aware distances.
+                evals.push((
+                    format!("{tag}gate8({other})"),
+                    vec![(a, "part0"), (b, dn)],
+                    "gate8",
+                ));
+                for c in ["0.3", "0.5", "0.8", "1.2"] {
+                    let how: &str = Box::leak(format!("gate9:{c}").into_boxed_str());
+                    evals.push((
+                        format!("{tag}gate9({other})@{c}"),
+                        vec![(a, "part0"), (b, dn)],
+                        how,
+                    ));
+                }
+                for c in ["0.3", "0.5", "0.8", "1.2"] {
+                    for g in ["gate6", "gate7"] {
+                        let how: &str = Box::leak(format!("{g}:{c}").into_boxed_str());
+                        evals.push((
+                            format!("{tag}{g}({other})@{c}"),
+                            vec![(a, "part0"), (b, dn)],
+                            how,
+                        ));
+                    }
+                }
                 evals.push((
                     format!("{tag}gate4({other})"),
                     vec![(a, "part0"), (b, dn)],
@@ -1004,7 +1438,11 @@ fn main() {
     let diag = std::env::var("EXPLORE_DIAG").ok();
     let diag_counts = std::sync::Mutex::new(BTreeMap::<String, usize>::new());
     for (name, parts, how) in &evals {
-        let scales: Vec<f32> = if *how == "gate2" {
+        let scales: Vec<f32> = if *how == "gate2"
+            || how.starts_with("gate8")
+            || how.starts_with("gate9")
+            || *how == "gate10"
+        {
             parts.iter().map(|&(m, d)| median_of(m, d)).collect()
         } else {
             Vec::new()
@@ -1022,6 +1460,8 @@ fn main() {
                     let mut dist = Vec::new();
                     let mut rel = Vec::new();
                     let mut who = Vec::new();
+                    // gate13:k / gate14: the two hypotheses' distances, normalised per query.
+                    let mut hyp: [Vec<f32>; 2] = [Vec::new(), Vec::new()];
                     for (j, e) in entries.iter().enumerate() {
                         if j == q || (e.source == qe.source && e.kind == qe.kind) {
                             continue;
@@ -1048,8 +1488,10 @@ fn main() {
                         }
                         if *how == "gate3" {
                             // Several parts: min(local whole vs whole, SI-HKS parts vs whole).
+                            // The first distance's part penalty applies to both.
                             let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
                             let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            let pen: f32 = parts[0].1[4..].parse().unwrap_or(0.0);
                             let d = if q0.parts.len() > 1 {
                                 let (m2, d2) = parts[1];
                                 let local = distance(
@@ -1058,10 +1500,125 @@ fn main() {
                                     e.sigs[m2].as_ref().unwrap(),
                                 );
                                 let mut best = local;
+                                for (w, b) in &q0.parts {
+                                    best = best.min(l1(b, &l0.bag) + pen * (1.0 - w));
+                                }
+                                best
+                            } else {
+                                distance(parts[0].1, q0, l0)
+                            };
+                            dist.push(d);
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if how.starts_with("gate13:") || *how == "gate14" {
+                            let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
+                            let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            if q0.parts.len() > 1 {
+                                let (m2, d2) = parts[1];
+                                hyp[0].push(distance(
+                                    d2,
+                                    qe.sigs[m2].as_ref().unwrap(),
+                                    e.sigs[m2].as_ref().unwrap(),
+                                ));
+                                let mut best = f32::INFINITY;
+                                for (_, b) in &q0.parts {
+                                    best = best.min(l1(b, &l0.bag));
+                                }
+                                hyp[1].push(best);
+                                dist.push(0.0);
+                            } else {
+                                dist.push(distance("part0", q0, l0));
+                            }
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if *how == "gate10" || *how == "gate11" || *how == "gate12" {
+                            let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
+                            let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            let d = if q0.parts.len() > 1 {
+                                let (m2, d2) = parts[1];
+                                let (s0, s1) = if *how == "gate10" {
+                                    (scales[0], scales[1])
+                                } else {
+                                    (1.0, 1.0)
+                                };
+                                let local = distance(
+                                    d2,
+                                    qe.sigs[m2].as_ref().unwrap(),
+                                    e.sigs[m2].as_ref().unwrap(),
+                                ) / s1;
+                                if *how == "gate12" {
+                                    local
+                                } else {
+                                    let mut best = local;
+                                    for (_, b) in &q0.parts {
+                                        best = best.min(l1(b, &l0.bag) / s0);
+                                    }
+                                    best
+                                }
+                            } else {
+                                distance("part0", q0, l0)
+                            };
+                            dist.push(d);
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if *how == "gate8" || how.starts_with("gate9:") {
+                            let c: f64 = how
+                                .strip_prefix("gate9:")
+                                .map_or(f64::INFINITY, |c| c.parse().unwrap());
+                            let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
+                            let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            let (m2, d2) = parts[1];
+                            let local = distance(
+                                if d2 == "part0" { "l1" } else { "contain" },
+                                qe.sigs[m2].as_ref().unwrap(),
+                                e.sigs[m2].as_ref().unwrap(),
+                            ) / scales[1];
+                            let d = if q0.parts.len() > 1 {
+                                let mut best = f32::INFINITY;
+                                for (_, b) in &q0.parts {
+                                    best = best.min(l1(b, &l0.bag));
+                                }
+                                local + best / scales[0]
+                            } else if qe.open >= c {
+                                local + distance("part0", q0, l0) / scales[0]
+                            } else {
+                                distance("part0", q0, l0)
+                            };
+                            dist.push(d);
+                            rel.push(e.class == qe.class);
+                            continue;
+                        }
+                        if let Some(c) = how
+                            .strip_prefix("gate6:")
+                            .or_else(|| how.strip_prefix("gate7:"))
+                        {
+                            let c: f64 = c.parse().unwrap();
+                            let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
+                            let l0 = e.sigs[parts[0].0].as_ref().unwrap();
+                            let (m2, d2) = parts[1];
+                            let local = || {
+                                distance(
+                                    if d2 == "part0" { "l1" } else { "contain" },
+                                    qe.sigs[m2].as_ref().unwrap(),
+                                    e.sigs[m2].as_ref().unwrap(),
+                                )
+                            };
+                            let d = if q0.parts.len() > 1 {
+                                let mut best = local();
                                 for (_, b) in &q0.parts {
                                     best = best.min(l1(b, &l0.bag));
                                 }
                                 best
+                            } else if qe.open >= c {
+                                let si = distance("part0", q0, l0);
+                                if how.starts_with("gate6") {
+                                    si.min(local())
+                                } else {
+                                    si.min(distance("part-contain", q0, l0))
+                                }
                             } else {
                                 distance("part0", q0, l0)
                             };
@@ -1115,6 +1672,32 @@ fn main() {
                             ds.sum()
                         });
                         rel.push(e.class == qe.class);
+                    }
+                    if !hyp[0].is_empty() {
+                        // Per query: each hypothesis's distances over its k-th smallest
+                        // (gate13:k), or its ranks (gate14); the smaller of the two.
+                        let norm: Vec<Vec<f32>> = hyp
+                            .iter()
+                            .map(|h| {
+                                if let Some(k) = how.strip_prefix("gate13:") {
+                                    let k: usize = k.parse().unwrap();
+                                    let mut v = h.clone();
+                                    v.sort_by(|a, b| a.total_cmp(b));
+                                    let s = v[k.min(v.len() - 1)].max(1e-12);
+                                    h.iter().map(|x| x / s).collect()
+                                } else {
+                                    let o = rank_by_distance(h);
+                                    let mut r = vec![0.0f32; h.len()];
+                                    for (i, &j) in o.iter().enumerate() {
+                                        r[j] = i as f32;
+                                    }
+                                    r
+                                }
+                            })
+                            .collect();
+                        for (i, d) in dist.iter_mut().enumerate() {
+                            *d = norm[0][i].min(norm[1][i]);
+                        }
                     }
                     let order = rank_by_distance(&dist);
                     let ranked: Vec<bool> = order.iter().map(|&o| rel[o]).collect();

@@ -79,26 +79,8 @@ const SS_TIMES: [f64; 3] = [0.005, 0.02, 0.08];
 
 /// Soft assignment of one descriptor row to the words (sums to 1), as `bag_rows_masked`.
 fn soft(voc: &Vocabulary, x: &[f32]) -> Vec<f64> {
-    let scaled: Vec<f32> = if voc.scale.is_empty() {
-        x.to_vec()
-    } else {
-        x.iter().zip(&voc.scale).map(|(a, c)| a * c).collect()
-    };
-    let x = &scaled[..];
-    let inv = 1.0 / (2.0 * (voc.sigma as f64) * (voc.sigma as f64));
-    let d2: Vec<f64> = (0..voc.len())
-        .map(|i| {
-            x.iter()
-                .zip(voc.word(i))
-                .map(|(a, b)| ((a - b) as f64).powi(2))
-                .sum::<f64>()
-        })
-        .collect();
-    let min = d2.iter().cloned().fold(f64::INFINITY, f64::min);
-    let mut f: Vec<f64> = d2.iter().map(|d| (-(d - min) * inv).exp()).collect();
-    let s: f64 = f.iter().sum();
-    f.iter_mut().for_each(|x| *x /= s);
-    f
+    voc.soft_assignment(x)
+        .expect("a finite row of the vocabulary's dimension")
 }
 
 /// SS-BoF of the whole shape: Σ over components of G diag(e^(−λ t)) Gᵀ with

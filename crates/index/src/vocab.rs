@@ -519,6 +519,56 @@ impl Vocabulary {
         self.bag_rows_masked(values, areas, None)
     }
 
+    /// The soft assignment of one descriptor row to the words (V weights summing to 1):
+    /// one row's share of [`Vocabulary::bag_rows`]. A row of the wrong length or with a
+    /// non-finite value is an error.
+    pub fn soft_assignment(&self, x: &[f32]) -> Result<Vec<f64>, VocabError> {
+        if x.len() != self.dim || self.dim == 0 {
+            return Err(VocabError::Shape(format!(
+                "a row of {} values for dimension {}",
+                x.len(),
+                self.dim
+            )));
+        }
+        if x.iter().any(|t| !t.is_finite()) {
+            return Err(VocabError::NonFinite("descriptors".into()));
+        }
+        let mut scratch = vec![0.0f32; self.dim];
+        let mut out = vec![0.0f64; self.len()];
+        let s = self.soft_weights(x, &mut scratch, &mut out);
+        out.iter_mut().for_each(|w| *w /= s);
+        Ok(out)
+    }
+
+    /// The soft assignment of one finite row `x` (of length `dim`) to the words,
+    /// unnormalised: `out[i]` (V of them) = exp(−(d_i² − min d²) / 2σ²) for the distance
+    /// d_i from the row, times [`Vocabulary::scale`] (written to `scratch`, length `dim`),
+    /// to word i. Returns their sum (≥ 1: the nearest word weighs 1).
+    fn soft_weights(&self, x: &[f32], scratch: &mut [f32], out: &mut [f64]) -> f64 {
+        let inv = 1.0 / (2.0 * (self.sigma as f64) * (self.sigma as f64));
+        let x = if self.scale.is_empty() {
+            x
+        } else {
+            for ((o, v), c) in scratch.iter_mut().zip(x).zip(&self.scale) {
+                *o = v * c;
+            }
+            &scratch[..]
+        };
+        let mut min = f64::INFINITY;
+        for (i, d) in out.iter_mut().enumerate() {
+            *d = sq(x, self.word(i));
+            min = min.min(*d);
+        }
+        // Subtracting the minimum cancels in the per-vertex normalisation and keeps the
+        // nearest word's weight at exp(0) = 1 (no underflow to 0/0).
+        let mut s = 0.0;
+        for d in out.iter_mut() {
+            *d = (-(*d - min) * inv).exp();
+            s += *d;
+        }
+        s
+    }
+
     /// [`Vocabulary::bag_rows`] leaving out rows whose `valid` flag is false (vertices of
     /// components too small to describe).
     pub fn bag_rows_masked(
@@ -545,7 +595,6 @@ impl Vocabulary {
                 areas.len()
             )));
         }
-        let inv = 1.0 / (2.0 * (self.sigma as f64) * (self.sigma as f64));
         let mut acc = vec![0.0f64; v];
         let mut total = 0.0f64;
         let mut d2 = vec![0.0f64; v];
@@ -563,26 +612,7 @@ impl Vocabulary {
             if x.iter().any(|t| !t.is_finite()) {
                 return Err(VocabError::NonFinite("descriptors".into()));
             }
-            let x = if self.scale.is_empty() {
-                x
-            } else {
-                for ((o, v), c) in scaled.iter_mut().zip(x).zip(&self.scale) {
-                    *o = v * c;
-                }
-                &scaled[..]
-            };
-            let mut min = f64::INFINITY;
-            for (i, d) in d2.iter_mut().enumerate() {
-                *d = sq(x, self.word(i));
-                min = min.min(*d);
-            }
-            // Subtracting the minimum cancels in the per-vertex normalisation and keeps
-            // the nearest word's weight at exp(0) = 1 (no underflow to 0/0).
-            let mut s = 0.0;
-            for d in d2.iter_mut() {
-                *d = (-(*d - min) * inv).exp();
-                s += *d;
-            }
+            let s = self.soft_weights(x, &mut scaled, &mut d2);
             let scale = a / s;
             for (o, d) in acc.iter_mut().zip(&d2) {
                 *o += d * scale;

@@ -317,3 +317,29 @@ fn a_vocabulary_with_bad_scale_factors_is_refused() {
     voc.scale.pop();
     assert!(voc.validate().is_err());
 }
+
+#[test]
+fn one_rows_soft_assignment_is_its_bag() {
+    // Standardised, so the scale factors are applied on both paths.
+    let s = clusters(&centres(), 50, 0.2, 4);
+    let n = s.len() / DIM;
+    let voc = Vocabulary::train_standardised(&s, DIM, &vec![1.0; n], 4, 1).unwrap();
+    let row = &s[DIM * 7..DIM * 8];
+    let soft = voc.soft_assignment(row).unwrap();
+    assert_eq!(soft.len(), 4);
+    assert!((soft.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    let bag = voc.bag_rows(row, &[2.5]).unwrap();
+    for (a, b) in soft.iter().zip(&bag) {
+        assert!((*a as f32 - b).abs() < 1e-6, "{soft:?} vs {bag:?}");
+    }
+    assert!(matches!(
+        voc.soft_assignment(&row[1..]),
+        Err(VocabError::Shape(_))
+    ));
+    let mut bad = row.to_vec();
+    bad[0] = f32::INFINITY;
+    assert!(matches!(
+        voc.soft_assignment(&bad),
+        Err(VocabError::NonFinite(_))
+    ));
+}

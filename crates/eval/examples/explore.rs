@@ -694,8 +694,43 @@ fn weigh_by_boundary(d: &mut Descriptors, s: &ShapeSpectrum, db: &[f64], r: f64)
     }
 }
 
+thread_local! {
+    /// Set while `gate3` ranks a query in pieces (see [`l1`]).
+    static IN_PIECES_RULE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// The bag distance every recipe uses: L1, or with EXPLORE_BAGDIST=hel the squared
+/// Hellinger distance Σ (√a − √b)², or =chi the χ² distance Σ (a − b)² / (a + b) (all three
+/// in [0, 2] for bags that sum to 1).
+/// A mode ending in 1 (`hel1`, `chi1`) keeps L1 inside `gate3`'s rule for queries in pieces.
 fn l1(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+    static MODE: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    let mode = MODE.get_or_init(|| std::env::var("EXPLORE_BAGDIST").unwrap_or_default());
+    let plain = mode.ends_with('1') && IN_PIECES_RULE.with(|p| p.get());
+    match if plain {
+        ""
+    } else {
+        mode.trim_end_matches('1')
+    } {
+        "hel" => a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x.max(0.0).sqrt() - y.max(0.0).sqrt()).powi(2))
+            .sum(),
+        "chi" => a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| {
+                let s = x + y;
+                if s > 0.0 {
+                    (x - y) * (x - y) / s
+                } else {
+                    0.0
+                }
+            })
+            .sum(),
+        _ => a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum(),
+    }
 }
 
 fn dna_dist(a: &[f32], b: &[f32]) -> f32 {
@@ -1156,6 +1191,7 @@ fn main() {
             // Distances to the boundary, for the `bnd*` methods (made again: the cache
             // holds only the spectrum; the collection's shapes are closed).
             let remade = match k {
+                Some(_) if std::env::var_os("EXPLORE_NO_OPEN").is_some() => None,
                 Some(k) => {
                     let vs = variant_seed(seed, &shapes[si].path);
                     heatseek_mesh::load(&shapes[si].file)
@@ -1475,6 +1511,7 @@ fn main() {
                             let l0 = e.sigs[parts[0].0].as_ref().unwrap();
                             let pen: f32 = parts[0].1[4..].parse().unwrap_or(0.0);
                             let d = if q0.parts.len() > 1 {
+                                IN_PIECES_RULE.with(|p| p.set(true));
                                 let (m2, d2) = parts[1];
                                 let local = distance(
                                     if d2 == "part0" { "l1" } else { "contain" },
@@ -1485,6 +1522,7 @@ fn main() {
                                 for (w, b) in &q0.parts {
                                     best = best.min(l1(b, &l0.bag) + pen * (1.0 - w));
                                 }
+                                IN_PIECES_RULE.with(|p| p.set(false));
                                 best
                             } else {
                                 distance(parts[0].1, q0, l0)

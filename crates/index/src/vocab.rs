@@ -629,6 +629,9 @@ impl Vocabulary {
 /// 1 / the weighted standard deviation of each dimension of `samples` (1 where it is 0
 /// or not finite): the factors [`Vocabulary::train_standardised`] keeps.
 pub fn standardising_scale(samples: &[f32], dim: usize, weights: &[f64]) -> Vec<f32> {
+    if dim == 0 {
+        return Vec::new(); // no dimension, no factor (and no rows to chunk)
+    }
     let (mut m1, mut m2, mut w) = (vec![0.0f64; dim], vec![0.0f64; dim], 0.0f64);
     for (r, &a) in samples.chunks_exact(dim).zip(weights) {
         if a > 0.0 {

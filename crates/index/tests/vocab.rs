@@ -319,6 +319,18 @@ fn a_vocabulary_with_bad_scale_factors_is_refused() {
 }
 
 #[test]
+fn standardising_factors_are_one_over_the_weighted_spread() {
+    use heatseek_index::vocab::standardising_scale;
+    // Dimension 0: 0 and 2 with equal weight (sd 1); dimension 1: 0 and 4 (sd 2);
+    // dimension 2 constant (factor 1). A zero-weight row does not count.
+    let s = [0.0, 0.0, 3.0, 2.0, 4.0, 3.0, 100.0, 100.0, 100.0];
+    let f = standardising_scale(&s, 3, &[1.0, 1.0, 0.0]);
+    assert_eq!(f, vec![1.0, 0.5, 1.0]);
+    // No dimension: no factor, and no panic.
+    assert!(standardising_scale(&s, 0, &[1.0]).is_empty());
+}
+
+#[test]
 fn one_rows_soft_assignment_is_its_bag() {
     // Standardised, so the scale factors are applied on both paths.
     let s = clusters(&centres(), 50, 0.2, 4);

@@ -26,22 +26,41 @@ const NAMES: [&str; 4] = [
     "horse-sub2",
 ];
 
-fn mesh(name: &str) -> (TriMesh, f64) {
+/// The mesh called `name`: one of [`NAMES`], or `CLASS-subN` (a shared pose class's
+/// reference pose, `cat`, `horse` or `lion`, midpoint-subdivided N times), or
+/// `synth-CLASS-subN` (pose 0 of a synthetic class near 5,000 vertices, subdivided N times)
+/// — the scaling table's meshes (`benches/scaling.sh`). Returns it and its load time.
+fn mesh(name: &str) -> Result<(TriMesh, f64), String> {
     let t = Instant::now();
-    let (class, sub) = match name {
+    let (base, sub) = match name {
         "cat-reference" => ("cat", 0),
         "horse-reference" => ("horse", 0),
-        "horse-sub1" => ("horse", 1),
-        "horse-sub2" => ("horse", 2),
-        _ => panic!("unknown mesh {name}; one of {NAMES:?}"),
+        _ => name
+            .rsplit_once("-sub")
+            .and_then(|(b, n)| Some((b, n.parse::<u32>().ok()?)))
+            .ok_or_else(|| {
+                format!("unknown mesh {name}: one of {NAMES:?}, CLASS-subN or synth-CLASS-subN")
+            })?,
     };
-    let (mut m, _) =
-        heatseek_mesh::load(&heatseek_suite::shared_or_exit().pose(class, "reference"))
-            .unwrap_or_else(|e| panic!("{e}"));
+    let mut m = if let Some(class) = base.strip_prefix("synth-") {
+        let c = heatseek_eval::synth::class(class)
+            .ok_or_else(|| format!("unknown synthetic class {class}"))?;
+        let opts = heatseek_eval::synth::SynthOptions {
+            target_vertices: Some(5000),
+            ..Default::default()
+        };
+        heatseek_eval::synth::generate_one(c, 0, &opts)
+            .map_err(|e| e.to_string())?
+            .mesh
+    } else {
+        heatseek_mesh::load(&heatseek_suite::shared_or_exit().pose(base, "reference"))
+            .map_err(|e| e.to_string())?
+            .0
+    };
     for _ in 0..sub {
         m = subdivide_midpoint(&m);
     }
-    (m, t.elapsed().as_secs_f64())
+    Ok((m, t.elapsed().as_secs_f64()))
 }
 
 fn write_obj(path: &Path, m: &TriMesh) {
@@ -101,16 +120,12 @@ fn main() {
     let names: Vec<&str> = if only.is_empty() {
         NAMES.to_vec()
     } else {
-        NAMES
-            .iter()
-            .copied()
-            .filter(|n| only.iter().any(|o| o == n))
-            .collect()
+        only.iter().map(String::as_str).collect()
     };
     if let Some(dir) = write {
         std::fs::create_dir_all(&dir).unwrap();
         for name in &names {
-            let (m, _) = mesh(name);
+            let (m, _) = mesh(name).unwrap_or_else(|e| panic!("{e}"));
             write_obj(&dir.join(format!("{name}.obj")), &m);
             println!("{name}: {} vertices", m.vertex_count());
         }
@@ -135,7 +150,7 @@ fn main() {
     );
     let mut records = Vec::new();
     for name in &names {
-        let (m, t_load) = mesh(name);
+        let (m, t_load) = mesh(name).unwrap_or_else(|e| panic!("{e}"));
         let (mut tl, mut tf, mut tz, mut te) = (vec![], vec![], vec![], vec![]);
         let mut last = None;
         for _ in 0..repeat.max(1) {

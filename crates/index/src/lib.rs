@@ -30,6 +30,7 @@
 //! assert_eq!(Distance::L1.eval(&bag, &bag, &[1.0, 1.0]), 0.0);
 //! ```
 
+mod assign;
 pub mod distance;
 pub mod format;
 pub mod lock;
@@ -45,7 +46,7 @@ use serde::{Deserialize, Serialize};
 
 pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
-pub use vocab::{VocabError, Vocabulary, SIGMA_FACTOR};
+pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
 /// The index file's container kind: magic `HSXINDEX`, format version 6 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of

@@ -10,6 +10,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::assign::Assigner;
+pub use crate::assign::Assignment;
+
 /// Samples per parallel chunk. Fixed (not derived from the thread count) so that sums are
 /// combined in the same order on any machine.
 const CHUNK: usize = 4096;
@@ -157,7 +160,12 @@ impl WordSearch {
     /// 2.4x at 512; in 12-D it loses even at 512. So: tree for dim ≤ 8 and V ≥ 128.
     pub fn new(words: &[f32], dim: usize) -> Self {
         let v = words.len().checked_div(dim).unwrap_or(0);
-        Self::with_tree(words, dim, dim <= TREE_MAX_DIM && v >= TREE_MIN_WORDS)
+        Self::with_tree(words, dim, Self::uses_tree(dim, v))
+    }
+
+    /// Whether [`WordSearch::new`] picks the k-d tree for `v` words of dimension `dim`.
+    pub fn uses_tree(dim: usize, v: usize) -> bool {
+        dim <= TREE_MAX_DIM && v >= TREE_MIN_WORDS
     }
 
     /// As [`WordSearch::new`], choosing the exact scan when `use_tree` is false
@@ -268,6 +276,20 @@ impl Vocabulary {
         v: usize,
         seed: u64,
     ) -> Result<Vocabulary, VocabError> {
+        Self::train_with(samples, dim, weights, v, seed, Assignment::Bounded)
+    }
+
+    /// [`Vocabulary::train`] with the assignment step chosen: both give the same
+    /// vocabulary; [`Assignment::Scan`] is the reference that tests and
+    /// `benches/vocab.rs` compare against.
+    pub fn train_with(
+        samples: &[f32],
+        dim: usize,
+        weights: &[f64],
+        v: usize,
+        seed: u64,
+        assignment: Assignment,
+    ) -> Result<Vocabulary, VocabError> {
         let n = check_samples(samples, dim, weights)?;
         let usable = weights.iter().filter(|w| **w > 0.0).count();
         if v == 0 || usable < v {
@@ -318,38 +340,10 @@ impl Vocabulary {
         let mut iterations = 0u32;
         let mut converged = false;
         let mut prev_inertia = f64::INFINITY;
+        let mut assigner = Assigner::new(assignment, n, dim, v);
         for _ in 0..MAX_LLOYD_ITERATIONS {
             iterations += 1;
-            let search = WordSearch::new(&centers, dim);
-            // Per chunk: (changed, sums v*dim, weight v).
-            let partial: Vec<(usize, Vec<f64>, Vec<f64>, f64)> = assign
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, out)| {
-                    let mut sums = vec![0.0f64; v * dim];
-                    let mut wsum = vec![0.0f64; v];
-                    let mut changed = 0;
-                    let mut inertia = 0.0f64;
-                    for (j, a) in out.iter_mut().enumerate() {
-                        let i = c * CHUNK + j;
-                        let x = row(i);
-                        let (k, d2) = search.nearest(x);
-                        if *a != k as u32 {
-                            changed += 1;
-                            *a = k as u32;
-                        }
-                        let w = weights[i];
-                        if w > 0.0 {
-                            inertia += w * d2 as f64;
-                            wsum[k] += w;
-                            for (s, xv) in sums[k * dim..(k + 1) * dim].iter_mut().zip(x) {
-                                *s += w * (*xv as f64);
-                            }
-                        }
-                    }
-                    (changed, sums, wsum, inertia)
-                })
-                .collect();
+            let partial = assigner.step(samples, weights, &centers, &mut assign, CHUNK);
             let mut changed = 0;
             let mut inertia = 0.0;
             let mut sums = vec![0.0f64; v * dim];

@@ -1,7 +1,9 @@
 //! Vocabulary, bags and distances on synthetic descriptors (no meshes needed).
 
 use heatseek_index::distance::{idf, Distance};
-use heatseek_index::vocab::{nearest_exact, VocabError, Vocabulary, WordSearch, SIGMA_FACTOR};
+use heatseek_index::vocab::{
+    nearest_exact, Assignment, VocabError, Vocabulary, WordSearch, SIGMA_FACTOR,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -354,4 +356,54 @@ fn one_rows_soft_assignment_is_its_bag() {
         voc.soft_assignment(&bad),
         Err(VocabError::NonFinite(_))
     ));
+}
+
+/// Unstructured samples: uniform noise in `dim` dimensions, where words keep moving for
+/// many iterations and samples near the boundary between two words are common.
+fn uniform(n: usize, dim: usize, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n * dim)
+        .map(|_| rng.random::<f32>() * 4.0 - 2.0)
+        .collect()
+}
+
+#[test]
+fn bounded_assignments_give_the_scans_vocabulary() {
+    // (samples, dim, words): clusters with fewer, equal and more words than clusters;
+    // uniform noise in 6, 8 and 12 dimensions (12: over the tree's limit, so bounded at
+    // any V); duplicated rows (ties between samples, words made of equal points).
+    let mut cases: Vec<(Vec<f32>, usize, usize)> = vec![
+        (clusters(&centres(), 400, 0.3, 3), DIM, 3),
+        (clusters(&centres(), 400, 0.3, 4), DIM, 4),
+        (clusters(&centres(), 400, 0.8, 5), DIM, 48),
+        (uniform(6000, 6, 6), 6, 48),
+        (uniform(6000, 8, 7), 8, 100),
+        (uniform(3000, 12, 8), 12, 200),
+    ];
+    let mut dup = uniform(500, DIM, 9);
+    dup.extend_from_within(..);
+    cases.push((dup, DIM, 20));
+    let mut most = 0;
+    for (case, (s, dim, v)) in cases.iter().enumerate() {
+        let n = s.len() / dim;
+        // Some zero weights and a spread of positive ones.
+        let w: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 17 == 0 {
+                    0.0
+                } else {
+                    0.5 + (i % 7) as f64
+                }
+            })
+            .collect();
+        for seed in [1, 2] {
+            let scan = Vocabulary::train_with(s, *dim, &w, *v, seed, Assignment::Scan).unwrap();
+            most = most.max(scan.iterations);
+            let bounded =
+                Vocabulary::train_with(s, *dim, &w, *v, seed, Assignment::Bounded).unwrap();
+            assert_eq!(scan, bounded, "case {case}, seed {seed}");
+        }
+    }
+    // Long runs, where the bounds skip most samples, are among the cases.
+    assert!(most >= 20, "longest training {most} iterations");
 }

@@ -92,29 +92,17 @@ fn main() {
         let (mut ts, mut tb) = (Vec::new(), Vec::new());
         let mut same = true;
         let mut iterations = 0;
+        // One timed training with the given assignment step.
+        let timed = |a: Assignment, times: &mut Vec<f64>| {
+            let t = Instant::now();
+            let voc = Vocabulary::train_with(r, *dim, &w, params.vocab_size, params.seed, a)
+                .expect("train");
+            times.push(t.elapsed().as_secs_f64());
+            voc
+        };
         for _ in 0..repeat.max(1) {
-            let t = Instant::now();
-            let a = Vocabulary::train_with(
-                r,
-                *dim,
-                &w,
-                params.vocab_size,
-                params.seed,
-                Assignment::Scan,
-            )
-            .expect("train");
-            ts.push(t.elapsed().as_secs_f64());
-            let t = Instant::now();
-            let b = Vocabulary::train_with(
-                r,
-                *dim,
-                &w,
-                params.vocab_size,
-                params.seed,
-                Assignment::Bounded,
-            )
-            .expect("train");
-            tb.push(t.elapsed().as_secs_f64());
+            let a = timed(Assignment::Scan, &mut ts);
+            let b = timed(Assignment::Bounded, &mut tb);
             same &= a == b;
             iterations = a.iterations;
         }

@@ -17,7 +17,7 @@
 
 use rayon::prelude::*;
 
-use crate::vocab::WordSearch;
+use crate::vocab::{sq, WordSearch};
 
 /// How Lloyd's iterations find each sample's nearest word. Both give the same vocabulary.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -55,14 +55,7 @@ pub(crate) struct Assigner {
 }
 
 fn dist64(a: &[f32], b: &[f32]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| {
-            let d = (*x as f64) - (*y as f64);
-            d * d
-        })
-        .sum::<f64>()
-        .sqrt()
+    sq(a, b).sqrt()
 }
 
 /// [`crate::vocab::nearest_exact`] (same word, same squared distance), and the second smallest squared

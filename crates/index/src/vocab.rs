@@ -231,7 +231,8 @@ fn check_samples(samples: &[f32], dim: usize, weights: &[f64]) -> Result<usize, 
     Ok(n)
 }
 
-fn sq(a: &[f32], b: &[f32]) -> f64 {
+/// Squared distance in f64 (k-means seeding, soft assignment, the bounds of `assign`).
+pub(crate) fn sq(a: &[f32], b: &[f32]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| {

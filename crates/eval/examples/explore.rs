@@ -1236,8 +1236,18 @@ fn main() {
         .collect();
 
     // Protocol 2 per (method, distance).
+    // EXPLORE_QUERY_CLASSES=a,b: only those classes' variants query (the database stays
+    // whole): a held-out class reported on its own.
+    let query_classes: Option<Vec<String>> = std::env::var("EXPLORE_QUERY_CLASSES")
+        .ok()
+        .map(|s| s.split(',').map(String::from).collect());
     let queries: Vec<usize> = (0..entries.len())
         .filter(|&q| entries[q].kind.is_some())
+        .filter(|&q| {
+            query_classes
+                .as_ref()
+                .is_none_or(|c| c.contains(&entries[q].class))
+        })
         .collect();
     println!(
         "{} entries, {} queries, kinds: {}",
@@ -1411,6 +1421,23 @@ fn main() {
                         ));
                     }
                 }
+                // gate15:P: gate3, except that a one-part query meets a library shape
+                // in several parts only through those parts, each costing P·(1 − its
+                // area fraction) more: SI-HKS describes each piece as a whole object,
+                // so the pooled bag of a shape cut in two is no whole object at all.
+                for g in ["gate16", "gate17"] {
+                    evals.push((format!("{tag}{g}({other})"), vec![(a, "part0"), (b, dn)], g));
+                }
+                if dn == "part0" {
+                    for p in ["0", "0.25", "0.5", "1"] {
+                        let how: &str = Box::leak(format!("gate15:{p}").into_boxed_str());
+                        evals.push((
+                            format!("{tag}gate15({other})@{p}"),
+                            vec![(a, "part0"), (b, dn)],
+                            how,
+                        ));
+                    }
+                }
                 evals.push((
                     format!("{tag}gate4({other})"),
                     vec![(a, "part0"), (b, dn)],
@@ -1431,6 +1458,12 @@ fn main() {
             evals.push(("local+global".into(), vec![(a, dn), (b, dn)], "sum"));
             evals.push(("min(local,global)".into(), vec![(a, dn), (b, dn)], "min"));
         }
+    }
+    // EXPLORE_ROWS=a,b: only the rows whose rule (`one`, `gate3`, `gate15:…`) starts
+    // with one of these.
+    if let Ok(rows) = std::env::var("EXPLORE_ROWS") {
+        let keep: Vec<&str> = rows.split(',').collect();
+        evals.retain(|(_, _, how)| keep.iter().any(|k| how.starts_with(k)));
     }
     // Median distance between collection shapes, per (method, distance): the scale that
     // makes two recipes' distances comparable in "gate2".
@@ -1504,7 +1537,11 @@ fn main() {
                             rel.push(e.class == qe.class);
                             continue;
                         }
-                        if *how == "gate3" {
+                        if *how == "gate3"
+                            || *how == "gate16"
+                            || *how == "gate17"
+                            || how.starts_with("gate15:")
+                        {
                             // Several parts: min(local whole vs whole, SI-HKS parts vs whole).
                             // The first distance's part penalty applies to both.
                             let q0 = qe.sigs[parts[0].0].as_ref().unwrap();
@@ -1519,11 +1556,32 @@ fn main() {
                                     e.sigs[m2].as_ref().unwrap(),
                                 );
                                 let mut best = local;
-                                for (w, b) in &q0.parts {
-                                    best = best.min(l1(b, &l0.bag) + pen * (1.0 - w));
+                                // gate16: a library shape in pieces is met by the local
+                                // bags only (a piece against pooled pieces is a part-vs-part
+                                // comparison).
+                                // gate17: only a library shape in pieces of comparable
+                                // size (largest part under 3/4 of the area), not one with a
+                                // small piece added.
+                                let largest = l0.parts.iter().map(|p| p.0).fold(0.0f32, f32::max);
+                                let pieces = l0.parts.len() > 1
+                                    && (*how == "gate16" || (*how == "gate17" && largest < 0.75));
+                                if !pieces {
+                                    for (w, b) in &q0.parts {
+                                        best = best.min(l1(b, &l0.bag) + pen * (1.0 - w));
+                                    }
                                 }
                                 IN_PIECES_RULE.with(|p| p.set(false));
                                 best
+                            } else if let Some(p) = how.strip_prefix("gate15:") {
+                                let p: f32 = p.parse().unwrap();
+                                if l0.parts.len() > 1 {
+                                    l0.parts
+                                        .iter()
+                                        .map(|(w, b)| l1(&q0.bag, b) + p * (1.0 - w))
+                                        .fold(f32::INFINITY, f32::min)
+                                } else {
+                                    distance(parts[0].1, q0, l0)
+                                }
                             } else {
                                 distance(parts[0].1, q0, l0)
                             };
@@ -1733,6 +1791,14 @@ fn main() {
                                 *d.entry(format!("{name} {k}")).or_insert(0) += 1;
                             }
                         }
+                        // And which relevant shapes are pushed out of those ranks, by kind.
+                        for &o in order.iter().skip(relevant) {
+                            if rel[o] {
+                                let e = &entries[who[o]];
+                                let k = e.kind.map_or("original", |k| kinds[k].as_str());
+                                *d.entry(format!("{name} missing {k}")).or_insert(0) += 1;
+                            }
+                        }
                         *d.entry(format!("{name} (queries)")).or_insert(0) += 1;
                     }
                     let mm = query_metrics(&ranked, relevant).ok()?;
@@ -1760,6 +1826,17 @@ fn main() {
                     format!("{}={:.2}/{:.2}", short(&kinds[*k]), p.0 / p.1, s5)
                 })
                 .collect();
+            // mAP per query class (a held-out class beside the development ones).
+            let mut by_class: BTreeMap<&str, (f64, f64)> = BTreeMap::new();
+            for &(q, ap, _) in &aps {
+                let c = by_class.entry(entries[q].class.as_str()).or_default();
+                c.0 += ap;
+                c.1 += 1.0;
+            }
+            let classes: Vec<String> = by_class
+                .iter()
+                .map(|(c, (s, n))| format!("{c}={:.3}", s / n))
+                .collect();
             let worst = per.values().map(|p| p.0 / p.1).fold(1.0, f64::min);
             println!(
                 "{:16} {:13} mAP {:.3} NN {:.3} worst {:.2} | {}",
@@ -1770,6 +1847,9 @@ fn main() {
                 worst,
                 cells.join(" ")
             );
+            if by_class.len() <= 4 {
+                println!("{:16} {:13} by query class: {}", "", "", classes.join(" "));
+            }
         }
     }
     for (k, n) in diag_counts.into_inner().unwrap() {

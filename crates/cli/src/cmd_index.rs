@@ -115,7 +115,7 @@ pub struct IndexArgs {
     /// Descriptors sampled (area-weighted) to train the vocabulary.
     #[arg(long, value_name = "N")]
     pub sample_cap: Option<usize>,
-    /// Default distance stored in the index: l1, l2 or tfidf.
+    /// Default distance stored in the index: hellinger (the default), l1, l2 or tfidf.
     #[arg(long, value_name = "D", value_parser = parse_distance)]
     pub distance: Option<Distance>,
     /// No progress bar.
@@ -305,7 +305,7 @@ fn parse_tau(s: &str) -> Result<TauWindow, String> {
 }
 
 fn parse_distance(s: &str) -> Result<Distance, String> {
-    Distance::parse(s).ok_or_else(|| format!("unknown distance {s:?} (l1, l2, tfidf)"))
+    Distance::parse(s).ok_or_else(|| format!("unknown distance {s:?} (hellinger, l1, l2, tfidf)"))
 }
 
 fn default_cache(index: &Path) -> PathBuf {

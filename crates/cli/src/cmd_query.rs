@@ -33,6 +33,8 @@ pub enum DistanceArg {
     L2,
     /// L1 between idf-weighted, renormalised bags.
     Tfidf,
+    /// L2 between the square roots of the bags (new indexes' default).
+    Hellinger,
 }
 
 #[derive(clap::Args)]
@@ -134,6 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             DistanceArg::L1 => Distance::L1,
             DistanceArg::L2 => Distance::L2,
             DistanceArg::Tfidf => Distance::TfIdf,
+            DistanceArg::Hellinger => Distance::Hellinger,
         }),
         exclude_self: args.exclude_self,
         strategy: match args.strategy {

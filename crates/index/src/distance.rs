@@ -15,6 +15,12 @@ pub enum Distance {
     /// L1 between the idf-weighted bags, each renormalised to sum 1: words common to
     /// every shape count less than distinctive ones.
     TfIdf,
+    /// sqrt(Σ (√a_i − √b_i)²): L2 between the square roots of the bags (√2 × the
+    /// Hellinger distance; in [0, √2] for bags that sum to 1). Words of small mass count
+    /// more than under L1 — where a partial, bent or noisy shape still agrees with its
+    /// source once the few heavy words have moved (README, tenth pass: poses mAP 0.932 →
+    /// 0.947 on the whole protocol). A query in pieces keeps L1 ([`pieces_distance`]).
+    Hellinger,
 }
 
 impl Distance {
@@ -40,16 +46,36 @@ impl Distance {
                     .map(|((x, y), w)| (x * w * na - y * w * nb).abs())
                     .sum()
             }
+            Distance::Hellinger => a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| {
+                    let d = x.max(0.0).sqrt() - y.max(0.0).sqrt();
+                    d * d
+                })
+                .sum::<f32>()
+                .sqrt(),
         }
     }
 
-    /// Parses `l1`, `l2` or `tfidf` (case-insensitive; CLI flags).
+    /// Parses `l1`, `l2`, `tfidf` or `hellinger` (case-insensitive; CLI flags).
     pub fn parse(s: &str) -> Option<Distance> {
         match s.to_ascii_lowercase().as_str() {
             "l1" => Some(Distance::L1),
             "l2" => Some(Distance::L2),
             "tfidf" | "tf-idf" => Some(Distance::TfIdf),
+            "hellinger" => Some(Distance::Hellinger),
             _ => None,
+        }
+    }
+
+    /// The name [`Distance::parse`] reads.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Distance::L1 => "l1",
+            Distance::L2 => "l2",
+            Distance::TfIdf => "tfidf",
+            Distance::Hellinger => "hellinger",
         }
     }
 }
@@ -83,10 +109,21 @@ impl<'a> ShapeBags<'a> {
 }
 
 /// The distance the local bags are compared with: the index's, except tf-idf (its weights
-/// are the SI-HKS words'), for which it is L1.
+/// are the SI-HKS words') and Hellinger ([`pieces_distance`]), for which it is L1.
 pub fn local_distance(distance: Distance) -> Distance {
     match distance {
-        Distance::TfIdf => Distance::L1,
+        Distance::TfIdf | Distance::Hellinger => Distance::L1,
+        d => d,
+    }
+}
+
+/// The distance of the SI-HKS part term of a query in pieces ([`shape_distance`]): the
+/// index's, except Hellinger, for which it is L1. The two explanations of such a query
+/// are compared by their minimum, so they share one distance; with Hellinger for both,
+/// synth's split fell 0.73 → 0.62 (README, ninth pass), with L1 kept it stays.
+pub fn pieces_distance(distance: Distance) -> Distance {
+    match distance {
+        Distance::Hellinger => Distance::L1,
         d => d,
     }
 }
@@ -107,7 +144,8 @@ pub fn local_distance(distance: Distance) -> Distance {
 ///   signatures, in units of the whole query's area, are the source's: the local bags,
 ///   whole against whole (`local_distance(distance)`);
 /// - **an object with pieces added**: one of its parts is the source, whole against
-///   whole by SI-HKS: min over query parts c of d(q_c, l).
+///   whole by SI-HKS: min over query parts c of d(q_c, l), d being
+///   [`pieces_distance`]`(distance)`.
 ///
 /// Measured against using the local bags alone for such queries (explore, development
 /// data, README ablation): add-part 0.88 → 0.94–0.95 at equal or better split.
@@ -121,10 +159,11 @@ pub fn shape_distance(
     if part_matching && q.uses_local(&l) {
         if let (Some(ql), Some(ll)) = (q.local, l.local) {
             let pieces = local_distance(distance).eval(&ql.bag, &ll.bag, &[]);
+            let part = pieces_distance(distance);
             return q
                 .parts
                 .iter()
-                .map(|c| distance.eval(&c.bag, l.bag, idf))
+                .map(|c| part.eval(&c.bag, l.bag, idf))
                 .fold(pieces, f32::min);
         }
     }

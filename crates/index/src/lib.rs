@@ -44,7 +44,7 @@ use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, T
 use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
-pub use distance::{local_distance, shape_distance, Distance, ShapeBags};
+pub use distance::{local_distance, pieces_distance, shape_distance, Distance, ShapeBags};
 pub use format::FormatError;
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
@@ -54,11 +54,14 @@ pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing
 /// step `SpectrumParams::fairing`; version 5 `SpectrumParams::fairing_only_noisy`, and
 /// fairing of noisy meshes by default; version 6 `IndexParams::standardise`,
-/// `Vocabulary::scale` and 8 SI-HKS bins; older files are refused with a message that says
-/// how to rebuild them, see [`IndexError::Outdated`]).
+/// `Vocabulary::scale` and 8 SI-HKS bins; version 7 [`Distance::Hellinger`], the default
+/// of new indexes. Version 6 files are read as they are (same layout; they keep the
+/// distance they were built with); older files are refused with a message that says how
+/// to rebuild them, see [`IndexError::Outdated`]. A build that reads only version 6 refuses
+/// a version 7 file as newer, rather than misreading its distance).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 6,
+    version: 7,
     oldest: 6,
     what: "heatseek index",
 };
@@ -96,7 +99,8 @@ pub struct IndexParams {
     pub sample_cap: usize,
     /// Seed of the sample and of k-means++.
     pub seed: u64,
-    /// Default distance between bags.
+    /// Default distance between bags ([`Distance::Hellinger`] for new indexes, L1 in the
+    /// absolute-time preset and in indexes of format 6).
     pub distance: Distance,
     /// The scale range (relative to the library) the τ window keeps margin for.
     pub scale_range: (f64, f64),
@@ -135,7 +139,7 @@ impl Default for IndexParams {
             vocab_size: 48,
             sample_cap: 100_000,
             seed: 0x4845_4154_5345_454b, // "HEATSEEK"
-            distance: Distance::L1,
+            distance: Distance::Hellinger,
             scale_range: DEFAULT_SCALE_RANGE,
             part_matching: true,
             standardise: true,
@@ -152,6 +156,7 @@ impl IndexParams {
         Self {
             descriptor: Params::default(),
             standardise: false,
+            distance: Distance::L1,
             ..Self::default()
         }
     }

@@ -152,8 +152,9 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
 #[test]
 fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
     // Version 6 added `IndexParams::standardise` and `Vocabulary::scale` (and 8 SI-HKS
-    // bins by default); 5 and older are refused.
-    assert_eq!(INDEX_FORMAT.version, 6);
+    // bins by default), version 7 `Distance::Hellinger` (same layout, so 6 is still read);
+    // 5 and older are refused.
+    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (7, 6));
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("old.hsx");
     for found in [1u32, 2, 3, 4, 5] {
@@ -162,7 +163,7 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
         std::fs::write(&p, &old).unwrap();
         let e = Index::open(&p).unwrap_err();
         assert!(
-            matches!(e, IndexError::Outdated { found: f, supported: 6, .. } if f == found),
+            matches!(e, IndexError::Outdated { found: f, supported: 7, .. } if f == found),
             "{e:?}"
         );
         let msg = e.to_string();
@@ -170,6 +171,24 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
         assert!(msg.contains(&format!("version {found}")), "{msg}");
         assert!(msg.contains("heatseek index DIR -o LIB.hsx"), "{msg}");
     }
+}
+
+#[test]
+fn a_version_6_index_is_read_as_it_is_and_keeps_its_distance() {
+    // What a version 6 build wrote: the same layout, distance L1 (its default).
+    let mut v6 = index(4, 5);
+    v6.params.distance = Distance::L1;
+    let kind = heatseek_index::format::Kind {
+        version: 6,
+        ..INDEX_FORMAT
+    };
+    let bytes = heatseek_index::format::encode(&kind, &v6).unwrap();
+    let back = Index::from_bytes(&bytes, std::path::Path::new("v6.hsx")).unwrap();
+    assert_eq!(back, v6);
+    assert_eq!(back.params.distance, Distance::L1);
+    // New indexes rank with Hellinger; the absolute-time preset keeps L1.
+    assert_eq!(IndexParams::default().distance, Distance::Hellinger);
+    assert_eq!(IndexParams::absolute_time().distance, Distance::L1);
 }
 
 #[test]

@@ -239,6 +239,23 @@ fn distances() {
     assert_eq!(Distance::default(), Distance::L1);
     assert_eq!(Distance::parse("TF-IDF"), Some(Distance::TfIdf));
     assert_eq!(Distance::parse("l3"), None);
+    for d in [
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+        Distance::Hellinger,
+    ] {
+        assert_eq!(Distance::parse(d.name()), Some(d));
+    }
+    // Hellinger: L2 between square roots, √(½ + ½) here.
+    assert!((Distance::Hellinger.eval(&a, &b, &one) - 1.0).abs() < 1e-6);
+    // Moving mass between words the query has costs less than putting it on a word it
+    // lacks: L1 prefers x, Hellinger y.
+    let q = [0.98f32, 0.02, 0.0];
+    let x = [0.98f32, 0.0, 0.02];
+    let y = [0.94f32, 0.06, 0.0];
+    assert!(Distance::L1.eval(&q, &x, &one) < Distance::L1.eval(&q, &y, &one));
+    assert!(Distance::Hellinger.eval(&q, &y, &one) < Distance::Hellinger.eval(&q, &x, &one));
 
     // idf: word 0 in every bag, word 2 in one of three.
     let bags = [
@@ -406,4 +423,46 @@ fn bounded_assignments_give_the_scans_vocabulary() {
     }
     // Long runs, where the bounds skip most samples, are among the cases.
     assert!(most >= 20, "longest training {most} iterations");
+}
+
+#[test]
+fn a_query_in_pieces_under_hellinger_is_ranked_in_l1() {
+    use heatseek_index::{shape_distance, LocalBags, PartBag, ShapeBags};
+    let part = |b: [f32; 3], w: f32| PartBag {
+        area_fraction: w,
+        bag: b.to_vec(),
+    };
+    let q_parts = [part([0.98, 0.02, 0.0], 0.7), part([0.0, 0.5, 0.5], 0.3)];
+    let q_local = LocalBags {
+        bag: vec![0.2, 0.3, 0.5],
+        parts: Vec::new(),
+    };
+    let l_local = LocalBags {
+        bag: vec![0.5, 0.3, 0.2],
+        parts: Vec::new(),
+    };
+    let l_bag = [0.94f32, 0.06, 0.0];
+    let q = ShapeBags {
+        bag: &[0.6, 0.2, 0.2],
+        parts: &q_parts,
+        local: Some(&q_local),
+    };
+    let l = ShapeBags {
+        bag: &l_bag,
+        parts: &[],
+        local: Some(&l_local),
+    };
+    let one = [1.0f32; 3];
+    let got = shape_distance(Distance::Hellinger, true, q, l, &one);
+    // min(L1 of the local bags = 0.6, L1 of the first part against the whole = 0.08).
+    let want = Distance::L1
+        .eval(&q_local.bag, &l_local.bag, &one)
+        .min(Distance::L1.eval(&q_parts[0].bag, &l_bag, &one));
+    assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+    assert!((want - 0.08).abs() < 1e-6);
+    // A one-part query is ranked in Hellinger.
+    let one_part = ShapeBags::whole(&q_parts[0].bag);
+    let got = shape_distance(Distance::Hellinger, true, one_part, l, &one);
+    let want = Distance::Hellinger.eval(&q_parts[0].bag, &l_bag, &one);
+    assert!((got - want).abs() < 1e-6, "{got} vs {want}");
 }

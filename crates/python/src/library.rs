@@ -226,7 +226,7 @@ impl Library {
         }
         if let Some(d) = distance {
             params.distance = Distance::parse(&d).ok_or_else(|| {
-                err::<PyValueError>(format!("unknown distance {d:?} (l1, l2, tfidf)"))
+                err::<PyValueError>(format!("unknown distance {d:?} (hellinger, l1, l2, tfidf)"))
             })?;
         }
         let tau = match tau {

@@ -25,7 +25,7 @@ use std::sync::OnceLock;
 use std::time::Instant;
 
 use heatseek_index::{
-    local_distance, Distance, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
+    local_distance, pieces_distance, Distance, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
 };
 use heatseek_mesh::ShapeRef;
 use rayon::prelude::*;
@@ -147,9 +147,10 @@ pub struct Exclusion {
     pub source: Option<PathBuf>,
 }
 
-/// The rows a bag matrix for `distance` holds: the stored bags (L1, L2) or the idf-weighted
+/// The rows a bag matrix for `distance` holds: the stored bags (L1, L2), the idf-weighted
 /// bags renormalised to sum 1 (tf-idf, which is then L1 between them — exactly how
-/// [`Distance::TfIdf`] is defined). Keys are the shape ids.
+/// [`Distance::TfIdf`] is defined) or their square roots (Hellinger, then L2). Keys are
+/// the shape ids.
 pub fn bag_matrix(
     shapes: &[ShapeRecord],
     distance: Distance,
@@ -196,10 +197,7 @@ fn whole_matrix(
             }
             .into());
         }
-        match distance {
-            Distance::TfIdf => data.extend(tfidf_transform(bag, idf)?),
-            _ => data.extend_from_slice(bag),
-        }
+        data.extend(transform(distance, bag, idf)?);
     }
     let keys = shapes.iter().map(|s| s.id).collect();
     Ok((BagMatrix::new(dim, data, keys)?, metric(distance)))
@@ -207,8 +205,18 @@ fn whole_matrix(
 
 fn metric(distance: Distance) -> Metric {
     match distance {
-        Distance::L2 => Metric::L2,
+        Distance::L2 | Distance::Hellinger => Metric::L2,
         Distance::L1 | Distance::TfIdf => Metric::L1,
+    }
+}
+
+/// A bag as the engine for `distance` holds it: as it is (L1, L2), idf-weighted and
+/// renormalised (tf-idf), or its square roots (Hellinger, which is then L2 between them).
+fn transform(distance: Distance, bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {
+    match distance {
+        Distance::TfIdf => tfidf_transform(bag, idf),
+        Distance::Hellinger => Ok(bag.iter().map(|x| x.max(0.0).sqrt()).collect()),
+        Distance::L1 | Distance::L2 => Ok(bag.to_vec()),
     }
 }
 
@@ -245,10 +253,7 @@ fn items_of(
             if b.len() != dim {
                 return Err(EngineError::Shape { len: b.len(), dim }.into());
             }
-            match distance {
-                Distance::TfIdf => data.extend(tfidf_transform(b, idf)?),
-                _ => data.extend_from_slice(b),
-            }
+            data.extend(transform(distance, b, idf)?);
             keys.push(s.id);
             owner.push(i as u32);
         }
@@ -315,9 +320,9 @@ type ItemsEngine = (Engine, Vec<u32>);
 pub struct Searcher {
     index: Index,
     options: SearchOptions,
-    engines: [OnceLock<Result<Engine, String>>; 3],
+    engines: [OnceLock<Result<Engine, String>>; 4],
     /// Whole + part bags of every shape (part matching), with each row's shape index.
-    items: [OnceLock<Result<ItemsEngine, String>>; 3],
+    items: [OnceLock<Result<ItemsEngine, String>>; 4],
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
     /// The local-signature whole bags (queries in several parts), built on first use.
@@ -343,6 +348,7 @@ fn slot(d: Distance) -> usize {
         Distance::L1 => 0,
         Distance::L2 => 1,
         Distance::TfIdf => 2,
+        Distance::Hellinger => 3,
     }
 }
 
@@ -507,10 +513,7 @@ impl Searcher {
         let part_matching = self.index.params.part_matching;
         let d = self.distance();
         let idf = &self.index.idf;
-        let transform = |b: &[f32]| match d {
-            Distance::TfIdf => tfidf_transform(b, idf),
-            _ => Ok(b.to_vec()),
-        };
+        let row_of = |b: &[f32]| transform(d, b, idf);
         let shapes = &self.index.shapes;
         let exclude = |i: u32| {
             let rec = &shapes[i as usize];
@@ -527,7 +530,9 @@ impl Searcher {
             *e = e.min(dist);
         };
         let parts = if part_matching { q.parts } else { &[] };
-        let engine = self.engine(d)?;
+        // The distance of the query-part term: `pieces_distance` for a query in pieces
+        // ranked by its local bags, else the index's.
+        let mut part_d = d;
         match q.local {
             Some(l) if part_matching && self.has_local && !parts.is_empty() => {
                 // Pieces of one object (local bags, whole vs whole) or an object with
@@ -536,9 +541,10 @@ impl Searcher {
                 let local = self.local_engine(local_distance(d))?;
                 let (neigh, _) = local.search(&l.bag, k, &exclude)?;
                 neigh.iter().for_each(|n| offer(n.row, n.distance));
+                part_d = pieces_distance(d);
             }
             _ => {
-                let q = transform(q.bag)?;
+                let q = row_of(q.bag)?;
                 if self.rows_per_shape > 1 && part_matching {
                     let (items, owner) = self.items_engine(d)?;
                     let rows = k.saturating_mul(self.rows_per_shape);
@@ -547,13 +553,14 @@ impl Searcher {
                         .iter()
                         .for_each(|n| offer(owner[n.row as usize], n.distance));
                 } else {
-                    let (neigh, _) = engine.search(&q, k, &exclude)?;
+                    let (neigh, _) = self.engine(d)?.search(&q, k, &exclude)?;
                     neigh.iter().for_each(|n| offer(n.row, n.distance));
                 }
             }
         }
+        let engine = self.engine(part_d)?;
         for p in parts {
-            let (neigh, _) = engine.search(&transform(&p.bag)?, k, &exclude)?;
+            let (neigh, _) = engine.search(&transform(part_d, &p.bag, idf)?, k, &exclude)?;
             neigh.iter().for_each(|n| offer(n.row, n.distance));
         }
         let mut found: Vec<(u32, f32)> = best.into_iter().collect();

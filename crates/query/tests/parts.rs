@@ -3,8 +3,8 @@
 //! strategy, with exclusions; and with part matching off it is the whole-bag ranking.
 
 use heatseek_index::{
-    distance, shape_distance, Distance, Index, IndexParams, LocalBags, PartBag, ShapeBags,
-    ShapeRecord, Vocabulary, MAX_PARTS,
+    distance, pieces_distance, shape_distance, Distance, Index, IndexParams, LocalBags, PartBag,
+    ShapeBags, ShapeRecord, Vocabulary, MAX_PARTS,
 };
 use heatseek_query::engine::exact_distance;
 use heatseek_query::synthetic::{synthetic_bags, BagKind};
@@ -90,7 +90,12 @@ fn engine_pair(d: Distance, idf: &[f32], a: &[f32], b: &[f32]) -> f32 {
         Distance::L1 => exact_distance(Metric::L1, a, b),
         Distance::L2 => exact_distance(Metric::L2, a, b),
         Distance::TfIdf => exact_distance(Metric::L1, &tfidf(a, idf), &tfidf(b, idf)),
+        Distance::Hellinger => exact_distance(Metric::L2, &roots(a), &roots(b)),
     }
+}
+
+fn roots(b: &[f32]) -> Vec<f32> {
+    b.iter().map(|x| x.max(0.0).sqrt()).collect()
 }
 
 fn brute(
@@ -184,7 +189,12 @@ fn searcher(index: &Index, d: Distance, strategy: Strategy) -> Searcher {
 fn part_search_equals_brute_force_for_every_distance_and_strategy() {
     let index = index_with_parts(1500, true);
     let qs = queries(&index);
-    for d in [Distance::L1, Distance::L2, Distance::TfIdf] {
+    for d in [
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+        Distance::Hellinger,
+    ] {
         for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
             let s = searcher(&index, d, strategy);
             for (qi, (q, qp)) in qs.iter().enumerate() {
@@ -227,7 +237,7 @@ fn a_library_part_given_as_the_query_finds_its_shape_at_zero() {
     assert!(me.distance > 0.0);
     let want = brute(
         &plain.index().clone(),
-        Distance::L1,
+        plain.index().params.distance,
         &s.parts[1].bag,
         &[],
         400,
@@ -268,7 +278,12 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
     let index = with_local(index_with_parts(800, true));
     let v = index.params.vocab_size;
     let fresh = synthetic_bags(6, v, BagKind::Clustered, 91);
-    for d in [Distance::L1, Distance::L2, Distance::TfIdf] {
+    for d in [
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+        Distance::Hellinger,
+    ] {
         for strategy in [Strategy::Scan, Strategy::Quantised] {
             let s = searcher(&index, d, strategy);
             for qi in 0..6 {
@@ -306,8 +321,10 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
                     .map(|l| {
                         let lb = l.local.as_ref().unwrap();
                         let mut best = exact_distance(local_d, &local.bag, &lb.bag);
+                        // Hellinger's part term is L1 here (pieces_distance).
+                        let part_d = pieces_distance(d);
                         for c in &parts {
-                            best = best.min(engine_pair(d, &index.idf, &c.bag, &l.bag));
+                            best = best.min(engine_pair(part_d, &index.idf, &c.bag, &l.bag));
                         }
                         let reference = shape_distance(
                             d,

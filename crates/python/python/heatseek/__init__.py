@@ -497,7 +497,7 @@ class Library:
 
         Parameters as the command line's flags: ``tau`` (min, max[, step]) fixes the τ
         window, ``absolute_time`` the paper's SI-HKS, ``vocab`` words, ``k`` eigenpairs per
-        component, ``bins``, ``seed``, ``sample_cap``, ``distance`` ("l1", "l2", "tfidf").
+        component, ``bins``, ``seed``, ``sample_cap``, ``distance`` ("hellinger", the default, "l1", "l2", "tfidf").
         ``wait=False`` raises :class:`LockError` instead of waiting for another writer.
         Broken meshes are skipped and listed in the summary (``return_summary=True``
         returns ``(library, summary)``); Ctrl-C stops the build between shapes.

@@ -1,13 +1,15 @@
 //! Queries in pieces (issue 12), in the bundled 9-pose library: a pose with a ball added
-//! beside it finds the three poses of its class ahead of every other shape, and poses cut
-//! in two are ranked better (mean average precision) by their local signature than by
-//! SI-HKS alone (the index without local bags) — on these 9 shapes SI-HKS puts the horses
-//! first for every split query — and with fairing (`--fairing 1e-4`) both kinds still find
-//! their class first. The README's ablation makes the comparison at scale.
+//! beside it, or cut in two, finds the three poses of its class ahead of every other
+//! shape; under L1, poses cut in two are ranked better (mean average precision) by their
+//! local signature than by SI-HKS alone (the index without local bags): 1.000 against
+//! 0.835, L1 SI-HKS alone misranking the cat's and the lion's halves. Under Hellinger, the
+//! default, SI-HKS alone already ranks these nine right, so the comparison is made in L1;
+//! at scale the local signature still carries split (README, ablation). With fairing
+//! (`--fairing 1e-4`) both kinds still find their class first.
 use std::sync::OnceLock;
 
 use heatseek_eval::variants::{make, Kind};
-use heatseek_index::{Index, ShapeBags};
+use heatseek_index::{Distance, Index, ShapeBags};
 use heatseek_ingest::{ingest_dir, IngestOptions};
 use heatseek_query::{Exclusion, Searcher};
 use heatseek_suite::fixtures;
@@ -76,8 +78,13 @@ fn shapes_in_pieces_rank_their_own_object_better_with_the_local_signature() {
         "the default index has local words"
     );
     assert!(index.shapes.iter().all(|s| s.local.is_some()));
-    let with = Searcher::new(index.clone()).unwrap();
-    let without = Searcher::new(without_local(index)).unwrap();
+    assert_eq!(index.params.distance, Distance::Hellinger);
+    // The same bags ranked in L1, with and without the local signature.
+    let mut l1 = index.clone();
+    l1.params.distance = Distance::L1;
+    let default = Searcher::new(index.clone()).unwrap();
+    let with = Searcher::new(l1.clone()).unwrap();
+    let without = Searcher::new(without_local(&l1)).unwrap();
     let mut split_ap = (0.0, 0.0);
     for (class, kind, v) in queries_in_pieces() {
         let mb = index.bag_for_mesh(&v).unwrap();
@@ -88,7 +95,13 @@ fn shapes_in_pieces_rank_their_own_object_better_with_the_local_signature() {
         );
         assert!(mb.local.is_some());
         let (a, b) = (classes(&with, &v), classes(&without, &v));
-        eprintln!("{class} {kind:?}: {a:?} (SI-HKS only: {b:?})");
+        eprintln!("{class} {kind:?}: L1 {a:?} (SI-HKS only: {b:?})");
+        let d = classes(&default, &v);
+        assert_eq!(
+            own_in_top3(&d, class),
+            3,
+            "{class} {kind:?} (default): {d:?}"
+        );
         if kind == Kind::Split {
             split_ap.0 += ap(&a, class) / 3.0;
             split_ap.1 += ap(&b, class) / 3.0;

@@ -100,7 +100,7 @@ pub(crate) fn read(data: &[u8]) -> Result<RawRead, MeshError> {
                     j,
                     Problem::Syntax(format!(
                         "group '{}': a face position matches no 'v' line",
-                        m.name
+                        show(m.name.as_bytes())
                     )),
                 ));
             };

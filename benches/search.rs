@@ -4,7 +4,9 @@
 //! filter-and-refine. Every answer is checked against the scan (same hits, same bits).
 //!
 //! Run: `cargo bench --bench search` (one core: the search is single-threaded).
-//! Env: HEATSEEK_BENCH_SIZES=10000,100000 to pick sizes; HEATSEEK_BENCH_QUERIES=200.
+//! Env: HEATSEEK_BENCH_SIZES=10000,100000 to pick sizes; HEATSEEK_BENCH_QUERIES=200;
+//! HEATSEEK_BENCH_DISTANCE=hellinger searches as a Hellinger index does (L2 between the
+//! square roots of the bags and queries; default l1).
 
 use std::time::Instant;
 
@@ -46,8 +48,14 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
     let k = 10;
-    let metric = Metric::L1;
-    println!("search alone, V = 48, k = {k}, {metric:?}, {nq} queries per row, one thread");
+    let hellinger = std::env::var("HEATSEEK_BENCH_DISTANCE").is_ok_and(|d| d == "hellinger");
+    let metric = if hellinger { Metric::L2 } else { Metric::L1 };
+    let what = if hellinger {
+        "Hellinger (L2 over square roots)"
+    } else {
+        "L1"
+    };
+    println!("search alone, V = 48, k = {k}, {what}, {nq} queries per row, one thread");
     println!(
         "{:>9} {:>9} {:>10} {:>10} {:>11} {:>11} {:>10} {:>12}",
         "bags",
@@ -65,7 +73,16 @@ fn main() {
     for &n in &sizes {
         for kind in [BagKind::Clustered, BagKind::Uniform] {
             let bags = synthetic_bags(n, 48, kind, 42);
-            let qs = queries(&bags, kind, nq);
+            let mut qs = queries(&bags, kind, nq);
+            let bags = if hellinger {
+                let roots = |v: &[f32]| v.iter().map(|x| x.sqrt()).collect::<Vec<f32>>();
+                qs = qs.iter().map(|q| roots(q)).collect();
+                let data: Vec<f32> = (0..bags.rows()).flat_map(|i| roots(bags.row(i))).collect();
+                let keys = (0..bags.rows()).map(|i| bags.key(i)).collect();
+                BagMatrix::new(bags.dim(), data, keys).expect("same shape")
+            } else {
+                bags
+            };
             let mut reference: Vec<Vec<heatseek_query::Neighbour>> = Vec::new();
             for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
                 let t = Instant::now();

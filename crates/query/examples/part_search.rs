@@ -1,5 +1,5 @@
 //! Search time of the part-aware searcher (bag given): a synthetic library of N shapes
-//! (V = 48, k = 10, L1, quantised engine) without parts, and with parts (a share of the
+//! (V = 48, k = 10, the index's default distance, quantised engine) without parts, and with parts (a share of the
 //! shapes has 2 part bags); queries without and with 2 parts. One thread.
 //!
 //! Run: `cargo run --release -p heatseek-query --example part_search`
@@ -73,7 +73,8 @@ fn main() {
     let share: f64 = env("HEATSEEK_PARTS_SHARE", 0.2);
     let nq: usize = env("HEATSEEK_PARTS_QUERIES", 100);
     let qs = synthetic_bags(3 * nq, 48, BagKind::Clustered, 0xfeed);
-    println!("{n} shapes, V = 48, k = 10, L1, quantised, {nq} queries, one thread");
+    let d = IndexParams::default().distance.name();
+    println!("{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread");
     for (label, sh) in [("no parts", 0.0), ("with parts", share)] {
         let t = Instant::now();
         let s = Searcher::new(library(n, sh)).expect("searcher");

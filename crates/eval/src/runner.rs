@@ -25,8 +25,9 @@
 //! values would see only the smallest t), vocabulary and bags with the same index code
 //! and sizes. It is not scale-invariant: that is the point of the comparison.
 //!
-//! Ranking is an exact scan with the index's distance (Hellinger by default, both methods); the databases here
-//! are small enough that a scan is faster than building any search structure.
+//! Ranking is an exact scan with the index's distance (Hellinger by default, for both
+//! methods); the databases here are small enough that a scan is faster than building any
+//! search structure.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

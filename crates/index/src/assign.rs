@@ -17,7 +17,7 @@
 
 use rayon::prelude::*;
 
-use crate::vocab::{sq, WordSearch};
+use crate::vocab::{sq, sq32, WordSearch};
 
 /// How Lloyd's iterations find each sample's nearest word. Both give the same vocabulary.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -58,8 +58,8 @@ fn dist64(a: &[f32], b: &[f32]) -> f64 {
     sq(a, b).sqrt()
 }
 
-/// [`crate::vocab::nearest_exact`] (same word, same squared distance), and the second smallest squared
-/// distance (infinite for one word).
+/// [`crate::vocab::nearest_exact`] (same word, same squared distance, both through
+/// `sq32`), and the second smallest squared distance (infinite for one word).
 fn nearest_two(words: &[f32], dim: usize, x: &[f32]) -> (usize, f32, f32) {
     let (mut best, mut d1, mut d2) = (0usize, f32::INFINITY, f32::INFINITY);
     for (i, w) in words.chunks_exact(dim).enumerate() {
@@ -71,12 +71,6 @@ fn nearest_two(words: &[f32], dim: usize, x: &[f32]) -> (usize, f32, f32) {
         }
     }
     (best, d1, d2)
-}
-
-/// The squared distance exactly as [`crate::vocab::nearest_exact`] computes it (same terms, same
-/// order), so an unscanned sample adds the same inertia as a scanned one.
-fn sq32(word: &[f32], x: &[f32]) -> f32 {
-    word.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum()
 }
 
 impl Assigner {
@@ -181,11 +175,15 @@ impl Assigner {
                         lo[j] -= if k == top_k { second } else { top };
                         let bound = half[k].max(lo[j]);
                         let safe = |u: f64| u * (1.0 + MARGIN) < bound;
-                        if safe(up[j]) || {
-                            up[j] = (sq32(word(k), x) as f64).sqrt();
-                            safe(up[j])
-                        } {
+                        if safe(up[j]) {
                             add(k, i, sq32(word(k), x), &mut acc);
+                            continue;
+                        }
+                        // Tighten the upper bound to the distance itself, then try again.
+                        let d2 = sq32(word(k), x);
+                        up[j] = (d2 as f64).sqrt();
+                        if safe(up[j]) {
+                            add(k, i, d2, &mut acc);
                             continue;
                         }
                     }

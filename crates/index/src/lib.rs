@@ -48,7 +48,7 @@ pub use distance::{local_distance, pieces_distance, shape_distance, Distance, Sh
 pub use format::FormatError;
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 6 (version 2 added
+/// The index file's container kind: magic `HSXINDEX`, format version 7 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing

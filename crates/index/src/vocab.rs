@@ -86,7 +86,7 @@ pub struct Vocabulary {
 pub fn nearest_exact(words: &[f32], dim: usize, x: &[f32]) -> (usize, f32) {
     let mut best = (0usize, f32::INFINITY);
     for (i, w) in words.chunks_exact(dim).enumerate() {
-        let d: f32 = w.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum();
+        let d = sq32(w, x);
         if d < best.1 {
             best = (i, d);
         }
@@ -229,6 +229,12 @@ fn check_samples(samples: &[f32], dim: usize, weights: &[f64]) -> Result<usize, 
         ));
     }
     Ok(n)
+}
+
+/// Squared distance from word `w` to row `x` in f32, as the nearest-word scan compares it
+/// (`assign` relies on this being the one expression both paths use).
+pub(crate) fn sq32(w: &[f32], x: &[f32]) -> f32 {
+    w.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum()
 }
 
 /// Squared distance in f64 (k-means seeding, soft assignment, the bounds of `assign`).

@@ -513,7 +513,6 @@ impl Searcher {
         let part_matching = self.index.params.part_matching;
         let d = self.distance();
         let idf = &self.index.idf;
-        let row_of = |b: &[f32]| transform(d, b, idf);
         let shapes = &self.index.shapes;
         let exclude = |i: u32| {
             let rec = &shapes[i as usize];
@@ -544,7 +543,7 @@ impl Searcher {
                 part_d = pieces_distance(d);
             }
             _ => {
-                let q = row_of(q.bag)?;
+                let q = transform(d, q.bag, idf)?;
                 if self.rows_per_shape > 1 && part_matching {
                     let (items, owner) = self.items_engine(d)?;
                     let rows = k.saturating_mul(self.rows_per_shape);

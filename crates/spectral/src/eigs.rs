@@ -145,10 +145,34 @@ pub fn eigs_with_stats(
     k: usize,
     opts: &EigOptions,
 ) -> Result<(Eigenpairs, EigStats), SpectralError> {
+    solve_pencil(lap, k, opts, true)
+}
+
+/// The k smallest eigenpairs of a positive definite pencil `W φ = λ A φ`, such as a
+/// Laplacian with the Dirichlet condition (the boundary vertices' rows and columns
+/// removed, [`crate::laplacian::dirichlet`]): no zero modes are assumed or deflated.
+pub fn eigs_definite(
+    lap: &Laplacian,
+    k: usize,
+    opts: &EigOptions,
+) -> Result<Eigenpairs, SpectralError> {
+    solve_pencil(lap, k, opts, false).map(|(e, _)| e)
+}
+
+fn solve_pencil(
+    lap: &Laplacian,
+    k: usize,
+    opts: &EigOptions,
+    zero_modes: bool,
+) -> Result<(Eigenpairs, EigStats), SpectralError> {
     let n = lap.len();
     validate(lap)?;
     let k = k.min(n);
-    let (labels, count) = components(lap);
+    let (labels, count) = if zero_modes {
+        components(lap)
+    } else {
+        (vec![0; n], 0)
+    };
     let mut stats = EigStats {
         components: count,
         ..Default::default()
@@ -156,12 +180,14 @@ pub fn eigs_with_stats(
     let sqrt_a: Vec<f64> = lap.mass.iter().map(|a| a.sqrt()).collect();
     // Null vectors of C: ψ_c = A^½ 1_c / sqrt(area_c).
     let mut comp_area = vec![0.0f64; count];
-    for (i, &l) in labels.iter().enumerate() {
-        comp_area[l as usize] += lap.mass[i];
-    }
     let mut null = Mat::<f64>::zeros(n, count);
-    for (i, &l) in labels.iter().enumerate() {
-        null[(i, l as usize)] = sqrt_a[i] / comp_area[l as usize].sqrt();
+    if count > 0 {
+        for (i, &l) in labels.iter().enumerate() {
+            comp_area[l as usize] += lap.mass[i];
+        }
+        for (i, &l) in labels.iter().enumerate() {
+            null[(i, l as usize)] = sqrt_a[i] / comp_area[l as usize].sqrt();
+        }
     }
     let wanted = k.saturating_sub(count);
     let nc = count.min(k);

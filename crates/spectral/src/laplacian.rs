@@ -120,6 +120,37 @@ pub fn laplacian(mesh: &TriMesh, kind: MassKind) -> Laplacian {
     }
 }
 
+/// The pencil with the Dirichlet condition on the vertices where `fixed` is true (a
+/// surface's boundary): their rows and columns removed. Returns it and, for each kept
+/// unknown, its vertex. Eigenvectors of the result are zero on the fixed vertices.
+pub fn dirichlet(lap: &Laplacian, fixed: &[bool]) -> (Laplacian, Vec<u32>) {
+    let n = lap.len();
+    let kept: Vec<u32> = (0..n as u32).filter(|&v| !fixed[v as usize]).collect();
+    let mut new_id = vec![u32::MAX; n];
+    for (i, &v) in kept.iter().enumerate() {
+        new_id[v as usize] = i as u32;
+    }
+    let mut tri = sprs::TriMat::new((kept.len(), kept.len()));
+    for (j, col) in lap.stiffness.outer_iterator().enumerate() {
+        if new_id[j] == u32::MAX {
+            continue;
+        }
+        for (i, &w) in col.iter() {
+            if new_id[i] != u32::MAX {
+                tri.add_triplet(new_id[i] as usize, new_id[j] as usize, w);
+            }
+        }
+    }
+    let mass = kept.iter().map(|&v| lap.mass[v as usize]).collect();
+    (
+        Laplacian {
+            stiffness: tri.to_csc(),
+            mass,
+        },
+        kept,
+    )
+}
+
 fn sq_dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]

@@ -30,7 +30,9 @@ pub mod laplacian;
 pub mod robust;
 pub mod simd;
 
-pub use eigs::{eigs, eigs_with_stats, quality, EigOptions, EigStats, Eigenpairs, Quality};
+pub use eigs::{
+    eigs, eigs_definite, eigs_with_stats, quality, EigOptions, EigStats, Eigenpairs, Quality,
+};
 pub use fairing::implicit_fairing;
 pub use laplacian::{laplacian, Laplacian, MassKind};
 pub use robust::{robust_laplacian, robust_laplacian_with_stats, RobustStats};

@@ -138,6 +138,10 @@ pub struct EvalArgs {
     /// Fair every mesh, not only those that look noisy (as `heatseek index --fair-every-mesh`).
     #[arg(long)]
     pub fair_every_mesh: bool,
+    /// Query expansion of the SI-HKS rankings, as `heatseek query` does it: the number of
+    /// first hits whose distances are averaged in (0: plain ranking).
+    #[arg(long, value_name = "N", default_value_t = heatseek_index::Expansion::default().neighbours)]
+    pub expand: usize,
     /// Worker threads (default: all cores).
     #[arg(long, short = 'j', default_value_t = 0)]
     pub jobs: usize,
@@ -395,6 +399,7 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
         variant_sources: a.variant_sources,
         seed: a.seed,
         hks_times: a.hks_times,
+        expansion: crate::cmd_query::expansion(a.expand),
         jobs: a.jobs,
         command: std::env::args().collect::<Vec<_>>().join(" "),
         collection: a.collection.display().to_string(),

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use heatseek_index::Distance;
+use heatseek_index::{Distance, Expansion};
 use heatseek_query::{QueryResult, SearchOptions, Searcher, Strategy};
 
 /// Search strategy flag (all exact; they differ only in speed).
@@ -62,6 +62,11 @@ pub struct Args {
     /// canonical file).
     #[arg(long)]
     pub exclude_self: bool,
+    /// Query expansion: the number of first hits whose distances to every shortlisted
+    /// shape are averaged into its score, which finds more of a damaged query's class
+    /// (0: the plain shape distance).
+    #[arg(long, value_name = "N", default_value_t = Expansion::default().neighbours)]
+    pub expand: usize,
     /// Exact search strategy (same hits; for benchmarking).
     #[arg(long, value_enum, default_value = "quantised", hide = true)]
     pub strategy: StrategyArg,
@@ -144,6 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             StrategyArg::Tree => Strategy::Tree,
             StrategyArg::Quantised => Strategy::Quantised,
         },
+        expansion: expansion(args.expand),
     };
     let searcher = Searcher::open_with(&args.library, options)
         .with_context(|| format!("cannot open library {}", args.library.display()))?
@@ -206,4 +212,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::FAILURE);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The default expansion with `neighbours` first hits (0: off).
+pub fn expansion(neighbours: usize) -> Expansion {
+    if neighbours == 0 {
+        Expansion::OFF
+    } else {
+        Expansion {
+            neighbours,
+            ..Expansion::default()
+        }
+    }
 }

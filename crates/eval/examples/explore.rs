@@ -717,6 +717,14 @@ fn l1(a: &[f32], b: &[f32]) -> f32 {
             .zip(b)
             .map(|(x, y)| (x.max(0.0).sqrt() - y.max(0.0).sqrt()).powi(2))
             .sum(),
+        // The product's Hellinger distance (`Distance::Hellinger`): the square root of
+        // "hel". Same rankings, but sums of distances (query expansion) differ.
+        "hels" => a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x.max(0.0).sqrt() - y.max(0.0).sqrt()).powi(2))
+            .sum::<f32>()
+            .sqrt(),
         "chi" => a
             .iter()
             .zip(b)
@@ -1425,7 +1433,7 @@ fn main() {
                 // in several parts only through those parts, each costing P·(1 − its
                 // area fraction) more: SI-HKS describes each piece as a whole object,
                 // so the pooled bag of a shape cut in two is no whole object at all.
-                for g in ["gate16", "gate17"] {
+                for g in ["gate16", "gate17", "gate18"] {
                     evals.push((format!("{tag}{g}({other})"), vec![(a, "part0"), (b, dn)], g));
                 }
                 if dn == "part0" {
@@ -1540,6 +1548,7 @@ fn main() {
                         if *how == "gate3"
                             || *how == "gate16"
                             || *how == "gate17"
+                            || *how == "gate18"
                             || how.starts_with("gate15:")
                         {
                             // Several parts: min(local whole vs whole, SI-HKS parts vs whole).
@@ -1550,11 +1559,21 @@ fn main() {
                             let d = if q0.parts.len() > 1 {
                                 IN_PIECES_RULE.with(|p| p.set(true));
                                 let (m2, d2) = parts[1];
-                                let local = distance(
-                                    if d2 == "part0" { "l1" } else { "contain" },
-                                    qe.sigs[m2].as_ref().unwrap(),
-                                    e.sigs[m2].as_ref().unwrap(),
-                                );
+                                let local = if *how == "gate18" {
+                                    // gate18: how much of the library shape's local bag
+                                    // the query lacks (its own extra words, such as the
+                                    // caps of a cut, cost nothing), on L1's scale.
+                                    2.0 * contain(
+                                        &e.sigs[m2].as_ref().unwrap().bag,
+                                        &qe.sigs[m2].as_ref().unwrap().bag,
+                                    )
+                                } else {
+                                    distance(
+                                        if d2 == "part0" { "l1" } else { "contain" },
+                                        qe.sigs[m2].as_ref().unwrap(),
+                                        e.sigs[m2].as_ref().unwrap(),
+                                    )
+                                };
                                 let mut best = local;
                                 // gate16: a library shape in pieces is met by the local
                                 // bags only (a piece against pooled pieces is a part-vs-part
@@ -1805,55 +1824,168 @@ fn main() {
                     Some((q, mm.ap, mm.nn))
                 })
                 .collect();
-            let n = aps.len() as f64;
-            let map = aps.iter().map(|x| x.1).sum::<f64>() / n;
-            let nn = aps.iter().map(|x| x.2).sum::<f64>() / n;
-            let mut per: BTreeMap<usize, (f64, f64, f64, f64)> = BTreeMap::new();
-            for &(q, ap, _) in &aps {
-                let e = &entries[q];
-                let p = per.entry(e.kind.unwrap()).or_default();
-                p.0 += ap;
-                p.1 += 1.0;
-                if e.strength == 5 {
-                    p.2 += ap;
-                    p.3 += 1.0;
+            print_row(name, dn, &aps, &entries, &kinds);
+        }
+    }
+    // EXPLORE_QE=k,..: average query expansion (Chum et al. 2007) over the gate3 rows:
+    // a query's distance to l becomes d(q, l) + β · mean over its k nearest r of d(r, l)
+    // (r ranked as a query itself, under the same rule), β = EXPLORE_QE_BETA (1).
+    if let Ok(ks) = std::env::var("EXPLORE_QE") {
+        let ks: Vec<usize> = ks.split(',').map(|k| k.parse().unwrap()).collect();
+        let betas: Vec<f32> = std::env::var("EXPLORE_QE_BETA")
+            .unwrap_or_else(|_| "1".into())
+            .split(',')
+            .map(|b| b.parse().unwrap())
+            .collect();
+        let shortlist: usize = std::env::var("EXPLORE_QE_SHORTLIST")
+            .ok()
+            .map_or(0, |m| m.parse().unwrap());
+        for (name, parts, how) in evals.iter().filter(|e| e.2 == "gate3") {
+            let _ = how;
+            let (m1, d1) = parts[0];
+            let (m2, d2) = parts[1];
+            // The gate3 rule, entry i as the query and j as the library shape.
+            let pair = |i: usize, j: usize| -> f32 {
+                let (qe, e) = (&entries[i], &entries[j]);
+                let (Some(q0), Some(l0)) = (qe.sigs[m1].as_ref(), e.sigs[m1].as_ref()) else {
+                    return f32::INFINITY;
+                };
+                if q0.parts.len() > 1 {
+                    IN_PIECES_RULE.with(|p| p.set(true));
+                    let mut best = distance(
+                        if d2 == "part0" { "l1" } else { "contain" },
+                        qe.sigs[m2].as_ref().unwrap(),
+                        e.sigs[m2].as_ref().unwrap(),
+                    );
+                    for (_, b) in &q0.parts {
+                        best = best.min(l1(b, &l0.bag));
+                    }
+                    IN_PIECES_RULE.with(|p| p.set(false));
+                    best
+                } else {
+                    distance(d1, q0, l0)
                 }
-            }
-            let cells: Vec<String> = per
-                .iter()
-                .map(|(k, p)| {
-                    let s5 = if p.3 > 0.0 { p.2 / p.3 } else { f64::NAN };
-                    format!("{}={:.2}/{:.2}", short(&kinds[*k]), p.0 / p.1, s5)
+            };
+            let n = entries.len();
+            let matrix: Vec<Vec<f32>> = (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    (0..n)
+                        .map(|j| if i == j { 0.0 } else { pair(i, j) })
+                        .collect()
                 })
                 .collect();
-            // mAP per query class (a held-out class beside the development ones).
-            let mut by_class: BTreeMap<&str, (f64, f64)> = BTreeMap::new();
-            for &(q, ap, _) in &aps {
-                let c = by_class.entry(entries[q].class.as_str()).or_default();
-                c.0 += ap;
-                c.1 += 1.0;
-            }
-            let classes: Vec<String> = by_class
-                .iter()
-                .map(|(c, (s, n))| format!("{c}={:.3}", s / n))
-                .collect();
-            let worst = per.values().map(|p| p.0 / p.1).fold(1.0, f64::min);
-            println!(
-                "{:16} {:13} mAP {:.3} NN {:.3} worst {:.2} | {}",
-                name,
-                dn,
-                map,
-                nn,
-                worst,
-                cells.join(" ")
-            );
-            if by_class.len() <= 4 {
-                println!("{:16} {:13} by query class: {}", "", "", classes.join(" "));
+            for &k in &ks {
+                for &beta in &betas {
+                    let aps: Vec<(usize, f64, f64)> = queries
+                        .par_iter()
+                        .filter_map(|&q| {
+                            let qe = &entries[q];
+                            let cand: Vec<usize> = (0..n)
+                                .filter(|&j| {
+                                    j != q
+                                        && !(entries[j].source == qe.source
+                                            && entries[j].kind == qe.kind)
+                                        && matrix[q][j].is_finite()
+                                })
+                                .collect();
+                            let base: Vec<f32> = cand.iter().map(|&j| matrix[q][j]).collect();
+                            let order = rank_by_distance(&base);
+                            let top: Vec<usize> = order.iter().take(k).map(|&o| cand[o]).collect();
+                            // Only the first `shortlist` of the base ranking are re-ranked
+                            // (0: all); the rest keep their order behind them.
+                            let mut in_short = vec![shortlist == 0; cand.len()];
+                            for &o in order.iter().take(shortlist) {
+                                in_short[o] = true;
+                            }
+                            let dist: Vec<f32> = cand
+                                .iter()
+                                .zip(&base)
+                                .enumerate()
+                                .map(|(x, (&j, &d))| {
+                                    if !in_short[x] {
+                                        return 1e6 + d;
+                                    }
+                                    if top.is_empty() {
+                                        return d;
+                                    }
+                                    let m: f32 = top.iter().map(|&r| matrix[r][j]).sum::<f32>()
+                                        / top.len() as f32;
+                                    d + beta * m
+                                })
+                                .collect();
+                            let rel: Vec<bool> =
+                                cand.iter().map(|&j| entries[j].class == qe.class).collect();
+                            let order = rank_by_distance(&dist);
+                            let ranked: Vec<bool> = order.iter().map(|&o| rel[o]).collect();
+                            let relevant = rel.iter().filter(|&&r| r).count();
+                            let mm = query_metrics(&ranked, relevant).ok()?;
+                            Some((q, mm.ap, mm.nn))
+                        })
+                        .collect();
+                    print_row(
+                        &format!("{name}+qe{k}x{beta}@{shortlist}"),
+                        d1,
+                        &aps,
+                        &entries,
+                        &kinds,
+                    );
+                }
             }
         }
     }
     for (k, n) in diag_counts.into_inner().unwrap() {
         println!("diag {k}: {n}");
+    }
+}
+
+/// One row of the table: mAP, NN, the worst kind, mAP per kind (and at strength 5), and
+/// per query class.
+fn print_row(name: &str, dn: &str, aps: &[(usize, f64, f64)], entries: &[Entry], kinds: &[String]) {
+    let n = aps.len() as f64;
+    let map = aps.iter().map(|x| x.1).sum::<f64>() / n;
+    let nn = aps.iter().map(|x| x.2).sum::<f64>() / n;
+    let mut per: BTreeMap<usize, (f64, f64, f64, f64)> = BTreeMap::new();
+    for &(q, ap, _) in aps {
+        let e = &entries[q];
+        let p = per.entry(e.kind.unwrap()).or_default();
+        p.0 += ap;
+        p.1 += 1.0;
+        if e.strength == 5 {
+            p.2 += ap;
+            p.3 += 1.0;
+        }
+    }
+    let cells: Vec<String> = per
+        .iter()
+        .map(|(k, p)| {
+            let s5 = if p.3 > 0.0 { p.2 / p.3 } else { f64::NAN };
+            format!("{}={:.2}/{:.2}", short(&kinds[*k]), p.0 / p.1, s5)
+        })
+        .collect();
+    // mAP per query class (a held-out class beside the development ones).
+    let mut by_class: BTreeMap<&str, (f64, f64)> = BTreeMap::new();
+    for &(q, ap, _) in aps {
+        let c = by_class.entry(entries[q].class.as_str()).or_default();
+        c.0 += ap;
+        c.1 += 1.0;
+    }
+    let classes: Vec<String> = by_class
+        .iter()
+        .map(|(c, (s, n))| format!("{c}={:.3}", s / n))
+        .collect();
+    let worst = per.values().map(|p| p.0 / p.1).fold(1.0, f64::min);
+    println!(
+        "{:16} {:13} mAP {:.3} NN {:.3} worst {:.2} | {}",
+        name,
+        dn,
+        map,
+        nn,
+        worst,
+        cells.join(" ")
+    );
+    if by_class.len() <= 4 {
+        println!("{:16} {:13} by query class: {}", "", "", classes.join(" "));
     }
 }
 

@@ -39,8 +39,8 @@ use heatseek_descriptor::{
     band, band_union, hks, spectrum, Descriptors, HksParams, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    describe_spectrum, distance, shape_distance, Index, IndexParams, LocalBags, PartBag, ShapeBags,
-    ShapeRecord, Vocabulary,
+    describe_spectrum, distance, expand, median_class_size, shape_distance, Expansion, Index,
+    IndexParams, LocalBags, PartBag, ShapeBags, ShapeRecord, Vocabulary,
 };
 use heatseek_ingest::{ingest_files_with_spectra, FileEntry, IngestOptions, KnownSpectra};
 use heatseek_mesh::{Shape, TriMesh};
@@ -118,6 +118,9 @@ pub struct EvalOptions {
     pub hks_times: usize,
     /// Hits per query kept in the report.
     pub top: usize,
+    /// Query expansion of the SI-HKS rankings, as the searcher does it (the HKS baseline
+    /// is ranked plainly).
+    pub expansion: Expansion,
     /// Worker threads (0: rayon's default).
     pub jobs: usize,
     /// The command line, for the report.
@@ -138,6 +141,7 @@ impl Default for EvalOptions {
             seed: 1,
             hks_times: 6,
             top: 5,
+            expansion: Expansion::default(),
             jobs: 0,
             command: String::new(),
             collection: String::new(),
@@ -722,6 +726,7 @@ fn run_in_pool(
             &params,
             &idf,
             opts.top,
+            &opts.expansion,
             methods,
         );
         protocols.push(ProtocolReport {
@@ -873,6 +878,7 @@ fn run_in_pool(
             &params,
             &idf,
             opts.top,
+            &opts.expansion,
             methods,
         );
         protocols.push(ProtocolReport {
@@ -929,6 +935,7 @@ fn run_in_pool(
         "index": params,
         "hks_times": libs.hks.as_ref().map(|(p, _)| p.times.clone()),
         "hks_transform": "ln h per coordinate",
+        "expansion": opts.expansion,
         "kinds": opts.kinds,
         "strengths": opts.strengths,
         "variant_sources_per_class": opts.variant_sources,
@@ -953,16 +960,19 @@ fn run_in_pool(
 /// is ranked with the index's shape distance (part matching as the index says, as the
 /// searcher does); the HKS baseline with the plain whole-bag distance.
 #[allow(clippy::too_many_arguments)]
-fn rank_protocol(
-    queries_from: &[Entry],
-    db: &[Entry],
+fn rank_protocol<'a>(
+    queries_from: &'a [Entry],
+    db: &'a [Entry],
     queries: &[usize],
     excluded: impl Fn(usize, usize) -> bool + Sync,
     params: &IndexParams,
     idf: &[Vec<f32>],
     top: usize,
+    expansion: &Expansion,
     methods: usize,
 ) -> Vec<MethodResult> {
+    // As the searcher sizes it for a library of these classes.
+    let expansion = &expansion.for_classes(median_class_size(db.iter().map(|e| e.class.as_str())));
     (0..methods)
         .map(|m| {
             let records: Vec<QueryRecord> = queries
@@ -970,28 +980,40 @@ fn rank_protocol(
                 .map(|&q| {
                     let qe = &queries_from[q];
                     let cand: Vec<usize> = (0..db.len()).filter(|&j| !excluded(q, j)).collect();
+                    // Method m's bags of an entry: SI-HKS with its parts and local bags,
+                    // the HKS baseline's whole bag only.
+                    let bags = |b: &'a Bagged| ShapeBags {
+                        bag: &b.bags[m],
+                        parts: if m == 0 { &b.parts } else { &[] },
+                        local: b.local.as_ref().filter(|_| m == 0),
+                    };
+                    let between = |a: &'a Bagged, b: &'a Bagged| {
+                        shape_distance(
+                            params.distance,
+                            m == 0 && params.part_matching,
+                            bags(a),
+                            bags(b),
+                            &idf[m],
+                        )
+                    };
                     let dist: Vec<f32> = cand
                         .iter()
-                        .map(|&j| {
-                            let (qb, lb) = (&qe.bagged, &db[j].bagged);
-                            shape_distance(
-                                params.distance,
-                                m == 0 && params.part_matching,
-                                ShapeBags {
-                                    bag: &qb.bags[m],
-                                    parts: if m == 0 { &qb.parts } else { &[] },
-                                    local: qb.local.as_ref().filter(|_| m == 0),
-                                },
-                                ShapeBags {
-                                    bag: &lb.bags[m],
-                                    parts: if m == 0 { &lb.parts } else { &[] },
-                                    local: lb.local.as_ref().filter(|_| m == 0),
-                                },
-                                &idf[m],
-                            )
-                        })
+                        .map(|&j| between(&qe.bagged, &db[j].bagged))
                         .collect();
-                    let order = rank_by_distance(&dist);
+                    let mut order = rank_by_distance(&dist);
+                    let mut dist = dist;
+                    if m == 0 && !expansion.is_off() {
+                        // The whole list re-ranked, as the searcher does for k = all.
+                        let mut ranked: Vec<(usize, f32)> =
+                            order.iter().map(|&o| (o, dist[o])).collect();
+                        expand(&mut ranked, expansion, |r, l| {
+                            between(&db[cand[r]].bagged, &db[cand[l]].bagged)
+                        });
+                        order = ranked.iter().map(|x| x.0).collect();
+                        for &(o, score) in &ranked {
+                            dist[o] = score;
+                        }
+                    }
                     let ranked: Vec<bool> = order
                         .iter()
                         .map(|&o| db[cand[o]].class == qe.class)

@@ -32,6 +32,7 @@
 
 mod assign;
 pub mod distance;
+pub mod expansion;
 pub mod format;
 pub mod lock;
 pub mod vocab;
@@ -45,6 +46,7 @@ use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
 pub use distance::{local_distance, pieces_distance, shape_distance, Distance, ShapeBags};
+pub use expansion::{expand, median_class_size, Expansion};
 pub use format::FormatError;
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 

@@ -25,7 +25,8 @@ use std::sync::OnceLock;
 use std::time::Instant;
 
 use heatseek_index::{
-    local_distance, pieces_distance, Distance, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
+    expand, local_distance, median_class_size, pieces_distance, shape_distance, Distance,
+    Expansion, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
 };
 use heatseek_mesh::ShapeRef;
 use rayon::prelude::*;
@@ -126,6 +127,9 @@ pub struct SearchOptions {
     /// Which exact engine path answers (all give the same hits; Quantised is fastest as
     /// measured by benches/search.rs).
     pub strategy: Strategy,
+    /// Query expansion of the ranking ([`heatseek_index::expand`]; default on,
+    /// [`Expansion::OFF`] for the plain shape distance).
+    pub expansion: Expansion,
 }
 
 impl Default for SearchOptions {
@@ -134,6 +138,7 @@ impl Default for SearchOptions {
             distance: None,
             exclude_self: false,
             strategy: Strategy::Quantised,
+            expansion: Expansion::default(),
         }
     }
 }
@@ -329,6 +334,9 @@ pub struct Searcher {
     local: [OnceLock<Result<Engine, String>>; 2],
     /// Every shape has local bags (and the index a local vocabulary).
     has_local: bool,
+    /// [`SearchOptions::expansion`] for this library's class sizes
+    /// ([`Expansion::for_classes`]).
+    expansion: Expansion,
     build_s: f64,
     /// The library's descriptor cache (ingest's), consulted by [`Searcher::search_file`].
     descriptor_cache: Option<PathBuf>,
@@ -383,9 +391,13 @@ impl Searcher {
         let has_local = index.local_vocabulary.is_some()
             && !index.shapes.is_empty()
             && index.shapes.iter().all(|s| s.local.is_some());
+        let expansion = options.expansion.for_classes(median_class_size(
+            index.shapes.iter().map(|s| s.class.as_str()),
+        ));
         let s = Searcher {
             index,
             options,
+            expansion,
             engines: Default::default(),
             items: Default::default(),
             rows_per_shape,
@@ -418,14 +430,23 @@ impl Searcher {
     pub fn index(&self) -> &Index {
         &self.index
     }
+
     /// The options in force.
     pub fn options(&self) -> &SearchOptions {
         &self.options
     }
+
+    /// The query expansion rankings use: the options' for this library's class sizes
+    /// ([`Expansion::for_classes`]).
+    pub fn expansion(&self) -> Expansion {
+        self.expansion
+    }
+
     /// The distance queries are ranked with (override or the index's).
     pub fn distance(&self) -> Distance {
         self.options.distance.unwrap_or(self.index.params.distance)
     }
+
     /// Seconds it took to build the default engine (reported on open).
     pub fn build_seconds(&self) -> f64 {
         self.build_s
@@ -503,13 +524,18 @@ impl Searcher {
 
     /// The k nearest shapes to a query given by all its bags, under the index's shape
     /// distance ([`heatseek_index::shape_distance`]): a query in several parts, with local
-    /// bags, is ranked by its local-signature bags. Sorted by (distance, shape id).
+    /// bags, is ranked by its local-signature bags. Sorted by (distance, shape id), then,
+    /// unless [`SearchOptions::expansion`] is off, the first `max(k, shortlist)` re-ranked
+    /// by query expansion (the hits' distances are then the expanded scores).
     pub fn search_bags(
         &self,
         q: ShapeBags,
         k: usize,
         exclusion: &Exclusion,
     ) -> Result<Vec<Hit>, QueryError> {
+        let expansion = self.expansion;
+        let want = k;
+        let k = expansion.fetch(want);
         let part_matching = self.index.params.part_matching;
         let d = self.distance();
         let idf = &self.index.idf;
@@ -568,6 +594,16 @@ impl Searcher {
                 .then(shapes[a.0 as usize].id.cmp(&shapes[b.0 as usize].id))
         });
         found.truncate(k);
+        expand(&mut found, &expansion, |r, l| {
+            shape_distance(
+                d,
+                part_matching,
+                record_bags(&shapes[r as usize]),
+                record_bags(&shapes[l as usize]),
+                idf,
+            )
+        });
+        found.truncate(want);
         Ok(found
             .iter()
             .enumerate()
@@ -813,5 +849,14 @@ mod tests {
         let m = misfit_warning(b, p.exponent, &w);
         assert!(m.contains("whole steps of 2 τ"), "{m}");
         assert!(misfit_warning((f64::NAN, f64::NAN), 0, &w).contains("no informative"));
+    }
+}
+
+/// A library shape's bags, as a query or as a library side of [`shape_distance`].
+fn record_bags(rec: &ShapeRecord) -> ShapeBags<'_> {
+    ShapeBags {
+        bag: &rec.bag,
+        parts: &rec.parts,
+        local: rec.local.as_ref(),
     }
 }

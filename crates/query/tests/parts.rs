@@ -3,8 +3,8 @@
 //! strategy, with exclusions; and with part matching off it is the whole-bag ranking.
 
 use heatseek_index::{
-    distance, pieces_distance, shape_distance, Distance, Index, IndexParams, LocalBags, PartBag,
-    ShapeBags, ShapeRecord, Vocabulary, MAX_PARTS,
+    distance, expand, pieces_distance, shape_distance, Distance, Expansion, Index, IndexParams,
+    LocalBags, PartBag, ShapeBags, ShapeRecord, Vocabulary, MAX_PARTS,
 };
 use heatseek_query::engine::exact_distance;
 use heatseek_query::synthetic::{synthetic_bags, BagKind};
@@ -175,12 +175,14 @@ fn queries(index: &Index) -> Vec<(Vec<f32>, Vec<PartBag>)> {
     out
 }
 
-/// A searcher over `index` with distance `d` and `strategy`.
+/// A searcher over `index` with distance `d` and `strategy`, ranking by the plain shape
+/// distance (no query expansion).
 fn searcher(index: &Index, d: Distance, strategy: Strategy) -> Searcher {
     let options = SearchOptions {
         distance: Some(d),
         exclude_self: false,
         strategy,
+        expansion: Expansion::OFF,
     };
     Searcher::with_options(index.clone(), options).unwrap()
 }
@@ -216,6 +218,71 @@ fn part_search_equals_brute_force_for_every_distance_and_strategy() {
 }
 
 #[test]
+fn expanded_search_equals_expanding_the_brute_force_ranking() {
+    // The searcher's expanded top k: the plain ranking's first max(k, shortlist), each
+    // re-scored by its mean shape distance from the first hits (ranked as queries), with
+    // exclusions; equal to doing exactly that to a brute-force ranking.
+    let index = with_local(index_with_parts(600, true));
+    let qs = queries(&index);
+    for d in [Distance::L1, Distance::Hellinger] {
+        let e = Expansion {
+            neighbours: 5,
+            weight: 1.0,
+            shortlist: 40,
+        };
+        let options = SearchOptions {
+            distance: Some(d),
+            expansion: e,
+            ..SearchOptions::default()
+        };
+        let s = Searcher::with_options(index.clone(), options).unwrap();
+        let plain = searcher(&index, d, Strategy::Quantised);
+        let bags = |id: u32| {
+            let r = index.shapes.iter().find(|s| s.id == id).unwrap();
+            ShapeBags {
+                bag: &r.bag,
+                parts: &r.parts,
+                local: r.local.as_ref(),
+            }
+        };
+        let mut moved = 0;
+        for (qi, (q, qp)) in qs.iter().enumerate() {
+            let excl = Exclusion {
+                paths: vec![index.shapes[qi * 13].path.clone()],
+                source: None,
+            };
+            for k in [3, 60] {
+                let got: Vec<(u32, f32)> = s
+                    .search_shape(q, qp, k, &excl)
+                    .unwrap()
+                    .iter()
+                    .map(|h| (h.shape_id, h.distance))
+                    .collect();
+                let mut want = brute(&index, d, q, qp, k.max(40), &|r| r.path == excl.paths[0]);
+                expand(&mut want, &e, |r, l| {
+                    shape_distance(d, true, bags(r), bags(l), &index.idf)
+                });
+                want.truncate(k);
+                assert_eq!(got.len(), want.len());
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!(g.0, w.0, "{d:?} query {qi} k {k}: {got:?} vs {want:?}");
+                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
+                }
+                let before = plain.search_shape(q, qp, k, &excl).unwrap();
+                moved += usize::from(
+                    before
+                        .iter()
+                        .map(|h| h.shape_id)
+                        .ne(got.iter().map(|g| g.0)),
+                );
+            }
+        }
+        // Expansion changes rankings (else this test would not check anything).
+        assert!(moved > 0, "{d:?}: no ranking moved");
+    }
+}
+
+#[test]
 fn a_library_part_given_as_the_query_finds_its_shape_at_zero() {
     let index = index_with_parts(400, true);
     let (i, s) = index
@@ -224,14 +291,18 @@ fn a_library_part_given_as_the_query_finds_its_shape_at_zero() {
         .enumerate()
         .find(|(_, s)| !s.parts.is_empty())
         .unwrap();
-    let searcher = Searcher::new(index.clone()).unwrap();
+    let no_expansion = SearchOptions {
+        expansion: Expansion::OFF,
+        ..SearchOptions::default()
+    };
+    let searcher = Searcher::with_options(index.clone(), no_expansion.clone()).unwrap();
     let hits = searcher.search_bag(&s.parts[1].bag, 5);
     assert!(
         hits.iter().any(|h| h.shape_id == s.id && h.distance == 0.0),
         "shape {i}: {hits:?}"
     );
     // Without part matching the same query ranks by whole bags only.
-    let plain = Searcher::new(index_with_parts(400, false)).unwrap();
+    let plain = Searcher::with_options(index_with_parts(400, false), no_expansion).unwrap();
     let hits = plain.search_bag(&s.parts[1].bag, 400);
     let me = hits.iter().find(|h| h.shape_id == s.id).unwrap();
     assert!(me.distance > 0.0);

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use heatseek_index::{distance, Distance, Index, IndexParams, ShapeRecord, Vocabulary};
+use heatseek_index::{distance, Distance, Expansion, Index, IndexParams, ShapeRecord, Vocabulary};
 use heatseek_query::synthetic::{synthetic_bags, BagKind};
 use heatseek_query::{same_source, Exclusion, SearchOptions, Searcher, Strategy};
 
@@ -80,6 +80,7 @@ fn every_distance_and_strategy_ranks_like_brute_force() {
                     distance: Some(d),
                     exclude_self: false,
                     strategy,
+                    expansion: Expansion::OFF,
                 },
             )
             .unwrap();
@@ -116,9 +117,18 @@ fn every_distance_and_strategy_ranks_like_brute_force() {
 #[test]
 fn a_stored_bag_finds_itself_first_and_exclusions_drop_it() {
     let index = fake_index(500);
-    let s = Searcher::new(index.clone()).unwrap();
+    // The plain shape distance (expansion moves the scores off 0 and re-ranks the rest
+    // when the first hit is excluded), then the default, expanded one.
+    let plain = SearchOptions {
+        expansion: Expansion::OFF,
+        ..SearchOptions::default()
+    };
+    let s = Searcher::with_options(index.clone(), plain).unwrap();
+    let expanded = Searcher::new(index.clone()).unwrap();
+    assert!(!expanded.expansion().is_off());
     for i in [0usize, 17, 499] {
         let rec = &index.shapes[i];
+        assert_eq!(expanded.search_bag(&rec.bag, 3)[0].shape_id, rec.id);
         let hits = s.search_bag(&rec.bag, 3);
         assert_eq!(hits[0].shape_id, rec.id);
         assert_eq!(hits[0].distance, 0.0);

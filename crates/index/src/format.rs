@@ -187,7 +187,10 @@ pub fn decode<T: DeserializeOwned>(kind: &Kind, bytes: &[u8]) -> Result<(T, u32)
     let have = found - HEADER_LEN as u64;
     if have < body_len {
         return Err(FormatError::Truncated {
-            expected: HEADER_LEN as u64 + body_len,
+            // Saturating: a damaged header may announce up to 2⁶⁴ − 1 body bytes (found by
+            // the index_file and descriptor_cache fuzz targets, an overflow panic with
+            // overflow checks on and a wrong message without).
+            expected: (HEADER_LEN as u64).saturating_add(body_len),
             found,
         });
     }

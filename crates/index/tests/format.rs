@@ -48,6 +48,21 @@ fn every_truncation_is_refused_as_truncated() {
 }
 
 #[test]
+fn a_header_announcing_the_largest_body_is_truncated_not_an_overflow() {
+    // Body length 2⁶⁴ − 7 (a fuzz finding): the expected length saturates at 2⁶⁴ − 1
+    // instead of wrapping past zero (or panicking with overflow checks).
+    let mut bytes = encode(&KIND, &body()).unwrap();
+    bytes[12..20].copy_from_slice(&(u64::MAX - 6).to_le_bytes());
+    match decode::<Body>(&KIND, &bytes) {
+        Err(FormatError::Truncated { expected, found }) => {
+            assert_eq!(expected, u64::MAX);
+            assert_eq!(found, bytes.len() as u64);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
 fn wrong_magic_newer_and_older_versions_have_their_own_errors() {
     let bytes = encode(&KIND, &body()).unwrap();
     let mut m = bytes.clone();

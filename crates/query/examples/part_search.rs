@@ -1,4 +1,5 @@
-//! Search time of the part-aware searcher (bag given): a synthetic library of N shapes
+//! Search time of the part-aware searcher (bag given), with query expansion (the default) and
+//! without: a synthetic library of N shapes
 //! (V = 48, k = 10, the index's default distance, quantised engine) without parts, and with parts (a share of the
 //! shapes has 2 part bags); queries without and with 2 parts. One thread.
 //!
@@ -7,9 +8,9 @@
 
 use std::time::Instant;
 
-use heatseek_index::{distance, Index, IndexParams, PartBag, ShapeRecord, Vocabulary};
+use heatseek_index::{distance, Expansion, Index, IndexParams, PartBag, ShapeRecord, Vocabulary};
 use heatseek_query::synthetic::{synthetic_bags, BagKind};
-use heatseek_query::{Exclusion, Searcher};
+use heatseek_query::{Exclusion, SearchOptions, Searcher};
 
 fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
     std::env::var(k)
@@ -77,30 +78,39 @@ fn main() {
     println!("{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread");
     for (label, sh) in [("no parts", 0.0), ("with parts", share)] {
         let t = Instant::now();
-        let s = Searcher::new(library(n, sh)).expect("searcher");
+        let lib = library(n, sh);
+        let s = Searcher::new(lib.clone()).expect("searcher");
         let build = t.elapsed().as_secs_f64();
-        for qparts in [0usize, 2] {
-            let mut times = Vec::with_capacity(nq);
-            for i in 0..nq {
-                let parts: Vec<PartBag> = (0..qparts)
-                    .map(|p| PartBag {
-                        area_fraction: 0.5,
-                        bag: qs.row(nq + 2 * i + p).to_vec(),
-                    })
-                    .collect();
-                let t = Instant::now();
-                let hits = s
-                    .search_shape(qs.row(i), &parts, 10, &Exclusion::default())
-                    .expect("search");
-                times.push(t.elapsed().as_secs_f64() * 1e3);
-                assert_eq!(hits.len(), 10);
-            }
-            times.sort_by(f64::total_cmp);
-            println!(
-                "library {label:>10} (share {sh}): build+open {build:6.2} s; query with {qparts} parts: median {:7.2} ms, p90 {:7.2} ms",
+        // The same library ranked by the plain shape distance (no query expansion).
+        let plain = SearchOptions {
+            expansion: Expansion::OFF,
+            ..SearchOptions::default()
+        };
+        let p = Searcher::with_options(lib, plain).expect("searcher");
+        for (how, s) in [("expanded", &s), ("plain", &p)] {
+            for qparts in [0usize, 2] {
+                let mut times = Vec::with_capacity(nq);
+                for i in 0..nq {
+                    let parts: Vec<PartBag> = (0..qparts)
+                        .map(|p| PartBag {
+                            area_fraction: 0.5,
+                            bag: qs.row(nq + 2 * i + p).to_vec(),
+                        })
+                        .collect();
+                    let t = Instant::now();
+                    let hits = s
+                        .search_shape(qs.row(i), &parts, 10, &Exclusion::default())
+                        .expect("search");
+                    times.push(t.elapsed().as_secs_f64() * 1e3);
+                    assert_eq!(hits.len(), 10);
+                }
+                times.sort_by(f64::total_cmp);
+                println!(
+                "library {label:>10} (share {sh}): build+open {build:6.2} s; {how:>8}, query with {qparts} parts: median {:7.2} ms, p90 {:7.2} ms",
                 times[nq / 2],
                 times[nq * 9 / 10]
             );
+            }
         }
     }
 }

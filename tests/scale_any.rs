@@ -8,10 +8,10 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use heatseek_index::Index;
+use heatseek_index::{Expansion, Index};
 use heatseek_ingest::{add_files, ingest_files, FileEntry, IngestOptions};
 use heatseek_mesh::io::{write, Format};
-use heatseek_query::Searcher;
+use heatseek_query::{SearchOptions, Searcher};
 
 /// The library: the 31 shared poses as (file, class/name, class); None without the data.
 fn poses() -> Option<Vec<FileEntry>> {
@@ -64,7 +64,18 @@ fn extra_the_cat_at_any_scale_gets_the_hits_and_distances_of_the_unscaled_cat() 
     assert_eq!(want.rescaled_by, 0);
     assert!(want.notes.is_empty() && want.warnings.is_empty());
     assert_eq!(want.hits[0].path, rel);
-    assert_eq!(want.hits[0].distance, 0.0);
+    // Its plain shape distance to itself is 0 (query expansion adds its neighbours' mean
+    // distance to every score, so the ranked score is not).
+    let plain = Searcher::with_options(
+        s.index().clone(),
+        SearchOptions {
+            expansion: Expansion::OFF,
+            ..SearchOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(plain.search_file(&file, 1).unwrap().hits[0].distance, 0.0);
+    assert!(!s.expansion().is_off(), "31 poses, about ten per class: expanded");
     let (mesh, _) = heatseek_mesh::load(&file).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     for scale in [1e-6, 1e-3, 1e3, 1e6, 1e30] {

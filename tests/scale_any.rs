@@ -75,7 +75,10 @@ fn extra_the_cat_at_any_scale_gets_the_hits_and_distances_of_the_unscaled_cat() 
     )
     .unwrap();
     assert_eq!(plain.search_file(&file, 1).unwrap().hits[0].distance, 0.0);
-    assert!(!s.expansion().is_off(), "31 poses, about ten per class: expanded");
+    assert!(
+        !s.expansion().is_off(),
+        "31 poses, about ten per class: expanded"
+    );
     let (mesh, _) = heatseek_mesh::load(&file).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     for scale in [1e-6, 1e-3, 1e3, 1e6, 1e30] {

@@ -68,6 +68,16 @@ pub const INDEX_FORMAT: format::Kind = format::Kind {
     what: "heatseek index",
 };
 
+/// The largest idf weight an index may hold (see [`Index::validate`]).
+const IDF_MAX: f32 = 64.0;
+
+/// Whether `b` can be a stored bag: non-negative finite numbers summing to at most 1 (up to
+/// f32 rounding). Anything else, in a damaged or forged file, could make distances
+/// overflow to infinity (an index_file fuzz finding: entries near 1e38 under Hellinger).
+fn is_bag(b: &[f32]) -> bool {
+    b.iter().all(|x| x.is_finite() && *x >= 0.0) && b.iter().sum::<f32>() <= 1.0 + 1e-3
+}
+
 /// The index's fairing step (`SpectrumParams::fairing`, in units of each part's area),
 /// applied by default only to meshes that look noisy (`fairing_only_noisy`). Fixed before
 /// measuring (about a third of a squared edge on the shared poses; README, sixth and seventh
@@ -671,8 +681,12 @@ impl Index {
                 self.params.vocab_size
             ));
         }
-        if self.idf.len() != v || self.idf.iter().any(|x| !x.is_finite()) {
-            return Err(format!("{} idf weights for {v} words", self.idf.len()));
+        // idf = ln((n + 1) / (df + 1)) + 1 lies in [1, 45] for any n < 2⁶⁴.
+        if self.idf.len() != v || self.idf.iter().any(|x| !(0.0..=IDF_MAX).contains(x)) {
+            return Err(format!(
+                "{} idf weights for {v} words (or one outside 0..={IDF_MAX})",
+                self.idf.len()
+            ));
         }
         let mut ids = std::collections::BTreeSet::new();
         let mut paths = std::collections::BTreeSet::new();
@@ -684,8 +698,11 @@ impl Index {
                     s.bag.len()
                 ));
             }
-            if s.bag.iter().any(|x| !x.is_finite() || *x < 0.0) {
-                return Err(format!("shape {} has a non-finite or negative bag", s.path));
+            if !is_bag(&s.bag) {
+                return Err(format!(
+                    "shape {} has a bag that is not a distribution (negative, non-finite, or summing to more than 1)",
+                    s.path
+                ));
             }
             if s.parts.len() > MAX_PARTS {
                 return Err(format!(
@@ -702,11 +719,9 @@ impl Index {
                         p.bag.len()
                     ));
                 }
-                if p.bag.iter().any(|x| !x.is_finite() || *x < 0.0)
-                    || !(p.area_fraction > 0.0 && p.area_fraction <= 1.0)
-                {
+                if !is_bag(&p.bag) || !(p.area_fraction > 0.0 && p.area_fraction <= 1.0) {
                     return Err(format!(
-                        "shape {} part {i} has a non-finite or negative bag or area fraction",
+                        "shape {} part {i} has a bag that is not a distribution, or an area fraction outside (0, 1]",
                         s.path
                     ));
                 }
@@ -723,9 +738,9 @@ impl Index {
                     let w = voc.len();
                     let bags = std::iter::once(&l.bag).chain(l.parts.iter().map(|p| &p.bag));
                     for b in bags {
-                        if b.len() != w || b.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                        if b.len() != w || !is_bag(b) {
                             return Err(format!(
-                                "shape {} has a local bag of {} numbers (or non-finite ones) for {w} local words",
+                                "shape {} has a local bag of {} numbers (or one that is not a distribution) for {w} local words",
                                 s.path,
                                 b.len()
                             ));

@@ -204,7 +204,7 @@ fn bad_part_bags_are_refused() {
     let mut idx = ok.clone();
     idx.shapes[3].parts[0].bag[2] = -0.5;
     let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
-    assert!(e.to_string().contains("negative"), "{e}");
+    assert!(e.to_string().contains("not a distribution"), "{e}");
     let mut idx = ok.clone();
     idx.shapes[3].parts[0].bag[2] = f32::NAN;
     assert!(Index::from_bytes(&idx.to_bytes().unwrap(), path).is_err());
@@ -216,6 +216,38 @@ fn bad_part_bags_are_refused() {
     idx.shapes[0].parts = vec![p; 9];
     let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
     assert!(e.to_string().contains("at most 8"), "{e}");
+}
+
+#[test]
+fn bags_that_are_not_distributions_are_refused() {
+    // Finite but huge entries made distances overflow to infinity (an index_file fuzz
+    // finding, fuzz/regressions/index_file/infinite_distance): a stored bag is a
+    // distribution, and so are its part and local bags; idf weights are bounded.
+    let path = std::path::Path::new("x.hsx");
+    let ok = index(6, 5);
+    let refused = |idx: Index, what: &str| {
+        let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+        assert!(matches!(e, IndexError::Invalid { .. }), "{what}: {e}");
+        assert!(e.to_string().contains(what), "{what}: {e}");
+    };
+    let mut idx = ok.clone();
+    idx.shapes[1].bag[0] = 1e30;
+    refused(idx, "not a distribution");
+    let mut idx = ok.clone();
+    idx.shapes[1].bag.iter_mut().for_each(|x| *x *= 1.5);
+    refused(idx, "not a distribution");
+    let mut idx = ok.clone();
+    idx.shapes[0].parts[1].bag[3] = 2.0;
+    refused(idx, "part 1 has a bag that is not a distribution");
+    let mut idx = ok.clone();
+    idx.idf[0] = 1e30;
+    refused(idx, "idf");
+    // Rounding is not refused: a bag summing to 1 + 1e-5 is read.
+    let mut idx = ok;
+    let b = &mut idx.shapes[2].bag;
+    let i = (0..b.len()).find(|&i| b[i] > 0.0).unwrap();
+    b[i] += 1e-5;
+    Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap();
 }
 
 #[test]

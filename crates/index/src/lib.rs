@@ -719,7 +719,7 @@ impl Index {
                         p.bag.len()
                     ));
                 }
-                if !is_bag(&p.bag) || !(p.area_fraction > 0.0 && p.area_fraction <= 1.0) {
+                if !(is_bag(&p.bag) && p.area_fraction > 0.0 && p.area_fraction <= 1.0) {
                     return Err(format!(
                         "shape {} part {i} has a bag that is not a distribution, or an area fraction outside (0, 1]",
                         s.path

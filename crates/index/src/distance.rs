@@ -36,10 +36,7 @@ impl Distance {
                 .sum::<f32>()
                 .sqrt(),
             Distance::TfIdf => {
-                let na: f32 = a.iter().zip(idf).map(|(x, w)| x * w).sum();
-                let nb: f32 = b.iter().zip(idf).map(|(x, w)| x * w).sum();
-                let na = if na > 0.0 { 1.0 / na } else { 0.0 };
-                let nb = if nb > 0.0 { 1.0 / nb } else { 0.0 };
+                let (na, nb) = (tfidf_scale(a, idf), tfidf_scale(b, idf));
                 a.iter()
                     .zip(b)
                     .zip(idf)
@@ -128,6 +125,19 @@ pub fn pieces_distance(distance: Distance) -> Distance {
     }
 }
 
+/// The factor that renormalises `bag`'s idf-weighted entries to sum 1: 1 / Σ bag·idf, or 0
+/// for a bag with no weighted mass, or too little for f32 to invert (a bag of subnormal
+/// entries in a forged index made it infinite: an `index_file` fuzz finding).
+pub fn tfidf_scale(bag: &[f32], idf: &[f32]) -> f32 {
+    let n: f32 = bag.iter().zip(idf).map(|(x, w)| x * w).sum();
+    let r = if n > 0.0 { 1.0 / n } else { 0.0 };
+    if r.is_finite() {
+        r
+    } else {
+        0.0
+    }
+}
+
 /// The distance between query shape `q` and library shape `l`: with `part_matching`,
 /// min( d(q, l), min over query parts c of d(q_c, l), min over library parts e of
 /// d(q, l_e) ), each d being `distance` between two bags. A query with a piece added beside
@@ -201,4 +211,22 @@ pub fn idf<'a>(bags: impl IntoIterator<Item = &'a [f32]>, v: usize) -> Vec<f32> 
     df.iter()
         .map(|d| (((n + 1) as f64 / (*d + 1) as f64).ln() + 1.0) as f32)
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tfidf_of_a_bag_too_light_to_renormalise_is_finite() {
+        let idf = [1.0, 2.0, 64.0];
+        assert_eq!(tfidf_scale(&[0.5, 0.25, 0.0], &idf), 1.0);
+        assert_eq!(tfidf_scale(&[0.0; 3], &idf), 0.0);
+        // Σ bag·idf = 2.9e-43: its reciprocal overflows f32, so the bag counts as empty.
+        let light = [0.0, 0.0, 4.5e-45];
+        assert!(1.0 / light.iter().zip(&idf).map(|(x, w)| x * w).sum::<f32>() == f32::INFINITY);
+        assert_eq!(tfidf_scale(&light, &idf), 0.0);
+        let d = Distance::TfIdf.eval(&light, &[0.5, 0.5, 0.0], &idf);
+        assert!(d.is_finite(), "{d}");
+    }
 }

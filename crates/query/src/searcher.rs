@@ -273,8 +273,7 @@ fn tfidf_transform(bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {
             dim: bag.len(),
         });
     }
-    let n: f32 = bag.iter().zip(idf).map(|(x, w)| x * w).sum();
-    let n = if n > 0.0 { 1.0 / n } else { 0.0 };
+    let n = heatseek_index::distance::tfidf_scale(bag, idf);
     Ok(bag.iter().zip(idf).map(|(x, w)| x * w * n).collect())
 }
 

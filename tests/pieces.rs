@@ -9,7 +9,7 @@
 use std::sync::OnceLock;
 
 use heatseek_eval::variants::{make, Kind};
-use heatseek_index::{Distance, Index, ShapeBags};
+use heatseek_index::{Distance, Index};
 use heatseek_ingest::{ingest_dir, IngestOptions};
 use heatseek_query::{Exclusion, Searcher};
 use heatseek_suite::fixtures;
@@ -151,20 +151,11 @@ fn one_part_queries_ignore_the_local_signature() {
     let v = make(&mesh, Kind::Split, 2, 3).unwrap();
     let (v, _) = heatseek_mesh::clean(v).unwrap();
     let mb = index.bag_for_mesh(&v).unwrap();
-    let q = ShapeBags {
-        bag: &mb.bag,
-        parts: &mb.parts,
-        local: mb.local.as_ref(),
-    };
+    let q = mb.as_bags();
     let hits = with.search_mesh(&v, 9, &Exclusion::default()).unwrap().hits;
     for h in &hits {
         let s = index.shapes.iter().find(|s| s.path == h.path).unwrap();
-        let l = ShapeBags {
-            bag: &s.bag,
-            parts: &s.parts,
-            local: s.local.as_ref(),
-        };
-        let d = index.shape_distance(q, l);
+        let d = index.shape_distance(q, s.as_bags());
         assert!(
             (d - h.distance).abs() < 1e-5,
             "{}: {d} vs {}",

@@ -21,7 +21,7 @@ use std::path::PathBuf;
 
 use heatseek_descriptor::ShapeSpectrum;
 use heatseek_eval::metrics::{query_metrics, rank_by_distance};
-use heatseek_index::{describe_spectrum, Index, ShapeBags};
+use heatseek_index::{describe_spectrum, Index};
 use heatseek_ingest::{ingest_dir, IngestOptions};
 use heatseek_mesh::sample::sample_surface;
 use heatseek_mesh::{load, PointCloud};
@@ -163,34 +163,16 @@ fn main() {
                 let (mesh, _) = load(&root.join(&rec.path)).expect("load");
                 let c = sample_surface(&mesh, points, seed + q as u64).expect("sample");
                 let b = bag(&index, &c, setting);
-                let qb = ShapeBags {
-                    bag: &b.bag,
-                    parts: &b.parts,
-                    local: b.local.as_ref(),
-                };
+                let qb = b.as_bags();
                 let dist: Vec<f32> = index
                     .shapes
                     .iter()
                     .enumerate()
                     .map(|(i, r)| {
                         if as_clouds {
-                            return index.shape_distance(
-                                qb,
-                                ShapeBags {
-                                    bag: &lib[i].bag,
-                                    parts: &lib[i].parts,
-                                    local: lib[i].local.as_ref(),
-                                },
-                            );
+                            return index.shape_distance(qb, lib[i].as_bags());
                         }
-                        index.shape_distance(
-                            qb,
-                            ShapeBags {
-                                bag: &r.bag,
-                                parts: &r.parts,
-                                local: r.local.as_ref(),
-                            },
-                        )
+                        index.shape_distance(qb, r.as_bags())
                     })
                     .collect();
                 let order = rank_by_distance(&dist);

@@ -996,12 +996,11 @@ fn rank_protocol<'a>(
                             &idf[m],
                         )
                     };
-                    let dist: Vec<f32> = cand
+                    let mut dist: Vec<f32> = cand
                         .iter()
                         .map(|&j| between(&qe.bagged, &db[j].bagged))
                         .collect();
                     let mut order = rank_by_distance(&dist);
-                    let mut dist = dist;
                     if m == 0 && !expansion.is_off() {
                         // The whole list re-ranked, as the searcher does for k = all.
                         let mut ranked: Vec<(usize, f32)> =

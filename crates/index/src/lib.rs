@@ -206,6 +206,29 @@ pub struct LocalBags {
     pub parts: Vec<PartBag>,
 }
 
+impl ShapeRecord {
+    /// Its bags as a [`ShapeBags`]: the library side of [`shape_distance`], or the query
+    /// side when a stored shape is ranked as a query (query expansion).
+    pub fn as_bags(&self) -> ShapeBags<'_> {
+        ShapeBags {
+            bag: &self.bag,
+            parts: &self.parts,
+            local: self.local.as_ref(),
+        }
+    }
+}
+
+impl MeshBag {
+    /// Its bags as a [`ShapeBags`], the query side of [`shape_distance`].
+    pub fn as_bags(&self) -> ShapeBags<'_> {
+        ShapeBags {
+            bag: &self.bag,
+            parts: &self.parts,
+            local: self.local.as_ref(),
+        }
+    }
+}
+
 impl LocalBags {
     /// These bags as a [`ShapeBags`] (with no local bags of their own).
     pub fn as_bags(&self) -> ShapeBags<'_> {

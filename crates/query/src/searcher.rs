@@ -597,8 +597,8 @@ impl Searcher {
             shape_distance(
                 d,
                 part_matching,
-                record_bags(&shapes[r as usize]),
-                record_bags(&shapes[l as usize]),
+                shapes[r as usize].as_bags(),
+                shapes[l as usize].as_bags(),
                 idf,
             )
         });
@@ -651,12 +651,7 @@ impl Searcher {
         exclusion: &Exclusion,
     ) -> Result<QueryResult, QueryError> {
         let t1 = Instant::now();
-        let q = ShapeBags {
-            bag: &mb.bag,
-            parts: &mb.parts,
-            local: mb.local.as_ref(),
-        };
-        let hits = self.search_bags(q, k, exclusion)?;
+        let hits = self.search_bags(mb.as_bags(), k, exclusion)?;
         let t2 = Instant::now();
         let w = &self.index.params.descriptor.sihks.window;
         let mut warnings = Vec::new();
@@ -848,14 +843,5 @@ mod tests {
         let m = misfit_warning(b, p.exponent, &w);
         assert!(m.contains("whole steps of 2 τ"), "{m}");
         assert!(misfit_warning((f64::NAN, f64::NAN), 0, &w).contains("no informative"));
-    }
-}
-
-/// A library shape's bags, as a query or as a library side of [`shape_distance`].
-fn record_bags(rec: &ShapeRecord) -> ShapeBags<'_> {
-    ShapeBags {
-        bag: &rec.bag,
-        parts: &rec.parts,
-        local: rec.local.as_ref(),
     }
 }

@@ -237,14 +237,7 @@ fn expanded_search_equals_expanding_the_brute_force_ranking() {
         };
         let s = Searcher::with_options(index.clone(), options).unwrap();
         let plain = searcher(&index, d, Strategy::Quantised);
-        let bags = |id: u32| {
-            let r = index.shapes.iter().find(|s| s.id == id).unwrap();
-            ShapeBags {
-                bag: &r.bag,
-                parts: &r.parts,
-                local: r.local.as_ref(),
-            }
-        };
+        let bags = |id: u32| index.shapes.iter().find(|s| s.id == id).unwrap().as_bags();
         let mut moved = 0;
         for (qi, (q, qp)) in qs.iter().enumerate() {
             let excl = Exclusion {

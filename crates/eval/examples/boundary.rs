@@ -78,8 +78,8 @@ fn blended(c: &ComponentSpectrum, d: Option<&(Vec<f64>, Vec<Vec<f64>>)>, cmu: f6
         w: Vec::new(),
         phi: Vec::new(),
     };
-    for j in 0..lam_n.len() {
-        e.lam.push(lam_n[j]);
+    for (j, &l) in lam_n.iter().enumerate() {
+        e.lam.push(l);
         e.w.push(1.0);
         e.phi.push(col(j));
     }
@@ -90,9 +90,9 @@ fn blended(c: &ComponentSpectrum, d: Option<&(Vec<f64>, Vec<Vec<f64>>)>, cmu: f6
             .copied()
             .unwrap_or(0.0)
             .min(ld.last().copied().unwrap_or(0.0));
-        for j in 0..lam_n.len() {
-            if lam_n[j] <= top {
-                e.lam.push(lam_n[j] + mu);
+        for (j, &l) in lam_n.iter().enumerate() {
+            if l <= top {
+                e.lam.push(l + mu);
                 e.w.push(-0.5);
                 e.phi.push(col(j));
             }
@@ -118,7 +118,7 @@ fn sihks_of(e: &Expansion, area: f64, p: &heatseek_descriptor::SiHksParams) -> V
     let n = e.phi.first().map_or(0, |v| v.len());
     let mut out = vec![vec![0.0; p.bins]; n];
     let mut sig = vec![0.0; nt];
-    for i in 0..n {
+    for (i, row) in out.iter_mut().enumerate() {
         for j in 0..nt {
             let (mut h, mut num) = (0.0, 0.0);
             for q in 0..e.lam.len() {
@@ -129,7 +129,7 @@ fn sihks_of(e: &Expansion, area: f64, p: &heatseek_descriptor::SiHksParams) -> V
             let v = -ln_a * t[j] * (num / h);
             sig[j] = if v.is_finite() { v } else { 0.0 };
         }
-        for b in 0..p.bins {
+        for (b, cell) in row.iter_mut().enumerate() {
             let f = (p.first_bin + b) as f64;
             let (mut re, mut im) = (0.0, 0.0);
             for (j, &x) in sig.iter().enumerate() {
@@ -137,7 +137,7 @@ fn sihks_of(e: &Expansion, area: f64, p: &heatseek_descriptor::SiHksParams) -> V
                 re += x * ang.cos();
                 im -= x * ang.sin();
             }
-            out[i][b] = p.window.step * re.hypot(im);
+            *cell = p.window.step * re.hypot(im);
         }
     }
     out

@@ -23,6 +23,8 @@
 # throughput-only phase: the readers are safe Rust, so ASan finds little there, but
 # without it -malloc_limit_mb has no effect (the RSS limit still does; the readers'
 # allocation bound is tested on stable by crates/mesh/tests/alloc_bound.rs).
+# FUZZ_TRACE_COMPARES=0 builds without comparison tracing (cargo fuzz --no-trace-compares),
+# into its own target dir: faster, less guided; for the numeric pipeline_small target.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -32,7 +34,7 @@ time_s="$1"; shift
 [[ "$time_s" =~ ^[0-9]+$ ]] || usage
 
 mesh_targets=(read_obj read_off read_ply_ascii read_ply_binary read_stl_ascii read_stl_binary read_xyz clean)
-index_targets=(index_file descriptor_cache pipeline)
+index_targets=(index_file descriptor_cache pipeline pipeline_small)
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   targets=("${mesh_targets[@]}")
@@ -57,7 +59,7 @@ l3_mb=$(( $(getconf LEVEL3_CACHE_SIZE 2>/dev/null || echo 0) >> 20 ))
 [ "$l3_mb" -gt 0 ] || l3_mb=128 # unknown: assume a big one
 malloc_mb_for() {
   case "$1" in
-    index_file|descriptor_cache|pipeline) echo $((64 + 2 * l3_mb + 16)) ;;
+    index_file|descriptor_cache|pipeline*) echo $((64 + 2 * l3_mb + 16)) ;;
     *) echo 64 ;;
   esac
 }
@@ -70,6 +72,7 @@ malloc_mb_for() {
 max_len_for() {
   case "$1" in
     descriptor_cache) echo 8192 ;;
+    pipeline_small) echo 512 ;;
     read_stl_binary) echo 1024 ;;
     *) echo 4096 ;;
   esac
@@ -78,6 +81,11 @@ max_len_for() {
 sanitizer="${FUZZ_SANITIZER:-address}"
 flags=(-O -a -s "$sanitizer")
 [ "$sanitizer" = address ] || flags+=(--target-dir "fuzz/target-$sanitizer")
+if [ "${FUZZ_TRACE_COMPARES:-1}" = 0 ]; then
+  # Its own build too. For the numeric targets (pipeline_small): comparison tracing in
+  # faer's loops was half of their time under ASan (60 executions per second with it).
+  flags+=(--no-trace-compares --target-dir "fuzz/target-$sanitizer-notc")
+fi
 if [ "${FUZZ_MESH_ONLY:-0}" = 1 ]; then
   flags+=(--no-default-features)
   for t in "${targets[@]}"; do

@@ -393,9 +393,26 @@ pub fn soup(data: &[u8], hostile: bool) -> TriMesh {
 /// face, flatten the sphere; the first byte scales the whole by a power of two.
 pub fn edited_sphere(data: &[u8]) -> TriMesh {
     static BASE: OnceLock<TriMesh> = OnceLock::new();
-    let mut m = BASE
-        .get_or_init(|| heatseek_mesh::subdivide::icosphere(2))
-        .clone();
+    edit(
+        BASE.get_or_init(|| heatseek_mesh::subdivide::icosphere(2))
+            .clone(),
+        data,
+    )
+}
+
+/// [`edited_sphere`] from a level-1 icosphere (42 vertices, 80 faces): the cheap pipeline
+/// target's mesh, whose dense eigensolve costs a fiftieth of the level-2 one's.
+pub fn edited_small_sphere(data: &[u8]) -> TriMesh {
+    static BASE: OnceLock<TriMesh> = OnceLock::new();
+    edit(
+        BASE.get_or_init(|| heatseek_mesh::subdivide::icosphere(1))
+            .clone(),
+        data,
+    )
+}
+
+/// The byte-coded edits of [`edited_sphere`] applied to `m`.
+fn edit(mut m: TriMesh, data: &[u8]) -> TriMesh {
     let mut b = Bytes::new(data);
     let e = (b.u8() as i8 as i32) / 2;
     let nv = m.positions.len();

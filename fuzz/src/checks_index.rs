@@ -12,13 +12,14 @@ use std::sync::OnceLock;
 use heatseek_index::{Index, IndexError, IndexParams, Vocabulary, INDEX_FORMAT};
 use heatseek_mesh::validate;
 
-use crate::checks::{edited_sphere, soup, Target};
+use crate::checks::{edited_small_sphere, edited_sphere, soup, Target};
 
 /// These targets, by name.
 pub const TARGETS: &[(&str, Target)] = &[
     ("index_file", index_file),
     ("descriptor_cache", descriptor_cache),
     ("pipeline", pipeline),
+    ("pipeline_small", pipeline_small),
 ];
 
 // ---------------------------------------------------------------------------------------
@@ -135,11 +136,13 @@ pub fn descriptor_cache(data: &[u8]) {
 // ---------------------------------------------------------------------------------------
 // Pipeline: mesh -> clean -> Laplacian -> eigensolve -> SI-HKS -> bag
 
-/// Two small indexes sharing one vocabulary: the product's parameters (K = 100, parts of
-/// at least 50 vertices) and small ones (K = 8, parts of 4 vertices and up) so that the
-/// soups' little components are solved too.
-fn pipeline_indexes() -> &'static [Index; 2] {
-    static IDX: OnceLock<[Index; 2]> = OnceLock::new();
+/// Three small indexes sharing one vocabulary: the product's parameters (K = 100, parts of
+/// at least 50 vertices), small ones (K = 8, parts of 4 vertices and up) so that the
+/// soups' little components are solved too, and the small ones refining only below 64
+/// faces (for `pipeline_small`: the product refines every mesh to 4000 faces, and a
+/// K = 100 solve of that runs at 1-3 executions per second under ASan).
+fn pipeline_indexes() -> &'static [Index; 3] {
+    static IDX: OnceLock<[Index; 3]> = OnceLock::new();
     IDX.get_or_init(|| {
         let params = IndexParams {
             vocab_size: 8,
@@ -172,7 +175,9 @@ fn pipeline_indexes() -> &'static [Index; 2] {
             skipped: Vec::new(),
             idf: vec![1.0; 8],
         };
-        [make(params), make(small)]
+        let mut cheap = small.clone();
+        cheap.descriptor.spectrum.refine_faces = 64;
+        [make(params), make(small), make(cheap)]
     })
 }
 
@@ -191,6 +196,28 @@ pub fn pipeline(data: &[u8]) {
     } else {
         soup(rest, false)
     };
+    pipeline_with(raw, sel, usize::from(sel & 2 != 0));
+}
+
+/// `pipeline` at a rate that reaches a million executions under ASan: the same edits on a
+/// level-1 icosphere, the same soups, checks and eigensolver paths, always with the cheap
+/// index (K = 8, refining only below 64 faces). 7 executions per second with the level-2
+/// sphere and 200 faces.
+pub fn pipeline_small(data: &[u8]) {
+    let Some((&sel, rest)) = data.split_first() else {
+        return;
+    };
+    let raw = if sel & 1 == 0 {
+        edited_small_sphere(rest)
+    } else {
+        soup(rest, false)
+    };
+    pipeline_with(raw, sel, 2);
+}
+
+/// The pipeline's checks on `raw` with the eigensolve chosen by `sel` and the parameters
+/// of `pipeline_indexes()[index]`.
+fn pipeline_with(raw: heatseek_mesh::TriMesh, sel: u8, index: usize) {
     let Ok((mesh, _)) = validate::clean(raw) else {
         return; // clean's own target checks its refusals.
     };
@@ -219,8 +246,7 @@ pub fn pipeline(data: &[u8]) {
             }
         }
     }
-    let index = &pipeline_indexes()[usize::from(sel & 2 != 0)];
-    match index.bag_for_mesh(&mesh) {
+    match pipeline_indexes()[index].bag_for_mesh(&mesh) {
         Ok(b) => check_mesh_bag(&b),
         Err(e) => assert!(
             matches!(e, IndexError::Descriptor(_) | IndexError::Vocab(_)),

@@ -1875,8 +1875,42 @@ fn main() {
                         .collect()
                 })
                 .collect();
+            // EXPLORE_QE_ROUNDS=r: the expanded ranking's first k become the neighbours of
+            // a next round (r = 1: plain average expansion). EXPLORE_QE_LIB=m,γ: a library
+            // side term too, γ · mean over l's m nearest candidates s of d(q, s)
+            // (database-side augmentation; l's neighbours among the query's candidates,
+            // so the query's own excluded variants never count).
+            let rounds: usize = std::env::var("EXPLORE_QE_ROUNDS")
+                .ok()
+                .map_or(1, |m| m.parse().unwrap());
+            // EXPLORE_QE_LIB=m,γ;m,γ;..: several settings in one run ("0,0": none).
+            let libs: Vec<Option<(usize, f32)>> =
+                std::env::var("EXPLORE_QE_LIB")
+                    .ok()
+                    .map_or(vec![None], |v| {
+                        v.split(';')
+                            .map(|x| {
+                                let (m, g) = x.split_once(',').unwrap();
+                                let (m, g): (usize, f32) = (m.parse().unwrap(), g.parse().unwrap());
+                                (m > 0).then_some((m, g))
+                            })
+                            .collect()
+                    });
+            // Every entry's others, nearest first (as a query, under the rule).
+            let neighbours: Vec<Vec<usize>> = if libs.iter().any(|l| l.is_some()) {
+                (0..n)
+                    .into_par_iter()
+                    .map(|l| {
+                        let mut o: Vec<usize> = (0..n).filter(|&j| j != l).collect();
+                        o.sort_by(|&a, &b| matrix[l][a].total_cmp(&matrix[l][b]));
+                        o
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
             for &k in &ks {
-                for &beta in &betas {
+                for (&beta, &lib) in betas.iter().flat_map(|b| libs.iter().map(move |l| (b, l))) {
                     let aps: Vec<(usize, f64, f64)> = queries
                         .par_iter()
                         .filter_map(|&q| {
@@ -1898,22 +1932,57 @@ fn main() {
                             for &o in order.iter().take(shortlist) {
                                 in_short[o] = true;
                             }
-                            let dist: Vec<f32> = cand
-                                .iter()
-                                .zip(&base)
-                                .enumerate()
-                                .map(|(x, (&j, &d))| {
-                                    if !in_short[x] {
-                                        return 1e6 + d;
-                                    }
-                                    if top.is_empty() {
-                                        return d;
-                                    }
-                                    let m: f32 = top.iter().map(|&r| matrix[r][j]).sum::<f32>()
-                                        / top.len() as f32;
-                                    d + beta * m
-                                })
-                                .collect();
+                            // A library shape's neighbours: among the re-ranked
+                            // candidates (the shortlist, as the searcher sees them).
+                            let is_cand = {
+                                let mut v = vec![false; n];
+                                cand.iter()
+                                    .zip(&in_short)
+                                    .filter(|x| *x.1)
+                                    .for_each(|(&j, _)| v[j] = true);
+                                v
+                            };
+                            let mut top = top;
+                            let mut dist: Vec<f32> = Vec::new();
+                            for _ in 0..rounds {
+                                dist = cand
+                                    .iter()
+                                    .zip(&base)
+                                    .enumerate()
+                                    .map(|(x, (&j, &d))| {
+                                        if !in_short[x] {
+                                            return 1e6 + d;
+                                        }
+                                        let mut out = d;
+                                        if !top.is_empty() {
+                                            let m: f32 =
+                                                top.iter().map(|&r| matrix[r][j]).sum::<f32>()
+                                                    / top.len() as f32;
+                                            out += beta * m;
+                                        }
+                                        if let Some((m, g)) = lib {
+                                            let near: Vec<usize> = neighbours[j]
+                                                .iter()
+                                                .copied()
+                                                .filter(|&s| is_cand[s])
+                                                .take(m)
+                                                .collect();
+                                            if !near.is_empty() {
+                                                let a: f32 =
+                                                    near.iter().map(|&s| matrix[q][s]).sum::<f32>()
+                                                        / near.len() as f32;
+                                                out += g * a;
+                                            }
+                                        }
+                                        out
+                                    })
+                                    .collect();
+                                top = rank_by_distance(&dist)
+                                    .iter()
+                                    .take(k)
+                                    .map(|&o| cand[o])
+                                    .collect();
+                            }
                             let rel: Vec<bool> =
                                 cand.iter().map(|&j| entries[j].class == qe.class).collect();
                             let order = rank_by_distance(&dist);
@@ -1924,7 +1993,10 @@ fn main() {
                         })
                         .collect();
                     print_row(
-                        &format!("{name}+qe{k}x{beta}@{shortlist}"),
+                        &format!(
+                            "{name}+qe{k}x{beta}@{shortlist}r{rounds}{}",
+                            lib.map_or(String::new(), |(m, g)| format!("L{m}x{g}"))
+                        ),
                         d1,
                         &aps,
                         &entries,

@@ -226,21 +226,24 @@ fn main() {
         ]
         .concat(),
     );
-    // pipeline: the sphere untouched (product parameters, with the Lanczos check), edited
-    // (moved, deleted, pinched, flattened), and a soup with small parameters.
-    out.put("pipeline", "sphere", &[4u8, 0]);
-    out.put(
-        "pipeline",
-        "sphere_edited",
-        &[
-            0x0cu8, 0xfe, 0, 7, 0, 20, 30, 40, 1, 9, 0, 2, 5, 6, 4, 2, 128, 3, 1, 2, 3,
-        ],
-    );
-    out.put(
-        "pipeline",
-        "soup_small_params",
-        &[&[7u8][..], &tet[..], &faces[..]].concat(),
-    );
+    // pipeline (and pipeline_small, the same bytes on a level-1 sphere with small
+    // parameters): the sphere untouched (product parameters, with the Lanczos check),
+    // edited (moved, deleted, pinched, flattened), and a soup with small parameters.
+    for target in ["pipeline", "pipeline_small"] {
+        out.put(target, "sphere", &[4u8, 0]);
+        out.put(
+            target,
+            "sphere_edited",
+            &[
+                0x0cu8, 0xfe, 0, 7, 0, 20, 30, 40, 1, 9, 0, 2, 5, 6, 4, 2, 128, 3, 1, 2, 3,
+            ],
+        );
+        out.put(
+            target,
+            "soup_small_params",
+            &[&[7u8][..], &tet[..], &faces[..]].concat(),
+        );
+    }
 
     // A real index file and cache entries: ingest two small meshes with a cache.
     let dir = tempfile::tempdir().unwrap();

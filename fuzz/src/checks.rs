@@ -392,23 +392,21 @@ pub fn soup(data: &[u8], hostile: bool) -> TriMesh {
 /// vertex, delete a face, move a vertex onto another (degenerate faces, pinches), add a
 /// face, flatten the sphere; the first byte scales the whole by a power of two.
 pub fn edited_sphere(data: &[u8]) -> TriMesh {
-    static BASE: OnceLock<TriMesh> = OnceLock::new();
-    edit(
-        BASE.get_or_init(|| heatseek_mesh::subdivide::icosphere(2))
-            .clone(),
-        data,
-    )
+    edit(icosphere(2), data)
 }
 
 /// [`edited_sphere`] from a level-1 icosphere (42 vertices, 80 faces): the cheap pipeline
 /// target's mesh, whose dense eigensolve costs a fiftieth of the level-2 one's.
 pub fn edited_small_sphere(data: &[u8]) -> TriMesh {
-    static BASE: OnceLock<TriMesh> = OnceLock::new();
-    edit(
-        BASE.get_or_init(|| heatseek_mesh::subdivide::icosphere(1))
-            .clone(),
-        data,
-    )
+    edit(icosphere(1), data)
+}
+
+/// A copy of the icosphere of subdivision `level` (0..=2), made once.
+fn icosphere(level: usize) -> TriMesh {
+    static BASE: [OnceLock<TriMesh>; 3] = [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+    BASE[level]
+        .get_or_init(|| heatseek_mesh::subdivide::icosphere(level as u32))
+        .clone()
 }
 
 /// The byte-coded edits of [`edited_sphere`] applied to `m`.

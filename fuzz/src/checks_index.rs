@@ -188,15 +188,9 @@ fn pipeline_indexes() -> &'static [Index; 3] {
 /// `Index::bag_for_mesh` must give a bag of finite non-negative numbers summing to 1 (and
 /// such part bags), or a typed descriptor/vocabulary error.
 pub fn pipeline(data: &[u8]) {
-    let Some((&sel, rest)) = data.split_first() else {
-        return;
-    };
-    let raw = if sel & 1 == 0 {
-        edited_sphere(rest)
-    } else {
-        soup(rest, false)
-    };
-    pipeline_with(raw, sel, usize::from(sel & 2 != 0));
+    if let Some((sel, raw)) = pipeline_mesh(data, edited_sphere) {
+        pipeline_with(raw, sel, usize::from(sel & 2 != 0));
+    }
 }
 
 /// `pipeline` at a rate that reaches a million executions under ASan: the same edits on a
@@ -204,15 +198,26 @@ pub fn pipeline(data: &[u8]) {
 /// index (K = 8, refining only below 64 faces). 7 executions per second with the level-2
 /// sphere and 200 faces.
 pub fn pipeline_small(data: &[u8]) {
-    let Some((&sel, rest)) = data.split_first() else {
-        return;
-    };
-    let raw = if sel & 1 == 0 {
-        edited_small_sphere(rest)
-    } else {
-        soup(rest, false)
-    };
-    pipeline_with(raw, sel, 2);
+    if let Some((sel, raw)) = pipeline_mesh(data, edited_small_sphere) {
+        pipeline_with(raw, sel, 2);
+    }
+}
+
+/// The first byte, and the mesh of the rest: bit 0 of the first byte picks `sphere` (an
+/// edited icosphere) or a soup.
+fn pipeline_mesh(
+    data: &[u8],
+    sphere: fn(&[u8]) -> heatseek_mesh::TriMesh,
+) -> Option<(u8, heatseek_mesh::TriMesh)> {
+    let (&sel, rest) = data.split_first()?;
+    Some((
+        sel,
+        if sel & 1 == 0 {
+            sphere(rest)
+        } else {
+            soup(rest, false)
+        },
+    ))
 }
 
 /// The pipeline's checks on `raw` with the eigensolve chosen by `sel` and the parameters

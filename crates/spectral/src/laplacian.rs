@@ -56,7 +56,8 @@ pub const DEGENERATE_FACE_RATIO: f64 = 1e-14;
 /// triangle.
 ///
 /// Clamp: a face whose double area is `≤ DEGENERATE_FACE_RATIO · (longest edge)²`, or whose
-/// lengths are not finite, is skipped (no stiffness, no mass). Meshes that passed
+/// lengths are not finite, is skipped (no stiffness, no mass). The area is Heron's from the
+/// lengths (libigl's), or the cross product's for slivers too thin for Heron. Meshes that passed
 /// `heatseek_mesh` validation have none; this only guarantees that W and A never hold NaN or
 /// infinity. A vertex whose every face was skipped gets mass 0, which [`crate::eigs`] reports
 /// as an error instead of dividing by it. Large but finite cotangents of needle triangles are
@@ -81,8 +82,15 @@ pub fn laplacian(mesh: &TriMesh, kind: MassKind) -> Laplacian {
             sq_dist(p[0], p[1]),
         ];
         let l = l2.map(f64::sqrt);
-        let dbla = double_area_from_lengths(l);
         let lmax2 = l2[0].max(l2[1]).max(l2[2]);
+        let mut dbla = double_area_from_lengths(l);
+        if dbla <= DEGENERATE_FACE_RATIO * lmax2 {
+            // Heron's formula cannot resolve a sliver from rounded lengths (height below
+            // ~1e-8 of the longest edge gives 0); the cross product can, and it is what
+            // `heatseek_mesh::validate::clean` keeps a face by. Without this, a clean mesh
+            // of such slivers got mass 0 at every vertex (a `pipeline_small` fuzz finding).
+            dbla = cross_double_area(p);
+        }
         if !(dbla.is_finite() && lmax2.is_finite()) || dbla <= DEGENERATE_FACE_RATIO * lmax2 {
             continue;
         }
@@ -154,6 +162,20 @@ pub fn dirichlet(lap: &Laplacian, fixed: &[bool]) -> (Laplacian, Vec<u32>) {
 fn sq_dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+}
+
+/// Twice the area as |(p1 − p0) × (p2 − p0)|, as `heatseek_mesh::validate::clean` computes it.
+fn cross_double_area(p: [[f64; 3]; 3]) -> f64 {
+    let (u, v) = (
+        [p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]],
+        [p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]],
+    );
+    let c = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
 }
 
 /// Twice the area from the three edge lengths, Kahan's stable Heron formula on sorted lengths
@@ -235,6 +257,31 @@ mod tests {
             ],
             vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
         )
+    }
+
+    #[test]
+    fn a_sliver_that_clean_keeps_gets_mass_and_finite_weights() {
+        // Height 1e-10 of the longest edge: above clean's zero-area cut (1e-12), far below
+        // what Heron's formula resolves from rounded lengths (it gives 0 here).
+        let m = TriMesh::new(
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.3, 1e-10, 0.0]],
+            vec![[0, 1, 2]],
+        );
+        let (m, _) = heatseek_mesh::validate::clean(m).expect("clean keeps the sliver");
+        assert_eq!(m.faces.len(), 1);
+        let l2 = [0.49 + 1e-20, 0.09 + 1e-20, 1.0];
+        assert!(double_area_from_lengths(l2.map(f64::sqrt)) <= DEGENERATE_FACE_RATIO);
+        for kind in [MassKind::Barycentric, MassKind::Voronoi] {
+            let l = laplacian(&m, kind);
+            assert!(
+                l.mass.iter().all(|&a| a > 0.0 && a.is_finite()),
+                "{kind:?} {:?}",
+                l.mass
+            );
+            let total: f64 = l.mass.iter().sum();
+            assert!((total - 0.5e-10).abs() < 1e-20, "{kind:?} {total}");
+            assert!(l.stiffness.data().iter().all(|w| w.is_finite()));
+        }
     }
 
     #[test]

@@ -164,18 +164,11 @@ fn sq_dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
-/// Twice the area as |(p1 − p0) × (p2 − p0)|, as `heatseek_mesh::validate::clean` computes it.
+/// Twice the area as |(p1 − p0) × (p2 − p0)|, with the helpers
+/// `heatseek_mesh::validate::clean` computes it with.
 fn cross_double_area(p: [[f64; 3]; 3]) -> f64 {
-    let (u, v) = (
-        [p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]],
-        [p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]],
-    );
-    let c = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
+    use heatseek_mesh::{cross, norm, sub};
+    norm(cross(sub(p[1], p[0]), sub(p[2], p[0])))
 }
 
 /// Twice the area from the three edge lengths, Kahan's stable Heron formula on sorted lengths

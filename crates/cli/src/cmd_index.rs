@@ -118,6 +118,12 @@ pub struct IndexArgs {
     /// Default distance stored in the index: hellinger (the default), l1, l2 or tfidf.
     #[arg(long, value_name = "D", value_parser = parse_distance)]
     pub distance: Option<Distance>,
+    /// Partial views per library shape (default 4; 0: none): each shape is also described
+    /// with 40% of its area cut away around each of N well-spread points, so a query with
+    /// a region missing (a scan of one side) finds it. Each view is one more eigensolve at
+    /// ingest; queries cost the same.
+    #[arg(long, value_name = "N")]
+    pub views: Option<u32>,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -475,6 +481,14 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
     if let Some(d) = a.distance {
         params.distance = d;
     }
+    if let Some(n) = a.views {
+        anyhow::ensure!(
+            n as usize <= heatseek_index::views::MAX_VIEWS,
+            "--views must be at most {}",
+            heatseek_index::views::MAX_VIEWS
+        );
+        params.views.count = n;
+    }
     anyhow::ensure!(a.dir.is_dir(), "{}: not a folder", a.dir.display());
     let cache = if a.no_cache {
         None
@@ -811,6 +825,19 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
         d.sihks.first_bin,
         (d.sihks.first_bin + d.sihks.bins).saturating_sub(1),
         d.sihks.derivative
+    )?;
+    writeln!(
+        o,
+        "views        {}",
+        if p.views.count == 0 {
+            "none".to_string()
+        } else {
+            format!(
+                "{} per shape, {}% of the area cut away each (open queries meet them)",
+                p.views.count,
+                100.0 * p.views.fraction
+            )
+        }
     )?;
     writeln!(
         o,

@@ -812,6 +812,104 @@ const DISTANCES: [&str; 8] = [
 
 /// How much of `q`'s mass `l` does not explain when only a share f of the shape is
 /// present: min over f of Σ max(0, f·q − l) + (1 − f)/2 (f = 1: half the L1 distance).
+/// The local hypothesis of `gate3` for a query in pieces: `part0` L1 between the local
+/// whole bags, `scaleF` F × that L1, anything else containment in both directions.
+fn local_term(d2: &str, q: &Sig, l: &Sig) -> f32 {
+    if d2 == "part0" {
+        distance("l1", q, l)
+    } else if let Some(f) = d2.strip_prefix("scale") {
+        f.parse::<f32>().unwrap() * l1(&q.bag, &l.bag)
+    } else {
+        distance("contain", q, l)
+    }
+}
+
+/// min over f of Σ max(0, f·q − l) + (1 − f)/2. For bags that sum to 1 this is
+/// ½ min over f of ‖f·q − l‖₁ (Σ max(0, x) = (‖x‖₁ + Σ x)/2 and Σ (f·q − l) = f − 1).
+/// k-reciprocal re-ranking (Zhong et al., CVPR 2017) of one query's candidates, for
+/// `EXPLORE_KR`. `matrix[x][y]`: the rule's distance with x as the query; `sorted[x]`: every
+/// other entry, nearest to x first; `in_u`: the entries of this query's universe (its
+/// candidates and itself: its own excluded variants never count, as a library would not
+/// hold them). Returns (1 − λ)·Jaccard + λ·d(q, ·) for every entry (unused outside `in_u`).
+fn k_reciprocal(
+    matrix: &[Vec<f32>],
+    sorted: &[Vec<usize>],
+    q: usize,
+    in_u: &[bool],
+    (k1, k2, lambda): (usize, usize, f32),
+) -> Vec<f32> {
+    let n = matrix.len();
+    let knn = |x: usize, k: usize| -> Vec<usize> {
+        std::iter::once(x)
+            .chain(sorted[x].iter().copied().filter(|&y| in_u[y]))
+            .take(k + 1)
+            .collect()
+    };
+    let universe: Vec<usize> = (0..n).filter(|&x| in_u[x]).collect();
+    let mut near1: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut near_h: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for &x in &universe {
+        near1[x] = knn(x, k1);
+        near_h[x] = knn(x, k1.div_ceil(2));
+    }
+    let reciprocal = |x: usize, near: &[Vec<usize>]| -> Vec<usize> {
+        near[x]
+            .iter()
+            .copied()
+            .filter(|&y| near[y].contains(&x))
+            .collect()
+    };
+    // V_x over R*(x): exp(−d), summing to 1; sparse (entry, weight).
+    let mut v: Vec<Vec<(usize, f32)>> = vec![Vec::new(); n];
+    for &x in &universe {
+        let r = reciprocal(x, &near1);
+        let mut set = r.clone();
+        for &c in &r {
+            let rc = reciprocal(c, &near_h);
+            let common = rc.iter().filter(|y| r.contains(y)).count();
+            if 3 * common > 2 * rc.len() {
+                for y in rc {
+                    if !set.contains(&y) {
+                        set.push(y);
+                    }
+                }
+            }
+        }
+        let w: Vec<(usize, f32)> = set.iter().map(|&g| (g, (-matrix[x][g]).exp())).collect();
+        let total: f32 = w.iter().map(|p| p.1).sum();
+        v[x] = w.into_iter().map(|(g, a)| (g, a / total)).collect();
+    }
+    // Local expansion: V_x ← mean of V over x's k2 nearest (itself included).
+    let mut dense = vec![0.0f32; n];
+    let mut expanded: Vec<Vec<(usize, f32)>> = vec![Vec::new(); n];
+    for &x in &universe {
+        let near = knn(x, k2.saturating_sub(1));
+        let mut touched: Vec<usize> = Vec::new();
+        for &y in &near {
+            for &(g, a) in &v[y] {
+                if dense[g] == 0.0 {
+                    touched.push(g);
+                }
+                dense[g] += a / near.len() as f32;
+            }
+        }
+        expanded[x] = touched.iter().map(|&g| (g, dense[g])).collect();
+        for g in touched {
+            dense[g] = 0.0;
+        }
+    }
+    for &(g, a) in &expanded[q] {
+        dense[g] = a;
+    }
+    let mut out = vec![f32::INFINITY; n];
+    for &g in &universe {
+        let m: f32 = expanded[g].iter().map(|&(y, a)| a.min(dense[y])).sum();
+        let jaccard = 1.0 - m / (2.0 - m).max(1e-12);
+        out[g] = (1.0 - lambda) * jaccard + lambda * matrix[q][g];
+    }
+    out
+}
+
 fn contain(q: &[f32], l: &[f32]) -> f32 {
     [1.0f32, 0.85, 0.7, 0.55]
         .iter()
@@ -833,6 +931,9 @@ struct Entry {
     sigs: Vec<Option<Sig>>,
     /// The longest open-boundary loop of the (cleaned) variant over √area; 0 when closed.
     open: f64,
+    /// 0, or v + 1 for the v-th library view (EXPLORE_VIEWS): a partial copy of collection
+    /// shape `source`, cut at its own random centre, that never queries nor is ranked.
+    view: u8,
 }
 
 /// Length of the longest loop of boundary edges (edges of one face) over √(total area):
@@ -1154,8 +1255,44 @@ fn main() {
     }
 
     // Jobs: collection shapes, then variants.
-    let mut jobs: Vec<(usize, Option<usize>, u8)> =
-        (0..shapes.len()).map(|i| (i, None, 0)).collect();
+    let mut jobs: Vec<(usize, Option<usize>, u8, u8)> =
+        (0..shapes.len()).map(|i| (i, None, 0, 0)).collect();
+    // EXPLORE_VIEWS="s:n,…": every collection shape also gets n partial views at strength s
+    // (cut by the partial generator at centres of its own seeds, never the queries'): an open
+    // query may match a collection shape through its nearest view (EXPLORE_VIEWS_OPEN=c,
+    // default 0.5: longest open loop ≥ c·√A).
+    let partial_kind = kinds.iter().position(|k| k == "partial");
+    // EXPLORE_VIEWS="fps,N,f1/f2/…": the product's views instead
+    // (`heatseek_mesh::crop::partial_views`: N well-spread centres × the fractions).
+    let fps_views: Option<(usize, Vec<f64>)> = std::env::var("EXPLORE_VIEWS")
+        .ok()
+        .and_then(|v| v.strip_prefix("fps,").map(String::from))
+        .map(|v| {
+            let (n, f) = v.split_once(',').unwrap();
+            (
+                n.parse().unwrap(),
+                f.split('/').map(|x| x.parse().unwrap()).collect(),
+            )
+        });
+    if let (Some((n, fr)), Some(pk)) = (&fps_views, partial_kind) {
+        for v in 1..=(n * fr.len()) as u8 {
+            for si in 0..shapes.len() {
+                jobs.push((si, Some(pk), v, v));
+            }
+        }
+    } else if let (Ok(spec), Some(pk)) = (std::env::var("EXPLORE_VIEWS"), partial_kind) {
+        let mut v = 0u8;
+        for part in spec.split(',') {
+            let (st, count) = part.split_once(':').unwrap();
+            let (st, count): (u8, u8) = (st.parse().unwrap(), count.parse().unwrap());
+            for _ in 0..count {
+                v += 1;
+                for si in 0..shapes.len() {
+                    jobs.push((si, Some(pk), st, v));
+                }
+            }
+        }
+    }
     let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
     for (si, s) in shapes.iter().enumerate() {
         let n = per_class.entry(s.class.as_str()).or_default();
@@ -1165,23 +1302,41 @@ fn main() {
         }
         for k in 0..kinds.len() {
             for &st in &strengths {
-                jobs.push((si, Some(k), st));
+                jobs.push((si, Some(k), st, 0));
             }
         }
     }
     let done = AtomicUsize::new(0);
     let entries: Vec<Entry> = jobs
         .par_iter()
-        .filter_map(|&(si, k, st)| {
+        .filter_map(|&(si, k, st, view)| {
+            let vs = if view == 0 {
+                variant_seed(seed, &shapes[si].path)
+            } else if let Some((n, fr)) = &fps_views {
+                // A cache key of its own per configuration.
+                let key = fr.iter().fold(*n as u64 * 1_000_003, |a, f| {
+                    a.wrapping_mul(31).wrapping_add((f * 1e6) as u64)
+                });
+                variant_seed(seed ^ key ^ 0xf95, &shapes[si].path)
+            } else {
+                variant_seed(seed.wrapping_add(7919 * u64::from(view)), &shapes[si].path)
+            };
             let spec = match k {
                 None => coll_spec[si].clone(),
                 Some(k) => {
                     let kind = &kinds[k];
-                    let vs = variant_seed(seed, &shapes[si].path);
                     let make = || {
                         let (m, _) =
                             heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
-                        let v = VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?;
+                        let v = match &fps_views {
+                            Some((n, fr)) if view > 0 => {
+                                heatseek_mesh::crop::partial_views(&m, *n, fr)
+                                    .into_iter()
+                                    .nth(usize::from(view) - 1)
+                                    .ok_or("no such view")?
+                            }
+                            _ => VariantMaker::make(&generator, &m, &shapes[si], kind, st, vs)?,
+                        };
                         heatseek_mesh::clean(v)
                             .map(|(v, _)| v)
                             .map_err(|e| e.to_string())
@@ -1199,17 +1354,14 @@ fn main() {
             // Distances to the boundary, for the `bnd*` methods (made again: the cache
             // holds only the spectrum; the collection's shapes are closed).
             let remade = match k {
-                Some(_) if std::env::var_os("EXPLORE_NO_OPEN").is_some() => None,
-                Some(k) => {
-                    let vs = variant_seed(seed, &shapes[si].path);
-                    heatseek_mesh::load(&shapes[si].file)
-                        .ok()
-                        .and_then(|(m, _)| {
-                            VariantMaker::make(&generator, &m, &shapes[si], &kinds[k], st, vs).ok()
-                        })
-                        .and_then(|v| heatseek_mesh::clean(v).ok())
-                        .map(|(v, _)| v)
-                }
+                Some(_) if std::env::var_os("EXPLORE_NO_OPEN").is_some() || view > 0 => None,
+                Some(k) => heatseek_mesh::load(&shapes[si].file)
+                    .ok()
+                    .and_then(|(m, _)| {
+                        VariantMaker::make(&generator, &m, &shapes[si], &kinds[k], st, vs).ok()
+                    })
+                    .and_then(|v| heatseek_mesh::clean(v).ok())
+                    .map(|(v, _)| v),
                 None => None,
             };
             let open = remade.as_ref().map_or(0.0, longest_open_loop);
@@ -1239,9 +1391,29 @@ fn main() {
                 strength: st,
                 sigs,
                 open,
+                view,
             })
         })
         .collect();
+    let (views, entries): (Vec<Entry>, Vec<Entry>) = entries.into_iter().partition(|e| e.view > 0);
+    // The views of each entry (collection entries only), as indices into `views`.
+    let views_of: Vec<Vec<usize>> = entries
+        .iter()
+        .map(|e| {
+            if e.kind.is_some() {
+                return Vec::new();
+            }
+            (0..views.len())
+                .filter(|&v| views[v].source == e.source)
+                .collect()
+        })
+        .collect();
+    let views_open: f64 = std::env::var("EXPLORE_VIEWS_OPEN")
+        .ok()
+        .map_or(0.5, |c| c.parse().unwrap());
+    if !views.is_empty() {
+        eprintln!("{} views", views.len());
+    }
 
     // Protocol 2 per (method, distance).
     // EXPLORE_QUERY_CLASSES=a,b: only those classes' variants query (the database stays
@@ -1350,7 +1522,22 @@ fn main() {
             format!("{}:", methods[a].name)
         };
         if let Some(b) = methods.iter().position(|m| m.name == other) {
-            for dn in ["part0", "part-contain"] {
+            for dn in [
+                "part0",
+                "part-contain",
+                "scale0.7",
+                "scale0.75",
+                "scale0.85",
+                "scale0.9",
+            ] {
+                if dn.starts_with("scale") {
+                    evals.push((
+                        format!("{tag}gate3({other})"),
+                        vec![(a, "part0"), (b, dn)],
+                        "gate3",
+                    ));
+                    continue;
+                }
                 evals.push((
                     format!("{tag}gate({other})"),
                     vec![(a, "part0"), (b, dn)],
@@ -1568,8 +1755,8 @@ fn main() {
                                         &qe.sigs[m2].as_ref().unwrap().bag,
                                     )
                                 } else {
-                                    distance(
-                                        if d2 == "part0" { "l1" } else { "contain" },
+                                    local_term(
+                                        d2,
                                         qe.sigs[m2].as_ref().unwrap(),
                                         e.sigs[m2].as_ref().unwrap(),
                                     )
@@ -1844,27 +2031,49 @@ fn main() {
             let _ = how;
             let (m1, d1) = parts[0];
             let (m2, d2) = parts[1];
-            // The gate3 rule, entry i as the query and j as the library shape.
-            let pair = |i: usize, j: usize| -> f32 {
-                let (qe, e) = (&entries[i], &entries[j]);
+            // The gate3 rule, entry qe as the query and e as the library shape.
+            let pair_e = |qe: &Entry, e: &Entry| -> f32 {
                 let (Some(q0), Some(l0)) = (qe.sigs[m1].as_ref(), e.sigs[m1].as_ref()) else {
                     return f32::INFINITY;
                 };
                 if q0.parts.len() > 1 {
                     IN_PIECES_RULE.with(|p| p.set(true));
-                    let mut best = distance(
-                        if d2 == "part0" { "l1" } else { "contain" },
+                    let mut best = local_term(
+                        d2,
                         qe.sigs[m2].as_ref().unwrap(),
                         e.sigs[m2].as_ref().unwrap(),
                     );
-                    for (_, b) in &q0.parts {
-                        best = best.min(l1(b, &l0.bag));
+                    // EXPLORE_QE_G17=1: gate17's rule (a library shape in pieces of
+                    // comparable size, largest under 3/4 of the area, is met by the local
+                    // bags only).
+                    let largest = l0.parts.iter().map(|p| p.0).fold(0.0f32, f32::max);
+                    let g17 = std::env::var("EXPLORE_QE_G17").is_ok_and(|v| v == "1");
+                    if !(g17 && l0.parts.len() > 1 && largest < 0.75) {
+                        for (_, b) in &q0.parts {
+                            best = best.min(l1(b, &l0.bag));
+                        }
                     }
                     IN_PIECES_RULE.with(|p| p.set(false));
                     best
                 } else {
                     distance(d1, q0, l0)
                 }
+            };
+            // An open query (EXPLORE_VIEWS) meets a collection shape through the nearer of
+            // the shape itself and its views.
+            let pair = |i: usize, j: usize| -> f32 {
+                let d = pair_e(&entries[i], &entries[j]);
+                // As the product: a query in pieces is ranked by its own rule, without views.
+                let in_pieces = entries[i].sigs[m1]
+                    .as_ref()
+                    .is_some_and(|s| s.parts.len() > 1);
+                if views_of[j].is_empty() || entries[i].open < views_open || in_pieces {
+                    return d;
+                }
+                views_of[j]
+                    .iter()
+                    .map(|&v| pair_e(&entries[i], &views[v]))
+                    .fold(d, f32::min)
             };
             let n = entries.len();
             let matrix: Vec<Vec<f32>> = (0..n)
@@ -1875,6 +2084,51 @@ fn main() {
                         .collect()
                 })
                 .collect();
+            // EXPLORE_KR="k1,k2,λ;…": k-reciprocal re-ranking of every query instead of
+            // the expansion ([`k_reciprocal`]).
+            if let Ok(spec) = std::env::var("EXPLORE_KR") {
+                let sorted: Vec<Vec<usize>> = (0..n)
+                    .into_par_iter()
+                    .map(|l| {
+                        let mut o: Vec<usize> = (0..n).filter(|&j| j != l).collect();
+                        o.sort_by(|&a, &b| matrix[l][a].total_cmp(&matrix[l][b]));
+                        o
+                    })
+                    .collect();
+                for setting in spec.split(';') {
+                    let f: Vec<&str> = setting.split(',').collect();
+                    let kr = (
+                        f[0].parse::<usize>().unwrap(),
+                        f[1].parse::<usize>().unwrap(),
+                        f[2].parse::<f32>().unwrap(),
+                    );
+                    let aps: Vec<(usize, f64, f64)> = queries
+                        .par_iter()
+                        .filter_map(|&q| {
+                            let qe = &entries[q];
+                            let keep = |j: usize| {
+                                j != q
+                                    && !(entries[j].source == qe.source
+                                        && entries[j].kind == qe.kind)
+                                    && matrix[q][j].is_finite()
+                            };
+                            let cand: Vec<usize> = (0..n).filter(|&j| keep(j)).collect();
+                            let in_u: Vec<bool> = (0..n).map(|j| j == q || keep(j)).collect();
+                            let d = k_reciprocal(&matrix, &sorted, q, &in_u, kr);
+                            let dist: Vec<f32> = cand.iter().map(|&j| d[j]).collect();
+                            let order = rank_by_distance(&dist);
+                            let ranked: Vec<bool> = order
+                                .iter()
+                                .map(|&o| entries[cand[o]].class == qe.class)
+                                .collect();
+                            let relevant = ranked.iter().filter(|&&r| r).count();
+                            let mm = query_metrics(&ranked, relevant).ok()?;
+                            Some((q, mm.ap, mm.nn))
+                        })
+                        .collect();
+                    print_row(&format!("{name}+kr{setting}"), d1, &aps, &entries, &kinds);
+                }
+            }
             // EXPLORE_QE_ROUNDS=r: the expanded ranking's first k become the neighbours of
             // a next round (r = 1: plain average expansion). EXPLORE_QE_LIB=m,γ: a library
             // side term too, γ · mean over l's m nearest candidates s of d(q, s)
@@ -1896,6 +2150,29 @@ fn main() {
                             })
                             .collect()
                     });
+            // EXPLORE_QE_NORM=1: each neighbour's distances are put on the query's scale
+            // (times median_q / median_r, medians over each row), so a neighbour ranked by
+            // another rule (local bags, L1) counts as much as one ranked by Hellinger.
+            let qe_norm = std::env::var("EXPLORE_QE_NORM").is_ok_and(|v| v == "1");
+            let medians: Vec<f32> = (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let mut r: Vec<f32> = (0..n)
+                        .filter(|&j| j != i && matrix[i][j].is_finite())
+                        .map(|j| matrix[i][j])
+                        .collect();
+                    if r.is_empty() {
+                        return 1.0;
+                    }
+                    let mid = r.len() / 2;
+                    let m = *r.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+                    if m > 0.0 {
+                        m
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
             // Every entry's others, nearest first (as a query, under the rule).
             let neighbours: Vec<Vec<usize>> = if libs.iter().any(|l| l.is_some()) {
                 (0..n)
@@ -1955,9 +2232,17 @@ fn main() {
                                         }
                                         let mut out = d;
                                         if !top.is_empty() {
-                                            let m: f32 =
-                                                top.iter().map(|&r| matrix[r][j]).sum::<f32>()
-                                                    / top.len() as f32;
+                                            let m: f32 = top
+                                                .iter()
+                                                .map(|&r| {
+                                                    if qe_norm {
+                                                        matrix[r][j] * medians[q] / medians[r]
+                                                    } else {
+                                                        matrix[r][j]
+                                                    }
+                                                })
+                                                .sum::<f32>()
+                                                / top.len() as f32;
                                             out += beta * m;
                                         }
                                         if let Some((m, g)) = lib {

@@ -237,6 +237,10 @@ struct Bagged {
     parts: Vec<PartBag>,
     /// The index's local-signature bags (queries in several parts), if it has them.
     local: Option<LocalBags>,
+    /// Partial views' bags (collection shapes of an index with views).
+    views: Vec<Vec<f32>>,
+    /// Longest boundary loop over √area (whether, as a query, it meets views).
+    open_boundary: f32,
     fits_window: bool,
 }
 
@@ -289,6 +293,8 @@ impl Libraries {
             bags,
             parts,
             local,
+            views: Vec::new(),
+            open_boundary: 0.0,
             fits_window: mb.fits_window,
         })
     }
@@ -648,6 +654,8 @@ fn run_in_pool(
                 }
                 b.bags[0] = rec.bag.clone();
                 b.parts = rec.parts.clone();
+                b.views = rec.views.clone();
+                b.open_boundary = rec.open_boundary;
                 b.fits_window = rec.fits_window;
                 collection.push(Entry {
                     path: rec.path.clone(),
@@ -783,17 +791,33 @@ fn run_in_pool(
                 let kind = &all_kinds[k];
                 let seed = crate::variants::variant_seed(opts.seed, &shape.path);
                 let (mut generate, mut eig) = (0.0, 0.0);
-                let make = || {
-                    let t0 = Instant::now();
+                let make_variant = || -> Result<TriMesh, String> {
                     let source = coll_mesh[ci]
                         .as_ref()
                         .ok_or("a point cloud has no variants")?;
-                    let m = vm.make(source, shape, kind, s, seed).and_then(|m| {
+                    vm.make(source, shape, kind, s, seed).and_then(|m| {
                         heatseek_mesh::clean(m)
                             .map(|(m, _)| m)
                             .map_err(|e| e.to_string())
-                    })?;
-                    generate = t0.elapsed().as_secs_f64();
+                    })
+                };
+                // Whether the variant is open (it then meets the collection's views):
+                // cached too, so a cached rerun makes no variant.
+                let t0 = Instant::now();
+                let boundary =
+                    cache.variant_boundary(&src.content_hash, kind, s, seed, make_variant);
+                generate += t0.elapsed().as_secs_f64();
+                let (open_boundary, mut made) = match boundary {
+                    Ok((b, m)) => (b, m),
+                    Err(_) => (0.0, None),
+                };
+                let make = || {
+                    if let Some(m) = made.take() {
+                        return Ok(m);
+                    }
+                    let t0 = Instant::now();
+                    let m = make_variant()?;
+                    generate += t0.elapsed().as_secs_f64();
                     Ok(m)
                 };
                 let describe = |m: &TriMesh, p: &heatseek_descriptor::SpectrumParams| {
@@ -816,7 +840,10 @@ fn run_in_pool(
                     g.generate += generate;
                     g.spectrum += eig;
                 }
-                let out = sp.and_then(|(sp, _)| libs.bag(&sp, &sums));
+                let out = sp.and_then(|(sp, _)| libs.bag(&sp, &sums)).map(|mut b| {
+                    b.open_boundary = open_boundary;
+                    b
+                });
                 tick(progress, "variants", &done, jobs.len());
                 match out {
                     Ok(b) => Some(Entry {
@@ -986,6 +1013,8 @@ fn rank_protocol<'a>(
                         bag: &b.bags[m],
                         parts: if m == 0 { &b.parts } else { &[] },
                         local: b.local.as_ref().filter(|_| m == 0),
+                        views: if m == 0 { &b.views } else { &[] },
+                        open: m == 0 && heatseek_index::is_open(b.open_boundary),
                     };
                     let between = |a: &'a Bagged, b: &'a Bagged| {
                         shape_distance(

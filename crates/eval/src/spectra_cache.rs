@@ -145,6 +145,50 @@ impl SpectraCache {
         }
     }
 
+    /// A variant's longest boundary loop over √area (whether a query meets the library's
+    /// partial views, `heatseek_index::is_open`) through the cache, so a rerun whose
+    /// spectra are cached makes no variant: the cached value (a `.open` file beside the
+    /// spectra, keyed like a spectrum without the parameters, which do not change the
+    /// mesh), else `make()`'s mesh's, stored. Returns the value and the mesh when it was
+    /// made (for the caller to describe instead of making it again).
+    pub fn variant_boundary(
+        &self,
+        source_hash: &str,
+        kind: &str,
+        strength: u8,
+        seed: u64,
+        make: impl FnOnce() -> Result<heatseek_mesh::TriMesh, String>,
+    ) -> Result<(f32, Option<heatseek_mesh::TriMesh>), String> {
+        let mut h = blake3::Hasher::new();
+        h.update(b"heatseek eval variant boundary\0");
+        h.update(&generator_version(kind).to_le_bytes());
+        h.update(source_hash.as_bytes());
+        h.update(b"\0");
+        h.update(kind.as_bytes());
+        h.update(b"\0");
+        h.update(&[strength]);
+        h.update(&seed.to_le_bytes());
+        let key = h.finalize().to_hex().to_string();
+        let path = self.dir.as_ref().map(|d| d.join(format!("{key}.open")));
+        if let Some(b) = path
+            .as_ref()
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .and_then(|t| t.trim().parse::<f32>().ok())
+            .filter(|b| b.is_finite() && *b >= 0.0)
+        {
+            return Ok((b, None));
+        }
+        let m = make()?;
+        let b = heatseek_mesh::crop::longest_boundary_loop(&m) as f32;
+        if let (Some(dir), Some(p)) = (&self.dir, &path) {
+            // A failed write only costs making the variant again next time.
+            if std::fs::create_dir_all(dir).is_ok() {
+                let _ = format::write_atomic(p, b.to_string().as_bytes(), format::Fault::default());
+            }
+        }
+        Ok((b, Some(m)))
+    }
+
     fn store_decision(&self, key: &str, noisy: bool) {
         let Some(dir) = &self.dir else { return };
         // A failed write only costs making the variant again next time.

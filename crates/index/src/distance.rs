@@ -86,6 +86,12 @@ pub struct ShapeBags<'a> {
     pub parts: &'a [PartBag],
     /// Its local-signature bags, if the index has them.
     pub local: Option<&'a LocalBags>,
+    /// Bags of its partial views (library shapes of an index with views; empty for a
+    /// query): an open one-part query meets them as it meets the shape's parts.
+    pub views: &'a [Vec<f32>],
+    /// Whether this shape, as a query, is open ([`crate::is_open`]): only an open query
+    /// meets the library's views.
+    pub open: bool,
 }
 
 impl<'a> ShapeBags<'a> {
@@ -95,6 +101,8 @@ impl<'a> ShapeBags<'a> {
             bag,
             parts: &[],
             local: None,
+            views: &[],
+            open: false,
         }
     }
 
@@ -143,8 +151,10 @@ pub fn tfidf_scale(bag: &[f32], idf: &[f32]) -> f32 {
 /// d(q, l_e) ), each d being `distance` between two bags. A query with a piece added beside
 /// its source matches it through one of its parts; a query that is one piece of a
 /// library shape matches through that shape's part. Part-vs-part pairs are not compared
-/// (two shapes sharing one small piece must not look identical). Without part matching,
-/// or without parts on either side, this is `distance.eval(q.bag, l.bag, idf)`.
+/// (two shapes sharing one small piece must not look identical). An open one-part query
+/// ([`ShapeBags::open`]) also meets each of the library shape's partial views (`l.views`, [`crate::views`]): a query
+/// with a region cut away matches its source through the view cut nearest to it. Without
+/// part matching, or without parts and views, this is `distance.eval(q.bag, l.bag, idf)`.
 ///
 /// A query in several parts, with part matching and local bags on both sides
 /// ([`ShapeBags::uses_local`]), is one of two things, and its distance is the smaller of
@@ -184,6 +194,11 @@ pub fn shape_distance(
         }
         for e in l.parts {
             best = best.min(distance.eval(q.bag, &e.bag, idf));
+        }
+        if q.open && q.parts.is_empty() {
+            for v in l.views {
+                best = best.min(distance.eval(q.bag, v, idf));
+            }
         }
     }
     best

@@ -34,7 +34,9 @@ mod assign;
 pub mod distance;
 pub mod expansion;
 pub mod format;
+pub mod legacy;
 pub mod lock;
+pub mod views;
 pub mod vocab;
 
 use std::path::{Path, PathBuf};
@@ -48,6 +50,7 @@ use serde::{Deserialize, Serialize};
 pub use distance::{local_distance, pieces_distance, shape_distance, Distance, ShapeBags};
 pub use expansion::{expand, median_class_size, Expansion};
 pub use format::FormatError;
+pub use views::{describe_views, is_open, ViewParams};
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
 /// The index file's container kind: magic `HSXINDEX`, format version 7 (version 2 added
@@ -57,13 +60,14 @@ pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 /// step `SpectrumParams::fairing`; version 5 `SpectrumParams::fairing_only_noisy`, and
 /// fairing of noisy meshes by default; version 6 `IndexParams::standardise`,
 /// `Vocabulary::scale` and 8 SI-HKS bins; version 7 [`Distance::Hellinger`], the default
-/// of new indexes. Version 6 files are read as they are (same layout; they keep the
-/// distance they were built with); older files are refused with a message that says how
-/// to rebuild them, see [`IndexError::Outdated`]. A build that reads only version 6 refuses
-/// a version 7 file as newer, rather than misreading its distance).
+/// of new indexes; version 8 the partial views ([`IndexParams::views`],
+/// [`ShapeRecord::views`]). Version 6 and 7 files are read as they were written (no views;
+/// they keep the distance they were built with); older files are refused with a message
+/// that says how to rebuild them, see [`IndexError::Outdated`]. A build that reads only
+/// version 7 refuses a version 8 file as newer, rather than misreading it).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 7,
+    version: 8,
     oldest: 6,
     what: "heatseek index",
 };
@@ -125,6 +129,8 @@ pub struct IndexParams {
     /// scaled to unit standard deviation over the training sample
     /// ([`Vocabulary::train_standardised`]). The local vocabulary is not.
     pub standardise: bool,
+    /// The partial views each library shape is also described by ([`views`]).
+    pub views: ViewParams,
 }
 
 /// SI-HKS frequency bins of an index (1..=8). With [`IndexParams::standardise`], bins 7
@@ -155,6 +161,7 @@ impl Default for IndexParams {
             scale_range: DEFAULT_SCALE_RANGE,
             part_matching: true,
             standardise: true,
+            views: ViewParams::default(),
         }
     }
 }
@@ -214,6 +221,8 @@ impl ShapeRecord {
             bag: &self.bag,
             parts: &self.parts,
             local: self.local.as_ref(),
+            views: &self.views,
+            open: is_open(self.open_boundary),
         }
     }
 }
@@ -225,6 +234,8 @@ impl MeshBag {
             bag: &self.bag,
             parts: &self.parts,
             local: self.local.as_ref(),
+            views: &self.views,
+            open: is_open(self.open_boundary),
         }
     }
 }
@@ -236,6 +247,8 @@ impl LocalBags {
             bag: &self.bag,
             parts: &self.parts,
             local: None,
+            views: &[],
+            open: false,
         }
     }
 }
@@ -271,6 +284,10 @@ pub struct ShapeRecord {
     pub fits_window: bool,
     /// blake3 of the source file's bytes (hex), for incremental re-indexing.
     pub content_hash: String,
+    /// Bags of its partial views ([`IndexParams::views`]); empty without views.
+    pub views: Vec<Vec<f32>>,
+    /// Its longest boundary loop over √area ([`views::OPEN_FROM`]); 0 when closed.
+    pub open_boundary: f32,
 }
 
 /// A file that could not be indexed, and why.
@@ -324,6 +341,12 @@ pub struct Described {
     pub components: u32,
     /// The local signature, when the parameters ask for it.
     pub local: Option<LocalDescribed>,
+    /// SI-HKS of its partial views (library shapes only, [`describe_views`]; empty for a
+    /// query and without views).
+    pub views: Vec<Descriptors>,
+    /// The mesh's longest boundary loop over √area (0 for a closed mesh, a point cloud,
+    /// or descriptors made from a spectrum alone).
+    pub open_boundary: f32,
     /// What was refined or left out as noise before the spectrum
     /// (`heatseek_descriptor::refine`); its `note()` is the per-file line.
     pub refinement: Refinement,
@@ -350,6 +373,10 @@ pub struct MeshBag {
     pub parts: Vec<PartBag>,
     /// Its local-signature bags (indexes with a local vocabulary).
     pub local: Option<LocalBags>,
+    /// Bags of its partial views (from [`Described::views`]; empty for a query).
+    pub views: Vec<Vec<f32>>,
+    /// Its longest boundary loop over √area ([`Described::open_boundary`]).
+    pub open_boundary: f32,
     /// The mesh's informative τ band, at its own scale.
     pub band: (f64, f64),
     /// k: the bag is that of the mesh scaled by 2^k (0 when its band fits as given).
@@ -427,11 +454,15 @@ pub fn describe_mesh<'a>(
     shape: impl Into<ShapeRef<'a>>,
     params: &Params,
 ) -> Result<Described, DescriptorError> {
+    let shape = shape.into();
     let t0 = Instant::now();
     let s = heatseek_descriptor::spectrum(shape, &params.spectrum)?;
     let spectrum_s = t0.elapsed().as_secs_f64();
     let mut d = describe_spectrum(&s, params);
     d.timings.spectrum_s = spectrum_s;
+    if let ShapeRef::Mesh(m) = shape {
+        d.open_boundary = heatseek_mesh::crop::longest_boundary_loop(m) as f32;
+    }
     Ok(d)
 }
 
@@ -476,6 +507,8 @@ pub fn describe_spectrum(s: &ShapeSpectrum, params: &Params) -> Described {
         rescaled_by: k,
         components: s.components.len() as u32,
         local,
+        views: Vec::new(),
+        open_boundary: 0.0,
         refinement: s.refinement.clone(),
         timings: BagTimings {
             spectrum_s: 0.0,
@@ -578,6 +611,11 @@ impl Index {
             }),
             _ => None,
         };
+        let views = d
+            .views
+            .iter()
+            .map(|v| self.vocabulary.bag(v))
+            .collect::<Result<Vec<_>, _>>()?;
         let sihks = &self.params.descriptor.sihks;
         let fits_window =
             !sihks.bands_must_fit() || fit(d.band, d.rescaled_by, &sihks.window, (1.0, 1.0));
@@ -587,6 +625,8 @@ impl Index {
             bag,
             parts,
             local,
+            views,
+            open_boundary: d.open_boundary,
             band: d.band,
             rescaled_by: d.rescaled_by,
             fits_window,
@@ -622,20 +662,24 @@ impl Index {
 
     /// Decodes and validates an index from bytes; `path` only names the file in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Index, IndexError> {
-        let (index, _version): (Index, u32) =
-            format::decode(&INDEX_FORMAT, bytes).map_err(|source| match source {
-                FormatError::OlderVersion {
-                    found, supported, ..
-                } => IndexError::Outdated {
-                    path: path.to_path_buf(),
-                    found,
-                    supported,
-                },
-                source => IndexError::Format {
-                    path: path.to_path_buf(),
-                    source,
-                },
-            })?;
+        let decoded = if legacy::is_before_views(bytes) {
+            format::decode::<legacy::IndexV7>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
+        } else {
+            format::decode::<Index>(&INDEX_FORMAT, bytes)
+        };
+        let (index, _version): (Index, u32) = decoded.map_err(|source| match source {
+            FormatError::OlderVersion {
+                found, supported, ..
+            } => IndexError::Outdated {
+                path: path.to_path_buf(),
+                found,
+                supported,
+            },
+            source => IndexError::Format {
+                path: path.to_path_buf(),
+                source,
+            },
+        })?;
         index.validate().map_err(|reason| IndexError::Invalid {
             path: path.to_path_buf(),
             reason,
@@ -746,6 +790,23 @@ impl Index {
                     return Err(format!(
                         "shape {} part {i} has a bag that is not a distribution, or an area fraction outside (0, 1]",
                         s.path
+                    ));
+                }
+            }
+            if s.views.len() > views::MAX_VIEWS {
+                return Err(format!(
+                    "shape {} has {} view bags (at most {})",
+                    s.path,
+                    s.views.len(),
+                    views::MAX_VIEWS
+                ));
+            }
+            for (i, b) in s.views.iter().enumerate() {
+                if b.len() != v || !is_bag(b) {
+                    return Err(format!(
+                        "shape {} view {i} has a bag of {} numbers (or one that is not a distribution) for {v} words",
+                        s.path,
+                        b.len()
                     ));
                 }
             }

@@ -44,6 +44,8 @@ fn small_index() -> Index {
             band: (-3.0, 4.0),
             fits_window: true,
             content_hash: "ab".repeat(32),
+            views: Vec::new(),
+            open_boundary: 0.0,
         })
         .collect();
     Index {

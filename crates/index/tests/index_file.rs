@@ -49,6 +49,16 @@ fn index(n: usize, seed: u64) -> Index {
                 band: (-18.0, -1.5),
                 fits_window: true,
                 content_hash: format!("{i:064x}"),
+                // Every other shape has two partial views (rows 2.. and ..8), and is open.
+                views: if i % 2 == 0 {
+                    vec![
+                        vocabulary.bag_rows(&rows[2 * dim..], &[1.0; 8]).unwrap(),
+                        vocabulary.bag_rows(&rows[..8 * dim], &[1.0; 8]).unwrap(),
+                    ]
+                } else {
+                    Vec::new()
+                },
+                open_boundary: if i % 2 == 0 { 1.5 } else { 0.0 },
             }
         })
         .collect();
@@ -152,9 +162,9 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
 #[test]
 fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
     // Version 6 added `IndexParams::standardise` and `Vocabulary::scale` (and 8 SI-HKS
-    // bins by default), version 7 `Distance::Hellinger` (same layout, so 6 is still read);
-    // 5 and older are refused.
-    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (7, 6));
+    // bins by default), version 7 `Distance::Hellinger` (same layout, so 6 is still read),
+    // version 8 the partial views (6 and 7 are read without them); 5 and older are refused.
+    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (8, 6));
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("old.hsx");
     for found in [1u32, 2, 3, 4, 5] {
@@ -163,7 +173,7 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
         std::fs::write(&p, &old).unwrap();
         let e = Index::open(&p).unwrap_err();
         assert!(
-            matches!(e, IndexError::Outdated { found: f, supported: 7, .. } if f == found),
+            matches!(e, IndexError::Outdated { found: f, supported: 8, .. } if f == found),
             "{e:?}"
         );
         let msg = e.to_string();
@@ -174,18 +184,38 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
 }
 
 #[test]
-fn a_version_6_index_is_read_as_it_is_and_keeps_its_distance() {
-    // What a version 6 build wrote: the same layout, distance L1 (its default).
-    let mut v6 = index(4, 5);
-    v6.params.distance = Distance::L1;
-    let kind = heatseek_index::format::Kind {
-        version: 6,
-        ..INDEX_FORMAT
-    };
-    let bytes = heatseek_index::format::encode(&kind, &v6).unwrap();
-    let back = Index::from_bytes(&bytes, std::path::Path::new("v6.hsx")).unwrap();
-    assert_eq!(back, v6);
-    assert_eq!(back.params.distance, Distance::L1);
+fn version_6_and_7_indexes_are_read_as_they_are_without_views() {
+    // What a version 6 build wrote: the layout before views, distance L1 (its default);
+    // version 7 the same layout with Hellinger.
+    for (version, distance) in [(6, Distance::L1), (7, Distance::Hellinger)] {
+        let mut old = index(4, 5);
+        old.params.distance = distance;
+        old.params.views = heatseek_index::ViewParams::NONE;
+        for s in &mut old.shapes {
+            s.views.clear();
+            s.open_boundary = 0.0;
+        }
+        let bytes = heatseek_index::legacy::encode_before_views(&old, version).unwrap();
+        let back = Index::from_bytes(&bytes, std::path::Path::new("old.hsx")).unwrap();
+        assert_eq!(back, old, "version {version}");
+        assert_eq!(back.params.distance, distance);
+        // The current layout (with views) under an old version number is refused, not
+        // misread.
+        let relabelled = heatseek_index::format::encode(
+            &heatseek_index::format::Kind {
+                version,
+                ..INDEX_FORMAT
+            },
+            &index(4, 5),
+        )
+        .unwrap();
+        assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
+    }
+    // Version 8 keeps the views and boundaries.
+    let v8 = index(4, 5);
+    assert!(!v8.shapes[0].views.is_empty());
+    let back = Index::from_bytes(&v8.to_bytes().unwrap(), std::path::Path::new("v8.hsx")).unwrap();
+    assert_eq!(back, v8);
     // New indexes rank with Hellinger; the absolute-time preset keeps L1.
     assert_eq!(IndexParams::default().distance, Distance::Hellinger);
     assert_eq!(IndexParams::absolute_time().distance, Distance::L1);
@@ -308,4 +338,23 @@ fn interrupted_save_leaves_the_previous_index_loadable_and_unchanged() {
     assert_eq!(left.len(), 1, "temporary files removed");
     new.save(&p).unwrap();
     assert_eq!(Index::open(&p).unwrap(), new);
+}
+
+#[test]
+fn bad_view_bags_are_refused() {
+    let path = std::path::Path::new("x.hsx");
+    let ok = index(4, 5);
+    let mut idx = ok.clone();
+    idx.shapes[0].views[1].pop();
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+    assert!(e.to_string().contains("view 1 has a bag of 7"), "{e}");
+    let mut idx = ok.clone();
+    idx.shapes[2].views[0][3] = f32::INFINITY;
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+    assert!(e.to_string().contains("not a distribution"), "{e}");
+    let mut idx = ok;
+    let v = idx.shapes[0].views[0].clone();
+    idx.shapes[0].views = vec![v; heatseek_index::views::MAX_VIEWS + 1];
+    let e = Index::from_bytes(&idx.to_bytes().unwrap(), path).unwrap_err();
+    assert!(e.to_string().contains("view bags (at most"), "{e}");
 }

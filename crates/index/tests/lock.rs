@@ -35,6 +35,8 @@ fn index(n: usize) -> Index {
             band: (-18.0, -1.5),
             fits_window: true,
             content_hash: format!("{i:064x}"),
+            views: Vec::new(),
+            open_boundary: 0.0,
         })
         .collect();
     let mut idx = Index {

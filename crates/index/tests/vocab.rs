@@ -446,11 +446,15 @@ fn a_query_in_pieces_under_hellinger_is_ranked_in_l1() {
         bag: &[0.6, 0.2, 0.2],
         parts: &q_parts,
         local: Some(&q_local),
+        views: &[],
+        open: false,
     };
     let l = ShapeBags {
         bag: &l_bag,
         parts: &[],
         local: Some(&l_local),
+        views: &[],
+        open: false,
     };
     let one = [1.0f32; 3];
     let got = shape_distance(Distance::Hellinger, true, q, l, &one);

@@ -14,12 +14,12 @@ use serde::{Deserialize, Serialize};
 
 /// The descriptor cache's container kind. Version 2: entries record the power-of-two
 /// rescale (`Described::rescaled_by`); version 3: and the refinement
-/// (`Described::refinement`) and the local signature (`Described::local`). Older entries
-/// are recomputed.
+/// (`Described::refinement`) and the local signature (`Described::local`); version 4: the
+/// partial views (`Described::views`). Older entries are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
-    version: 3,
-    oldest: 3,
+    version: 4,
+    oldest: 4,
     what: "heatseek descriptor cache entry",
 };
 
@@ -39,6 +39,10 @@ pub(crate) fn cache_path(dir: &Path, hash: &[u8; 32], params: &IndexParams) -> P
     let p = bincode::serde::encode_to_vec(&params.descriptor, bincode::config::standard())
         .unwrap_or_default();
     h.update(&p);
+    // The views are part of the entry (`Described::views`).
+    let v = bincode::serde::encode_to_vec(params.views, bincode::config::standard())
+        .unwrap_or_default();
+    h.update(&v);
     dir.join(format!("{}.hsd", h.finalize().to_hex()))
 }
 
@@ -112,8 +116,10 @@ mod tests {
                 rescaled_by: 0,
                 components: tag,
                 local: None,
+                views: Vec::new(),
                 refinement: Default::default(),
                 timings: BagTimings::default(),
+                open_boundary: 0.0,
             },
             vertices: tag,
             faces: tag,

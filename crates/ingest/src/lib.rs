@@ -57,8 +57,8 @@ use heatseek_descriptor::{
     choose_window, shift_band, weyl_band, window_fit, Descriptors, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    describe_mesh, describe_spectrum, distance, Described, Index, IndexError, IndexParams,
-    LocalBags, PartBag, ShapeRecord, Skipped, Vocabulary,
+    describe_mesh, describe_spectrum, describe_views, distance, Described, Index, IndexError,
+    IndexParams, LocalBags, PartBag, ShapeRecord, Skipped, Vocabulary,
 };
 use heatseek_mesh::{Shape, TriMesh};
 use rand::{Rng, SeedableRng};
@@ -881,12 +881,19 @@ fn describe_one(
         return Err("file changed while it was being indexed".into());
     }
     let hex = blake3::Hash::from_bytes(s.hash).to_hex();
-    let d = match known.and_then(|k| k.get(hex.as_str())) {
+    let mut d = match known.and_then(|k| k.get(hex.as_str())) {
         // No eigensolve: the same spectrum `describe_mesh` would compute (the caller's
         // promise), so the same descriptors.
         Some(sp) => describe_spectrum(sp, &params.descriptor),
         None => describe_mesh(&mesh, &params.descriptor).map_err(|e| e.to_string())?,
     };
+    // The library side only: a query is never described with views.
+    if let Shape::Mesh(m) = &mesh {
+        d.open_boundary = heatseek_mesh::crop::longest_boundary_loop(m) as f32;
+        let t = std::time::Instant::now();
+        d.views = describe_views(m, &params.views, &params.descriptor);
+        d.timings.spectrum_s += t.elapsed().as_secs_f64();
+    }
     let (vertices, faces) = (mesh.vertex_count() as u32, mesh.face_count() as u32);
     drop(mesh);
     let entry = CacheEntry {
@@ -1194,7 +1201,22 @@ pub fn finish_index(
 }
 
 /// A shape's whole bag, part bags and local bags, or why they could not be made.
-pub type Bags = Result<(Vec<f32>, Vec<PartBag>, Option<LocalBags>), String>;
+pub type Bags = Result<Bagged, String>;
+
+/// What pass 2 makes of one shape: the bags of its record ([`ShapeRecord`]'s fields).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Bagged {
+    /// The whole bag.
+    pub bag: Vec<f32>,
+    /// The part bags.
+    pub parts: Vec<PartBag>,
+    /// The local-signature bags.
+    pub local: Option<LocalBags>,
+    /// The partial views' bags.
+    pub views: Vec<Vec<f32>>,
+    /// The longest boundary loop over √area.
+    pub open_boundary: f32,
+}
 
 /// Pass 2 (in the current rayon pool): bags of the described shapes `good` (index into
 /// `scanned`, pass 1's result), one per entry in order; descriptors from the result when
@@ -1230,7 +1252,13 @@ pub fn bag_shapes(
                 Some(x) => index.bag_for_descriptors(&x).map_err(|e| e.to_string()),
             };
             prog.tick(s.vertices as u64);
-            r.map(|b| (b.bag, b.parts, b.local))
+            r.map(|b| Bagged {
+                bag: b.bag,
+                parts: b.parts,
+                local: b.local,
+                views: b.views,
+                open_boundary: b.open_boundary,
+            })
         })
         .collect();
     prog.finish();
@@ -1258,7 +1286,13 @@ fn records_from(
                 path: s.rel.clone(),
                 reason,
             }),
-            Ok((bag, parts, local)) => {
+            Ok(Bagged {
+                bag,
+                parts,
+                local,
+                views,
+                open_boundary,
+            }) => {
                 let moved = shift_band(d.band, d.rescaled_by);
                 let fit = window_fit(moved, &window, range);
                 let fit_matters = index.params.descriptor.sihks.bands_must_fit();
@@ -1307,6 +1341,8 @@ fn records_from(
                     // promised range.
                     fits_window: !fit_matters || window_fit(moved, &window, (1.0, 1.0)).fits,
                     content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
+                    views,
+                    open_boundary,
                 });
                 id += 1;
             }

@@ -32,6 +32,7 @@
 
 pub mod cloud;
 pub mod components;
+pub mod crop;
 pub mod error;
 pub mod io;
 pub mod sample;

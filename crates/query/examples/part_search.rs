@@ -56,6 +56,8 @@ fn library(n: usize, share: f64) -> Index {
             band: (0.0, 1.0),
             fits_window: true,
             content_hash: String::new(),
+            views: Vec::new(),
+            open_boundary: 0.0,
         })
         .collect();
     let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);

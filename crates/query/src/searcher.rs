@@ -174,11 +174,12 @@ enum Bags {
 }
 
 impl Bags {
-    fn of(self, s: &ShapeRecord) -> (&[f32], &[PartBag]) {
+    /// The whole bag, the part bags and the view bags (SI-HKS only) of a record.
+    fn of(self, s: &ShapeRecord) -> (&[f32], &[PartBag], &[Vec<f32>]) {
         match (self, &s.local) {
-            (Bags::Local, Some(l)) => (&l.bag, &l.parts),
-            (Bags::Local, None) => (&[], &[]),
-            (Bags::SiHks, _) => (&s.bag, &s.parts),
+            (Bags::Local, Some(l)) => (&l.bag, &l.parts, &[]),
+            (Bags::Local, None) => (&[], &[], &[]),
+            (Bags::SiHks, _) => (&s.bag, &s.parts, &s.views),
         }
     }
 }
@@ -226,8 +227,8 @@ fn transform(distance: Distance, bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, Q
 }
 
 /// The items matrix of part matching: every shape's whole bag followed by its part bags
-/// (transformed as in [`bag_matrix`]), keyed by shape id, with the shape index (position
-/// in `shapes`) of every row.
+/// and its view bags (transformed as in [`bag_matrix`]), keyed by shape id, with the shape
+/// index (position in `shapes`) of every row.
 pub fn items_matrix(
     shapes: &[ShapeRecord],
     distance: Distance,
@@ -247,14 +248,20 @@ fn items_of(
         .map_or(idf.len().max(1), |s| which.of(s).0.len());
     let rows = shapes
         .iter()
-        .map(|s| 1 + which.of(s).1.len())
+        .map(|s| {
+            let (_, parts, views) = which.of(s);
+            1 + parts.len() + views.len()
+        })
         .sum::<usize>();
     let mut data = Vec::with_capacity(rows * dim);
     let mut keys = Vec::with_capacity(rows);
     let mut owner = Vec::with_capacity(rows);
     for (i, s) in shapes.iter().enumerate() {
-        let (bag, parts) = which.of(s);
-        for b in std::iter::once(bag).chain(parts.iter().map(|p| p.bag.as_slice())) {
+        let (bag, parts, views) = which.of(s);
+        let rows = std::iter::once(bag)
+            .chain(parts.iter().map(|p| p.bag.as_slice()))
+            .chain(views.iter().map(|v| v.as_slice()));
+        for b in rows {
             if b.len() != dim {
                 return Err(EngineError::Shape { len: b.len(), dim }.into());
             }
@@ -318,7 +325,9 @@ pub fn same_source(query: &Path, record_path: &str) -> bool {
 }
 
 /// The items engine of part matching and the shape index of each of its rows.
-type ItemsEngine = (Engine, Vec<u32>);
+/// The items engine, the shape index of every row, and whether the row is a view (which
+/// only one-part queries meet, [`heatseek_index::shape_distance`]).
+type ItemsEngine = (Engine, Vec<u32>, Vec<bool>);
 
 /// An index opened for searching. Immutable; `Sync`, so one searcher serves many threads.
 pub struct Searcher {
@@ -381,7 +390,7 @@ impl Searcher {
             1 + index
                 .shapes
                 .iter()
-                .map(|s| s.parts.len())
+                .map(|s| s.parts.len() + s.views.len())
                 .max()
                 .unwrap_or(0)
         } else {
@@ -464,8 +473,24 @@ impl Searcher {
     fn items_engine(&self, d: Distance) -> Result<&ItemsEngine, QueryError> {
         let cell = &self.items[slot(d)];
         let built = cell.get_or_init(|| {
+            // Rows in items_of's order: the whole bag, the parts, then the views.
+            let is_view: Vec<bool> = self
+                .index
+                .shapes
+                .iter()
+                .flat_map(|s| {
+                    std::iter::repeat_n(false, 1 + s.parts.len())
+                        .chain(std::iter::repeat_n(true, s.views.len()))
+                })
+                .collect();
             items_matrix(&self.index.shapes, d, &self.index.idf)
-                .map(|(m, metric, owner)| (Engine::build(m, metric, self.options.strategy), owner))
+                .map(|(m, metric, owner)| {
+                    (
+                        Engine::build(m, metric, self.options.strategy),
+                        owner,
+                        is_view,
+                    )
+                })
                 .map_err(|e| e.to_string())
         });
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
@@ -517,6 +542,8 @@ impl Searcher {
             bag,
             parts,
             local: None,
+            views: &[],
+            open: false,
         };
         self.search_bags(q, k, exclusion)
     }
@@ -568,11 +595,15 @@ impl Searcher {
                 part_d = pieces_distance(d);
             }
             _ => {
+                // Only an open one-part query meets views (shape_distance).
+                let skip_views = !(q.open && parts.is_empty());
                 let q = transform(d, q.bag, idf)?;
                 if self.rows_per_shape > 1 && part_matching {
-                    let (items, owner) = self.items_engine(d)?;
+                    let (items, owner, is_view) = self.items_engine(d)?;
                     let rows = k.saturating_mul(self.rows_per_shape);
-                    let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
+                    let (neigh, _) = items.search(&q, rows, &|r| {
+                        exclude(owner[r as usize]) || (skip_views && is_view[r as usize])
+                    })?;
                     neigh
                         .iter()
                         .for_each(|n| offer(owner[n.row as usize], n.distance));

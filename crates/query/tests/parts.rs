@@ -62,6 +62,8 @@ fn index_with_parts(n: usize, part_matching: bool) -> Index {
                 band: (-10.0, -2.0),
                 fits_window: true,
                 content_hash: String::new(),
+                views: Vec::new(),
+                open_boundary: 0.0,
             }
         })
         .collect();
@@ -129,11 +131,15 @@ fn brute(
                     bag: q,
                     parts: qp,
                     local: None,
+                    views: &[],
+                    open: false,
                 },
                 ShapeBags {
                     bag: &s.bag,
                     parts: &s.parts,
                     local: None,
+                    views: &[],
+                    open: false,
                 },
                 &index.idf,
             );
@@ -373,6 +379,8 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
                     bag: fresh.row((qi + 1) % 6),
                     parts: &parts,
                     local: Some(&local),
+                    views: &[],
+                    open: false,
                 };
                 let local_d = if d == Distance::L2 {
                     Metric::L2
@@ -398,6 +406,8 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
                                 bag: &l.bag,
                                 parts: &l.parts,
                                 local: Some(lb),
+                                views: &[],
+                                open: false,
                             },
                             &index.idf,
                         );

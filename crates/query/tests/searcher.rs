@@ -31,6 +31,8 @@ fn fake_index(n: usize) -> Index {
             band: (-10.0, -2.0),
             fits_window: true,
             content_hash: String::new(),
+            views: Vec::new(),
+            open_boundary: 0.0,
         })
         .collect();
     let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);

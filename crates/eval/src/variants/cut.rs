@@ -122,18 +122,9 @@ pub fn holes(mesh: &TriMesh, count: usize, radius: f64, rng: &mut impl Rng) -> (
 }
 
 /// Drops the geodesic disc holding `fraction` of the area around vertex `centre` and
-/// keeps the largest remaining piece (repaired to stay manifold).
+/// keeps the largest remaining piece ([`heatseek_mesh::crop::without_disc`]).
 pub fn partial(mesh: &TriMesh, centre: u32, fraction: f64) -> TriMesh {
-    let nb = geom::neighbours(mesh);
-    let areas = geom::vertex_areas(mesh);
-    let dist = geom::geodesic(mesh, &nb, centre);
-    let r = geom::radius_for_area(&dist, &areas, fraction);
-    let drop: Vec<bool> = mesh
-        .faces
-        .iter()
-        .map(|f| f.iter().all(|&u| dist[u as usize] <= r))
-        .collect();
-    geom::remove_faces(mesh, &drop, true, 1)
+    heatseek_mesh::crop::without_disc(mesh, centre, fraction)
 }
 
 /// Splits by the plane through (about) the centroid normal to the principal axis, caps

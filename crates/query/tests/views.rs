@@ -1,0 +1,224 @@
+//! Search over partial views is exact: an open one-part query's k nearest shapes equal a
+//! brute-force scan of min(whole, parts, views), a closed query (or one in parts) never
+//! meets a view, for every distance and strategy.
+
+use heatseek_index::{
+    distance, shape_distance, Distance, Expansion, Index, IndexParams, PartBag, ShapeBags,
+    ShapeRecord, Vocabulary,
+};
+use heatseek_query::engine::exact_distance;
+use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_query::{Exclusion, Metric, SearchOptions, Searcher, Strategy};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// `n` shapes, about two thirds with 1..=4 views (some equal to another shape's whole bag,
+/// so views decide rankings), a fifth with two parts.
+fn index_with_views(n: usize) -> Index {
+    let params = IndexParams::default();
+    let v = params.vocab_size;
+    let samples: Vec<f32> = (0..4 * v)
+        .flat_map(|i| [i as f32, (i * i % 17) as f32])
+        .collect();
+    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).unwrap();
+    let bags = synthetic_bags(n, v, BagKind::Clustered, 15);
+    let extra = synthetic_bags(n * 6, v, BagKind::Clustered, 16);
+    let mut rng = ChaCha8Rng::seed_from_u64(19);
+    let mut e = 0;
+    let mut next = || {
+        e += 1;
+        extra.row(e - 1).to_vec()
+    };
+    let shapes: Vec<ShapeRecord> = (0..n)
+        .map(|i| {
+            let nv = if rng.random_bool(0.66) {
+                rng.random_range(1..=4)
+            } else {
+                0
+            };
+            let views = (0..nv)
+                .map(|_| {
+                    if rng.random_bool(0.2) {
+                        bags.row(rng.random_range(0..n)).to_vec()
+                    } else {
+                        next()
+                    }
+                })
+                .collect();
+            let parts = if rng.random_bool(0.2) {
+                vec![
+                    PartBag {
+                        area_fraction: 0.7,
+                        bag: next(),
+                    },
+                    PartBag {
+                        area_fraction: 0.3,
+                        bag: next(),
+                    },
+                ]
+            } else {
+                Vec::new()
+            };
+            ShapeRecord {
+                id: 5 * i as u32 + 1,
+                path: format!("class{}/shape-{i:04}.obj", i % 4),
+                class: format!("class{}", i % 4),
+                vertices: 10,
+                faces: 16,
+                components: 1 + parts.len() as u32,
+                bag: bags.row(i).to_vec(),
+                parts,
+                local: None,
+                band: (-10.0, -2.0),
+                fits_window: true,
+                content_hash: String::new(),
+                views,
+                open_boundary: 0.0,
+            }
+        })
+        .collect();
+    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
+    let index = Index {
+        params,
+        vocabulary,
+        local_vocabulary: None,
+        shapes,
+        skipped: Vec::new(),
+        idf,
+    };
+    index.validate().unwrap();
+    index
+}
+
+fn pair(d: Distance, idf: &[f32], a: &[f32], b: &[f32]) -> f32 {
+    let roots = |x: &[f32]| x.iter().map(|v| v.max(0.0).sqrt()).collect::<Vec<_>>();
+    let tfidf = |x: &[f32]| {
+        let n: f32 = x.iter().zip(idf).map(|(a, w)| a * w).sum();
+        let n = if n > 0.0 { 1.0 / n } else { 0.0 };
+        x.iter()
+            .zip(idf)
+            .map(|(a, w)| a * w * n)
+            .collect::<Vec<_>>()
+    };
+    match d {
+        Distance::L1 => exact_distance(Metric::L1, a, b),
+        Distance::L2 => exact_distance(Metric::L2, a, b),
+        Distance::TfIdf => exact_distance(Metric::L1, &tfidf(a), &tfidf(b)),
+        Distance::Hellinger => exact_distance(Metric::L2, &roots(a), &roots(b)),
+    }
+}
+
+#[test]
+fn open_queries_meet_views_exactly_and_closed_ones_never() {
+    let index = index_with_views(240);
+    let queries = synthetic_bags(12, index.params.vocab_size, BagKind::Clustered, 17);
+    let q_parts = [
+        PartBag {
+            area_fraction: 0.5,
+            bag: queries.row(10).to_vec(),
+        },
+        PartBag {
+            area_fraction: 0.5,
+            bag: queries.row(11).to_vec(),
+        },
+    ];
+    let mut view_decided = 0;
+    for d in [
+        Distance::Hellinger,
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+    ] {
+        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
+            let options = SearchOptions {
+                distance: Some(d),
+                exclude_self: false,
+                strategy,
+                expansion: Expansion::OFF,
+            };
+            let s = Searcher::with_options(index.clone(), options).unwrap();
+            for qi in 0..12 {
+                // Queries 0..6 are shapes' own views (found at distance 0 when open).
+                let bag: Vec<f32> = if qi < 6 {
+                    let owner = index
+                        .shapes
+                        .iter()
+                        .filter(|r| !r.views.is_empty())
+                        .nth(qi * 7);
+                    owner.unwrap().views[0].clone()
+                } else {
+                    queries.row(qi).to_vec()
+                };
+                for (open, parts) in [(true, &[][..]), (false, &[][..]), (true, &q_parts[..])] {
+                    let q = ShapeBags {
+                        bag: &bag,
+                        parts,
+                        local: None,
+                        views: &[],
+                        open,
+                    };
+                    let meets_views = open && parts.is_empty();
+                    let mut want: Vec<(u32, f32)> = index
+                        .shapes
+                        .iter()
+                        .map(|l| {
+                            let mut best = pair(d, &index.idf, &bag, &l.bag);
+                            for c in parts {
+                                best = best.min(pair(d, &index.idf, &c.bag, &l.bag));
+                            }
+                            for e in &l.parts {
+                                best = best.min(pair(d, &index.idf, &bag, &e.bag));
+                            }
+                            let whole_and_parts = best;
+                            if meets_views {
+                                for v in &l.views {
+                                    best = best.min(pair(d, &index.idf, &bag, v));
+                                }
+                            }
+                            if best < whole_and_parts {
+                                view_decided += 1;
+                            }
+                            let reference = shape_distance(d, true, q, l.as_bags(), &index.idf);
+                            assert!((best - reference).abs() <= 1e-5, "{best} vs {reference}");
+                            (l.id, best)
+                        })
+                        .collect();
+                    want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                    want.truncate(10);
+                    let got: Vec<(u32, f32)> = s
+                        .search_bags(q, 10, &Exclusion::default())
+                        .unwrap()
+                        .iter()
+                        .map(|h| (h.shape_id, h.distance))
+                        .collect();
+                    assert_eq!(got.len(), want.len());
+                    for (g, w) in got.iter().zip(&want) {
+                        assert_eq!(g.0, w.0, "{d:?} {strategy:?} query {qi} open {open}");
+                        assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
+                    }
+                    if qi < 6 && meets_views {
+                        assert_eq!(got[0].1, 0.0, "an open query equal to a view finds it");
+                    }
+                    if qi < 6 && !open {
+                        // The same bag, closed: the view's owner is found only by its
+                        // whole bag, so not at distance 0 (unless another shape's whole
+                        // bag is equal to it).
+                        let owner = index
+                            .shapes
+                            .iter()
+                            .filter(|r| !r.views.is_empty())
+                            .nth(qi * 7);
+                        let owner = owner.unwrap();
+                        if owner.bag != bag {
+                            assert!(got.iter().all(|h| h.0 != owner.id || h.1 > 0.0));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        view_decided > 100,
+        "views decided only {view_decided} distances"
+    );
+}

@@ -227,8 +227,8 @@ fn transform(distance: Distance, bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, Q
 }
 
 /// The items matrix of part matching: every shape's whole bag followed by its part bags
-/// and its view bags (transformed as in [`bag_matrix`]), keyed by shape id, with the shape
-/// index (position in `shapes`) of every row.
+/// (transformed as in [`bag_matrix`]), keyed by shape id, with the shape index (position
+/// in `shapes`) of every row.
 pub fn items_matrix(
     shapes: &[ShapeRecord],
     distance: Distance,
@@ -248,20 +248,14 @@ fn items_of(
         .map_or(idf.len().max(1), |s| which.of(s).0.len());
     let rows = shapes
         .iter()
-        .map(|s| {
-            let (_, parts, views) = which.of(s);
-            1 + parts.len() + views.len()
-        })
+        .map(|s| 1 + which.of(s).1.len())
         .sum::<usize>();
     let mut data = Vec::with_capacity(rows * dim);
     let mut keys = Vec::with_capacity(rows);
     let mut owner = Vec::with_capacity(rows);
     for (i, s) in shapes.iter().enumerate() {
-        let (bag, parts, views) = which.of(s);
-        let rows = std::iter::once(bag)
-            .chain(parts.iter().map(|p| p.bag.as_slice()))
-            .chain(views.iter().map(|v| v.as_slice()));
-        for b in rows {
+        let (bag, parts, _) = which.of(s);
+        for b in std::iter::once(bag).chain(parts.iter().map(|p| p.bag.as_slice())) {
             if b.len() != dim {
                 return Err(EngineError::Shape { len: b.len(), dim }.into());
             }
@@ -271,6 +265,39 @@ fn items_of(
         }
     }
     Ok((BagMatrix::new(dim, data, keys)?, metric(distance), owner))
+}
+
+/// The views matrix: every shape's partial-view bags (transformed as in [`bag_matrix`]),
+/// keyed by shape id, with the shape index of every row. Searched for open one-part
+/// queries only, so the rows every other query scans stay whole and part bags.
+fn views_matrix(
+    shapes: &[ShapeRecord],
+    distance: Distance,
+    idf: &[f32],
+) -> Result<Option<(BagMatrix, Metric, Vec<u32>)>, QueryError> {
+    let rows: usize = shapes.iter().map(|s| s.views.len()).sum();
+    if rows == 0 {
+        return Ok(None);
+    }
+    let dim = shapes.first().map_or(1, |s| s.bag.len());
+    let mut data = Vec::with_capacity(rows * dim);
+    let mut keys = Vec::with_capacity(rows);
+    let mut owner = Vec::with_capacity(rows);
+    for (i, s) in shapes.iter().enumerate() {
+        for v in &s.views {
+            if v.len() != dim {
+                return Err(EngineError::Shape { len: v.len(), dim }.into());
+            }
+            data.extend(transform(distance, v, idf)?);
+            keys.push(s.id);
+            owner.push(i as u32);
+        }
+    }
+    Ok(Some((
+        BagMatrix::new(dim, data, keys)?,
+        metric(distance),
+        owner,
+    )))
 }
 
 fn tfidf_transform(bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {
@@ -325,9 +352,8 @@ pub fn same_source(query: &Path, record_path: &str) -> bool {
 }
 
 /// The items engine of part matching and the shape index of each of its rows.
-/// The items engine, the shape index of every row, and whether the row is a view (which
-/// only one-part queries meet, [`heatseek_index::shape_distance`]).
-type ItemsEngine = (Engine, Vec<u32>, Vec<bool>);
+/// An engine over several rows per shape, and the shape index of every row.
+type ItemsEngine = (Engine, Vec<u32>);
 
 /// An index opened for searching. Immutable; `Sync`, so one searcher serves many threads.
 pub struct Searcher {
@@ -336,6 +362,10 @@ pub struct Searcher {
     engines: [OnceLock<Result<Engine, String>>; 4],
     /// Whole + part bags of every shape (part matching), with each row's shape index.
     items: [OnceLock<Result<ItemsEngine, String>>; 4],
+    /// The partial views' bags (open one-part queries), per distance, built on first use.
+    views: [OnceLock<Result<Option<ItemsEngine>, String>>; 4],
+    /// Most views of one shape.
+    views_per_shape: usize,
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
     /// The local-signature whole bags (queries in several parts), built on first use.
@@ -390,12 +420,18 @@ impl Searcher {
             1 + index
                 .shapes
                 .iter()
-                .map(|s| s.parts.len() + s.views.len())
+                .map(|s| s.parts.len())
                 .max()
                 .unwrap_or(0)
         } else {
             1
         };
+        let views_per_shape = index
+            .shapes
+            .iter()
+            .map(|s| s.views.len())
+            .max()
+            .unwrap_or(0);
         let has_local = index.local_vocabulary.is_some()
             && !index.shapes.is_empty()
             && index.shapes.iter().all(|s| s.local.is_some());
@@ -408,6 +444,8 @@ impl Searcher {
             expansion,
             engines: Default::default(),
             items: Default::default(),
+            views: Default::default(),
+            views_per_shape,
             rows_per_shape,
             local: Default::default(),
             has_local,
@@ -473,27 +511,29 @@ impl Searcher {
     fn items_engine(&self, d: Distance) -> Result<&ItemsEngine, QueryError> {
         let cell = &self.items[slot(d)];
         let built = cell.get_or_init(|| {
-            // Rows in items_of's order: the whole bag, the parts, then the views.
-            let is_view: Vec<bool> = self
-                .index
-                .shapes
-                .iter()
-                .flat_map(|s| {
-                    std::iter::repeat_n(false, 1 + s.parts.len())
-                        .chain(std::iter::repeat_n(true, s.views.len()))
-                })
-                .collect();
             items_matrix(&self.index.shapes, d, &self.index.idf)
-                .map(|(m, metric, owner)| {
-                    (
-                        Engine::build(m, metric, self.options.strategy),
-                        owner,
-                        is_view,
-                    )
-                })
+                .map(|(m, metric, owner)| (Engine::build(m, metric, self.options.strategy), owner))
                 .map_err(|e| e.to_string())
         });
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
+    }
+
+    /// The engine over the shapes' partial views for distance `d` (None without views),
+    /// built on the first open query.
+    fn views_engine(&self, d: Distance) -> Result<Option<&ItemsEngine>, QueryError> {
+        let built = self.views[slot(d)].get_or_init(|| {
+            views_matrix(&self.index.shapes, d, &self.index.idf)
+                .map(|m| {
+                    m.map(|(m, metric, owner)| {
+                        (Engine::build(m, metric, self.options.strategy), owner)
+                    })
+                })
+                .map_err(|e| e.to_string())
+        });
+        match built {
+            Ok(e) => Ok(e.as_ref()),
+            Err(e) => Err(QueryError::Build(e.clone())),
+        }
     }
 
     /// The engine over the local-signature whole bags for distance `d` (already the local
@@ -596,14 +636,21 @@ impl Searcher {
             }
             _ => {
                 // Only an open one-part query meets views (shape_distance).
-                let skip_views = !(q.open && parts.is_empty());
+                let meets_views = part_matching && q.open && parts.is_empty();
                 let q = transform(d, q.bag, idf)?;
+                if meets_views && self.views_per_shape > 0 {
+                    if let Some((views, owner)) = self.views_engine(d)? {
+                        let rows = k.saturating_mul(self.views_per_shape);
+                        let (neigh, _) = views.search(&q, rows, &|r| exclude(owner[r as usize]))?;
+                        neigh
+                            .iter()
+                            .for_each(|n| offer(owner[n.row as usize], n.distance));
+                    }
+                }
                 if self.rows_per_shape > 1 && part_matching {
-                    let (items, owner, is_view) = self.items_engine(d)?;
+                    let (items, owner) = self.items_engine(d)?;
                     let rows = k.saturating_mul(self.rows_per_shape);
-                    let (neigh, _) = items.search(&q, rows, &|r| {
-                        exclude(owner[r as usize]) || (skip_views && is_view[r as usize])
-                    })?;
+                    let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
                     neigh
                         .iter()
                         .for_each(|n| offer(owner[n.row as usize], n.distance));

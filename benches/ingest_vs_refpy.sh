@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Ingest of the 31 shared pose meshes (heatseek-ingest, as `heatseek index --jobs 2` runs it:
-# the `ingest` example, so only mesh..ingest must build) against the Python
+# Ingest of the 31 shared pose meshes (heatseek-ingest, as `heatseek index --jobs 2 --views 0`
+# runs it: one description per mesh, like refpy; the `ingest` example, so only
+# mesh..ingest must build) against the Python
 # reference's per-mesh time (load + Laplacian + eigensolve + HKS + SI-HKS, summed over the
 # same meshes), in one run on the same machine; then peak memory (/usr/bin/time -v) of
 # indexing the 31 meshes vs 310 (10 copies, each made distinct by a trailing comment line,
@@ -23,10 +24,10 @@ cd "$ROOT"
 cargo build -q --release -p heatseek-ingest --example ingest
 HS=$ROOT/target/release/examples/ingest
 
-run_hs() { # name dir jobs -> $OUT/name.{json,time}
+run_hs() { # name dir jobs [views] -> $OUT/name.{json,time}
   rm -rf "$OUT/$1.hsx" "$OUT/$1.cache"
   /usr/bin/time -v -o "$OUT/$1.time" "$HS" "$2" "$OUT/$1.hsx" --jobs "$3" \
-    --cache "$OUT/$1.cache" >"$OUT/$1.json"
+    --cache "$OUT/$1.cache" --views "${4:-0}" >"$OUT/$1.json"
 }
 
 echo "== heatseek index, 31 meshes, --jobs 2" >&2
@@ -45,6 +46,8 @@ done
 
 echo "== heatseek index again after refpy (same load conditions on both sides)" >&2
 run_hs lib31b "$SHARED/poses" 2
+echo "== heatseek index with the default 4 partial views per shape (5 descriptions each)" >&2
+run_hs lib31v "$SHARED/poses" 2 4
 
 if [ $SKIP310 = 0 ]; then
   echo "== 310 distinct meshes (10 copies), --jobs 2" >&2
@@ -78,7 +81,7 @@ for f in sorted(glob.glob(f"{out}/*.refpy.json")):
     per.append(s); ref += s
 per.sort()
 rows = []
-for name in ["lib31", "lib31b"] + ([] if skip else ["lib310"]):
+for name in ["lib31", "lib31b", "lib31v"] + ([] if skip else ["lib310"]):
     j = json.load(open(f"{out}/{name}.json"))
     wall, rss = tv(name)
     rows.append((name, j["shapes"], j["summary"]["computed"], wall, rss,

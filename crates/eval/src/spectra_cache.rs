@@ -54,15 +54,13 @@ impl SpectraCache {
         seed: u64,
         params: &SpectrumParams,
     ) -> String {
-        let mut h = blake3::Hasher::new();
-        h.update(b"heatseek eval variant spectrum\0");
-        h.update(&generator_version(kind).to_le_bytes());
-        h.update(source_hash.as_bytes());
-        h.update(b"\0");
-        h.update(kind.as_bytes());
-        h.update(b"\0");
-        h.update(&[strength]);
-        h.update(&seed.to_le_bytes());
+        let mut h = variant_hasher(
+            b"heatseek eval variant spectrum\0",
+            source_hash,
+            kind,
+            strength,
+            seed,
+        );
         h.update(params_bytes(params).as_slice());
         h.finalize().to_hex().to_string()
     }
@@ -159,15 +157,13 @@ impl SpectraCache {
         seed: u64,
         make: impl FnOnce() -> Result<heatseek_mesh::TriMesh, String>,
     ) -> Result<(f32, Option<heatseek_mesh::TriMesh>), String> {
-        let mut h = blake3::Hasher::new();
-        h.update(b"heatseek eval variant boundary\0");
-        h.update(&generator_version(kind).to_le_bytes());
-        h.update(source_hash.as_bytes());
-        h.update(b"\0");
-        h.update(kind.as_bytes());
-        h.update(b"\0");
-        h.update(&[strength]);
-        h.update(&seed.to_le_bytes());
+        let h = variant_hasher(
+            b"heatseek eval variant boundary\0",
+            source_hash,
+            kind,
+            strength,
+            seed,
+        );
         let key = h.finalize().to_hex().to_string();
         let path = self.dir.as_ref().map(|d| d.join(format!("{key}.open")));
         if let Some(b) = path
@@ -226,6 +222,27 @@ impl SpectraCache {
         }
         Ok((s, false))
     }
+}
+
+/// A hasher fed with what identifies a variant's mesh (after `tag`, the entry's kind):
+/// the kind's generator version, the source's content, the kind, strength and seed.
+fn variant_hasher(
+    tag: &[u8],
+    source_hash: &str,
+    kind: &str,
+    strength: u8,
+    seed: u64,
+) -> blake3::Hasher {
+    let mut h = blake3::Hasher::new();
+    h.update(tag);
+    h.update(&generator_version(kind).to_le_bytes());
+    h.update(source_hash.as_bytes());
+    h.update(b"\0");
+    h.update(kind.as_bytes());
+    h.update(b"\0");
+    h.update(&[strength]);
+    h.update(&seed.to_le_bytes());
+    h
 }
 
 /// The parameters as they enter a key. Without fairing the key is what it was before

@@ -1,6 +1,8 @@
 //! `heatseek index` without the CLI crate (so benchmarks only need mesh..ingest to build):
 //!
-//!     ingest DIR OUT.hsx [--jobs N] [--cache DIR]
+//!     ingest DIR OUT.hsx [--jobs N] [--cache DIR] [--views N]
+//!
+//! `--views 0` describes each shape once (no partial views), like the reference pipeline.
 //!
 //! Prints `{"shapes": n, "summary": IngestSummary}` as JSON, like `heatseek index --json`.
 use heatseek_ingest::{ingest_dir, IngestOptions};
@@ -14,6 +16,7 @@ fn main() {
         match a[i].as_str() {
             "--jobs" => opts.jobs = a[i + 1].parse().expect("--jobs N"),
             "--cache" => opts.cache_dir = Some(PathBuf::from(&a[i + 1])),
+            "--views" => opts.params.views.count = a[i + 1].parse().expect("--views N"),
             x => panic!("unknown argument {x}"),
         }
         i += 2;

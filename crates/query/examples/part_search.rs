@@ -1,15 +1,16 @@
 //! Search time of the part-aware searcher (bag given), with query expansion (the default) and
 //! without: a synthetic library of N shapes
-//! (V = 48, k = 10, the index's default distance, quantised engine) without parts, and with parts (a share of the
-//! shapes has 2 part bags); queries without and with 2 parts. One thread.
+//! (V = 48, k = 10, the index's default distance, quantised engine) without parts, with parts (a share of the
+//! shapes has 2 part bags), and with 4 partial views per shape; queries without and with 2
+//! parts, and open one-part queries (which also search the views). One thread.
 //!
 //! Run: `cargo run --release -p heatseek-query --example part_search`
 //! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100.
 
 use std::time::Instant;
 
-use heatseek_index::{distance, Expansion, Index, IndexParams, PartBag, ShapeRecord, Vocabulary};
-use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_index::{Expansion, Index, IndexParams, PartBag, ShapeBags, ShapeRecord};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
 use heatseek_query::{Exclusion, SearchOptions, Searcher};
 
 fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
@@ -19,13 +20,9 @@ fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
         .unwrap_or(d)
 }
 
-fn library(n: usize, share: f64) -> Index {
+fn library(n: usize, share: f64, views: usize) -> Index {
     let params = IndexParams::default();
     let v = params.vocab_size;
-    let samples: Vec<f32> = (0..4 * v)
-        .flat_map(|i| [i as f32, (i * i % 17) as f32])
-        .collect();
-    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).expect("vocab");
     let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
     let every = if share > 0.0 {
         (1.0 / share).round() as usize
@@ -56,19 +53,13 @@ fn library(n: usize, share: f64) -> Index {
             band: (0.0, 1.0),
             fits_window: true,
             content_hash: String::new(),
-            views: Vec::new(),
+            views: (0..views)
+                .map(|j| bags.row((i * 31 + 17 * j + 5) % n).to_vec())
+                .collect(),
             open_boundary: 0.0,
         })
         .collect();
-    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
-    Index {
-        params,
-        vocabulary,
-        local_vocabulary: None,
-        shapes,
-        skipped: Vec::new(),
-        idf,
-    }
+    synthetic_index(params, shapes)
 }
 
 fn main() {
@@ -78,9 +69,13 @@ fn main() {
     let qs = synthetic_bags(3 * nq, 48, BagKind::Clustered, 0xfeed);
     let d = IndexParams::default().distance.name();
     println!("{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread");
-    for (label, sh) in [("no parts", 0.0), ("with parts", share)] {
+    for (label, sh, views) in [
+        ("no parts", 0.0, 0),
+        ("with parts", share, 0),
+        ("4 views", 0.0, 4),
+    ] {
         let t = Instant::now();
-        let lib = library(n, sh);
+        let lib = library(n, sh, views);
         let s = Searcher::new(lib.clone()).expect("searcher");
         let build = t.elapsed().as_secs_f64();
         // The same library ranked by the plain shape distance (no query expansion).
@@ -90,7 +85,10 @@ fn main() {
         };
         let p = Searcher::with_options(lib, plain).expect("searcher");
         for (how, s) in [("expanded", &s), ("plain", &p)] {
-            for qparts in [0usize, 2] {
+            for (qparts, open) in [(0usize, false), (2, false), (0, true)] {
+                if open && views == 0 {
+                    continue;
+                }
                 let mut times = Vec::with_capacity(nq);
                 for i in 0..nq {
                     let parts: Vec<PartBag> = (0..qparts)
@@ -99,16 +97,22 @@ fn main() {
                             bag: qs.row(nq + 2 * i + p).to_vec(),
                         })
                         .collect();
+                    let q = ShapeBags {
+                        bag: qs.row(i),
+                        parts: &parts,
+                        local: None,
+                        views: &[],
+                        open,
+                    };
                     let t = Instant::now();
-                    let hits = s
-                        .search_shape(qs.row(i), &parts, 10, &Exclusion::default())
-                        .expect("search");
+                    let hits = s.search_bags(q, 10, &Exclusion::default()).expect("search");
                     times.push(t.elapsed().as_secs_f64() * 1e3);
                     assert_eq!(hits.len(), 10);
                 }
                 times.sort_by(f64::total_cmp);
                 println!(
-                "library {label:>10} (share {sh}): build+open {build:6.2} s; {how:>8}, query with {qparts} parts: median {:7.2} ms, p90 {:7.2} ms",
+                "library {label:>10} (share {sh}): build+open {build:6.2} s; {how:>8}, query with {qparts} parts{}: median {:7.2} ms, p90 {:7.2} ms",
+                if open { ", open" } else { "" },
                 times[nq / 2],
                 times[nq * 9 / 10]
             );

@@ -12,6 +12,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use heatseek_index::{distance, Index, IndexParams, ShapeRecord, Vocabulary};
+
 use crate::engine::BagMatrix;
 
 /// Which synthetic family (see the module doc).
@@ -93,4 +95,25 @@ pub fn synthetic_bags(n: usize, dim: usize, kind: BagKind, seed: u64) -> BagMatr
         }
     }
     BagMatrix::with_row_keys(dim, data).expect("synthetic bags are finite and well shaped")
+}
+
+/// An index around `shapes` for tests and benchmarks: `params`, a vocabulary of
+/// `params.vocab_size` words in a 2-D descriptor space (only its size matters to a search
+/// over given bags), and the shapes' idf weights.
+pub fn synthetic_index(params: IndexParams, shapes: Vec<ShapeRecord>) -> Index {
+    let v = params.vocab_size;
+    let samples: Vec<f32> = (0..4 * v)
+        .flat_map(|i| [i as f32, (i * i % 17) as f32])
+        .collect();
+    let vocabulary =
+        Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).expect("a vocabulary of v words");
+    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
+    Index {
+        params,
+        vocabulary,
+        local_vocabulary: None,
+        shapes,
+        skipped: Vec::new(),
+        idf,
+    }
 }

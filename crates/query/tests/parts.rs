@@ -3,11 +3,11 @@
 //! strategy, with exclusions; and with part matching off it is the whole-bag ranking.
 
 use heatseek_index::{
-    distance, expand, pieces_distance, shape_distance, Distance, Expansion, Index, IndexParams,
-    LocalBags, PartBag, ShapeBags, ShapeRecord, Vocabulary, MAX_PARTS,
+    expand, pieces_distance, shape_distance, Distance, Expansion, Index, IndexParams, LocalBags,
+    PartBag, ShapeBags, ShapeRecord, MAX_PARTS,
 };
 use heatseek_query::engine::exact_distance;
-use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
 use heatseek_query::{Exclusion, Metric, SearchOptions, Searcher, Strategy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -20,10 +20,6 @@ fn index_with_parts(n: usize, part_matching: bool) -> Index {
         ..Default::default()
     };
     let v = params.vocab_size;
-    let samples: Vec<f32> = (0..4 * v)
-        .flat_map(|i| [i as f32, (i * i % 17) as f32])
-        .collect();
-    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).unwrap();
     let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
     let extra = synthetic_bags(n * MAX_PARTS, v, BagKind::Clustered, 6);
     let mut rng = ChaCha8Rng::seed_from_u64(9);
@@ -67,15 +63,7 @@ fn index_with_parts(n: usize, part_matching: bool) -> Index {
             }
         })
         .collect();
-    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
-    let index = Index {
-        params,
-        vocabulary,
-        local_vocabulary: None,
-        shapes,
-        skipped: Vec::new(),
-        idf,
-    };
+    let index = synthetic_index(params, shapes);
     index.validate().unwrap();
     index
 }

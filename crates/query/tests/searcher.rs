@@ -4,18 +4,13 @@
 
 use std::path::Path;
 
-use heatseek_index::{distance, Distance, Expansion, Index, IndexParams, ShapeRecord, Vocabulary};
-use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_index::{Distance, Expansion, Index, IndexParams, ShapeRecord};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
 use heatseek_query::{same_source, Exclusion, SearchOptions, Searcher, Strategy};
 
 fn fake_index(n: usize) -> Index {
     let params = IndexParams::default();
     let v = params.vocab_size;
-    // A vocabulary of v words in a 2-d descriptor space (only its size matters here).
-    let samples: Vec<f32> = (0..4 * v)
-        .flat_map(|i| [i as f32, (i * i % 17) as f32])
-        .collect();
-    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).unwrap();
     let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
     let shapes: Vec<ShapeRecord> = (0..n)
         .map(|i| ShapeRecord {
@@ -35,15 +30,7 @@ fn fake_index(n: usize) -> Index {
             open_boundary: 0.0,
         })
         .collect();
-    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
-    Index {
-        params,
-        vocabulary,
-        local_vocabulary: None,
-        shapes,
-        skipped: Vec::new(),
-        idf,
-    }
+    synthetic_index(params, shapes)
 }
 
 /// Brute force with the index's own distance function, ties by shape id.

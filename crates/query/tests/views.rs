@@ -3,11 +3,10 @@
 //! meets a view, for every distance and strategy.
 
 use heatseek_index::{
-    distance, shape_distance, Distance, Expansion, Index, IndexParams, PartBag, ShapeBags,
-    ShapeRecord, Vocabulary,
+    shape_distance, Distance, Expansion, Index, IndexParams, PartBag, ShapeBags, ShapeRecord,
 };
 use heatseek_query::engine::exact_distance;
-use heatseek_query::synthetic::{synthetic_bags, BagKind};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
 use heatseek_query::{Exclusion, Metric, SearchOptions, Searcher, Strategy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,10 +16,6 @@ use rand_chacha::ChaCha8Rng;
 fn index_with_views(n: usize) -> Index {
     let params = IndexParams::default();
     let v = params.vocab_size;
-    let samples: Vec<f32> = (0..4 * v)
-        .flat_map(|i| [i as f32, (i * i % 17) as f32])
-        .collect();
-    let vocabulary = Vocabulary::train(&samples, 2, &vec![1.0; 4 * v], v, 1).unwrap();
     let bags = synthetic_bags(n, v, BagKind::Clustered, 15);
     let extra = synthetic_bags(n * 6, v, BagKind::Clustered, 16);
     let mut rng = ChaCha8Rng::seed_from_u64(19);
@@ -77,15 +72,7 @@ fn index_with_views(n: usize) -> Index {
             }
         })
         .collect();
-    let idf = distance::idf(shapes.iter().map(|s| s.bag.as_slice()), v);
-    let index = Index {
-        params,
-        vocabulary,
-        local_vocabulary: None,
-        shapes,
-        skipped: Vec::new(),
-        idf,
-    };
+    let index = synthetic_index(params, shapes);
     index.validate().unwrap();
     index
 }

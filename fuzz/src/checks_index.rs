@@ -114,8 +114,10 @@ pub fn index_file(data: &[u8]) {
 
 /// The descriptor cache's magic and version (crates/ingest/src/cache.rs).
 pub const CACHE_MAGIC: [u8; 8] = *b"HSXDESC\0";
-/// See [`CACHE_MAGIC`].
-pub const CACHE_VERSION: u32 = 2;
+/// See [`CACHE_MAGIC`]. The reader's own version: a stale number here (it said 2 while the
+/// cache was at 3) wraps every body in a refused header, and the target never reaches the
+/// decoder.
+pub const CACHE_VERSION: u32 = heatseek_ingest::cache::CACHE_VERSION;
 
 /// The descriptor cache entry reader (`heatseek_ingest::cache::described_from_bytes`),
 /// then what ingest does with an entry (`Index::bag_for_descriptors`): Ok or a typed

@@ -23,6 +23,10 @@ const CACHE_FORMAT: format::Kind = format::Kind {
     what: "heatseek descriptor cache entry",
 };
 
+/// The entries' format version (what a fuzz target must wrap a body in to reach the
+/// decoder).
+pub const CACHE_VERSION: u32 = CACHE_FORMAT.version;
+
 /// Cache entry: descriptors of one file for one parameter set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub(crate) struct CacheEntry {

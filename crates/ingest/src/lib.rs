@@ -884,12 +884,18 @@ fn describe_one(
     let mut d = match known.and_then(|k| k.get(hex.as_str())) {
         // No eigensolve: the same spectrum `describe_mesh` would compute (the caller's
         // promise), so the same descriptors.
-        Some(sp) => describe_spectrum(sp, &params.descriptor),
+        Some(sp) => {
+            let mut d = describe_spectrum(sp, &params.descriptor);
+            // What describe_mesh measures from the mesh, which a spectrum does not hold.
+            if let Shape::Mesh(m) = &mesh {
+                d.open_boundary = heatseek_mesh::crop::longest_boundary_loop(m) as f32;
+            }
+            d
+        }
         None => describe_mesh(&mesh, &params.descriptor).map_err(|e| e.to_string())?,
     };
     // The library side only: a query is never described with views.
     if let Shape::Mesh(m) = &mesh {
-        d.open_boundary = heatseek_mesh::crop::longest_boundary_loop(m) as f32;
         let t = std::time::Instant::now();
         d.views = describe_views(m, &params.views, &params.descriptor);
         d.timings.spectrum_s += t.elapsed().as_secs_f64();

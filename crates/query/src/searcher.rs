@@ -174,12 +174,11 @@ enum Bags {
 }
 
 impl Bags {
-    /// The whole bag, the part bags and the view bags (SI-HKS only) of a record.
-    fn of(self, s: &ShapeRecord) -> (&[f32], &[PartBag], &[Vec<f32>]) {
+    fn of(self, s: &ShapeRecord) -> (&[f32], &[PartBag]) {
         match (self, &s.local) {
-            (Bags::Local, Some(l)) => (&l.bag, &l.parts, &[]),
-            (Bags::Local, None) => (&[], &[], &[]),
-            (Bags::SiHks, _) => (&s.bag, &s.parts, &s.views),
+            (Bags::Local, Some(l)) => (&l.bag, &l.parts),
+            (Bags::Local, None) => (&[], &[]),
+            (Bags::SiHks, _) => (&s.bag, &s.parts),
         }
     }
 }
@@ -246,16 +245,47 @@ fn items_of(
     let dim = shapes
         .first()
         .map_or(idf.len().max(1), |s| which.of(s).0.len());
-    let rows = shapes
-        .iter()
-        .map(|s| 1 + which.of(s).1.len())
-        .sum::<usize>();
-    let mut data = Vec::with_capacity(rows * dim);
-    let mut keys = Vec::with_capacity(rows);
-    let mut owner = Vec::with_capacity(rows);
+    rows_matrix(shapes, dim, distance, idf, |s| {
+        let (bag, parts) = which.of(s);
+        std::iter::once(bag)
+            .chain(parts.iter().map(|p| p.bag.as_slice()))
+            .collect()
+    })
+}
+
+/// The views matrix: every shape's partial-view bags (transformed as in [`bag_matrix`]),
+/// keyed by shape id, with the shape index of every row; None when no shape has views.
+/// Searched for open one-part queries only, so the rows every other query scans stay
+/// whole and part bags.
+fn views_matrix(
+    shapes: &[ShapeRecord],
+    distance: Distance,
+    idf: &[f32],
+) -> Result<Option<(BagMatrix, Metric, Vec<u32>)>, QueryError> {
+    if shapes.iter().all(|s| s.views.is_empty()) {
+        return Ok(None);
+    }
+    let dim = shapes.first().map_or(1, |s| s.bag.len());
+    rows_matrix(shapes, dim, distance, idf, |s| {
+        s.views.iter().map(|v| v.as_slice()).collect()
+    })
+    .map(Some)
+}
+
+/// Several rows per shape (`rows` of each, transformed as in [`bag_matrix`]), keyed by
+/// shape id, with the shape index (position in `shapes`) of every row.
+fn rows_matrix<'a>(
+    shapes: &'a [ShapeRecord],
+    dim: usize,
+    distance: Distance,
+    idf: &[f32],
+    rows: impl Fn(&'a ShapeRecord) -> Vec<&'a [f32]>,
+) -> Result<(BagMatrix, Metric, Vec<u32>), QueryError> {
+    let mut data = Vec::new();
+    let mut keys = Vec::new();
+    let mut owner = Vec::new();
     for (i, s) in shapes.iter().enumerate() {
-        let (bag, parts, _) = which.of(s);
-        for b in std::iter::once(bag).chain(parts.iter().map(|p| p.bag.as_slice())) {
+        for b in rows(s) {
             if b.len() != dim {
                 return Err(EngineError::Shape { len: b.len(), dim }.into());
             }
@@ -265,39 +295,6 @@ fn items_of(
         }
     }
     Ok((BagMatrix::new(dim, data, keys)?, metric(distance), owner))
-}
-
-/// The views matrix: every shape's partial-view bags (transformed as in [`bag_matrix`]),
-/// keyed by shape id, with the shape index of every row. Searched for open one-part
-/// queries only, so the rows every other query scans stay whole and part bags.
-fn views_matrix(
-    shapes: &[ShapeRecord],
-    distance: Distance,
-    idf: &[f32],
-) -> Result<Option<(BagMatrix, Metric, Vec<u32>)>, QueryError> {
-    let rows: usize = shapes.iter().map(|s| s.views.len()).sum();
-    if rows == 0 {
-        return Ok(None);
-    }
-    let dim = shapes.first().map_or(1, |s| s.bag.len());
-    let mut data = Vec::with_capacity(rows * dim);
-    let mut keys = Vec::with_capacity(rows);
-    let mut owner = Vec::with_capacity(rows);
-    for (i, s) in shapes.iter().enumerate() {
-        for v in &s.views {
-            if v.len() != dim {
-                return Err(EngineError::Shape { len: v.len(), dim }.into());
-            }
-            data.extend(transform(distance, v, idf)?);
-            keys.push(s.id);
-            owner.push(i as u32);
-        }
-    }
-    Ok(Some((
-        BagMatrix::new(dim, data, keys)?,
-        metric(distance),
-        owner,
-    )))
 }
 
 fn tfidf_transform(bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, QueryError> {

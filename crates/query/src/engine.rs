@@ -547,10 +547,58 @@ fn code_dist_body(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [
     }
 }
 
+/// [`code_dist_body`] with AVX2 instructions LLVM does not find on its own: |a − b| of 16
+/// codes at once by two saturating subtractions, then `psadbw` sums them (L1) or `pmaddwd`
+/// squares and pairs them into 32-bit lanes (L2). Integer arithmetic, so the sums are the
+/// body's exactly (`avx2_code_distances_are_the_scalar_ones`); the open-query search scans
+/// 4M view codes per million shapes with it (README, search times).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
-    code_dist_body(metric, q, rows, dim, out)
+    use std::arch::x86_64::*;
+    // 32-bit lanes hold at most 2·255²·dim/16: no overflow below 2^16 dimensions.
+    if q.len() != dim || dim >= 1 << 16 {
+        return code_dist_body(metric, q, rows, dim, out);
+    }
+    let chunks = dim / 16;
+    let tail = chunks * 16;
+    for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+        let mut acc = _mm256_setzero_si256();
+        let mut sad = _mm_setzero_si128();
+        for c in 0..chunks {
+            // SAFETY: 16 * c + 16 ≤ dim = q.len() = r.len(); unaligned loads.
+            let a = _mm_loadu_si128(q.as_ptr().add(16 * c) as *const __m128i);
+            let b = _mm_loadu_si128(r.as_ptr().add(16 * c) as *const __m128i);
+            match metric {
+                Metric::L1 => sad = _mm_add_epi64(sad, _mm_sad_epu8(a, b)),
+                Metric::L2 => {
+                    let d = _mm_or_si128(_mm_subs_epu8(a, b), _mm_subs_epu8(b, a));
+                    let w = _mm256_cvtepu8_epi16(d);
+                    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(w, w));
+                }
+            }
+        }
+        let mut total = match metric {
+            Metric::L1 => (_mm_cvtsi128_si64(sad) + _mm_extract_epi64::<1>(sad)) as u32,
+            Metric::L2 => {
+                let s = _mm_add_epi32(
+                    _mm256_castsi256_si128(acc),
+                    _mm256_extracti128_si256::<1>(acc),
+                );
+                let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b01_00_11_10>(s));
+                let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b10_11_00_01>(s));
+                _mm_cvtsi128_si32(s) as u32
+            }
+        };
+        for j in tail..dim {
+            let d = q[j].abs_diff(r[j]) as u32;
+            total += match metric {
+                Metric::L1 => d,
+                Metric::L2 => d * d,
+            };
+        }
+        *o = total;
+    }
 }
 
 fn code_distances(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
@@ -897,6 +945,37 @@ mod tests {
         // First eigenvector ∥ first column of Q.
         let dotp: f64 = (0..3).map(|k| vecs[0][k] * q[k][0]).sum();
         assert!((dotp.abs() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn avx2_code_distances_are_the_scalar_ones() {
+        if !has_avx2() {
+            return;
+        }
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut byte = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // Extremes as well as the middle: 0 and 255 test the saturation and squares.
+            match x % 8 {
+                0 => 0,
+                1 => 255,
+                _ => (x >> 24) as u8,
+            }
+        };
+        for dim in [1, 15, 16, 17, 48, 100, 257] {
+            let q: Vec<u8> = (0..dim).map(|_| byte()).collect();
+            let rows: Vec<u8> = (0..dim * 37).map(|_| byte()).collect();
+            for metric in [Metric::L1, Metric::L2] {
+                let mut want = vec![0u32; 37];
+                let mut got = vec![0u32; 37];
+                code_dist_body(metric, &q, &rows, dim, &mut want);
+                // SAFETY: AVX2 is present (checked above).
+                unsafe { code_dist_avx2(metric, &q, &rows, dim, &mut got) };
+                assert_eq!(got, want, "{metric:?} dim {dim}");
+            }
+        }
     }
 
     #[test]

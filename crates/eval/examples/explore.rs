@@ -923,6 +923,40 @@ fn contain(q: &[f32], l: &[f32]) -> f32 {
         .fold(f32::INFINITY, f32::min)
 }
 
+/// Views with `view ≥ PIECE_VIEW` are piece views (EXPLORE_PIECES), axis = view − PIECE_VIEW.
+const PIECE_VIEW: u8 = 200;
+
+/// How a query in pieces `q` meets a library piece view `p` (both with part bags):
+/// `sum`: Σ_c w_c min_e L1(q_c, p_e), w the query parts' area shares (normalised);
+/// `pair`: the best one-to-one assignment of the query's two largest parts to the view's
+/// two halves, area-weighted, the rest of the query's parts by their nearest half;
+/// `max`: max_c min_e L1(q_c, p_e).
+fn pieces_term(rule: &str, q: &Sig, p: &Sig) -> f32 {
+    if p.parts.is_empty() || q.parts.is_empty() {
+        return f32::INFINITY;
+    }
+    let d = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>();
+    let total: f32 = q.parts.iter().map(|c| c.0).sum::<f32>().max(1e-12);
+    let nearest = |c: &(f32, Vec<f32>)| {
+        p.parts
+            .iter()
+            .map(|e| d(&c.1, &e.1))
+            .fold(f32::INFINITY, f32::min)
+    };
+    match rule {
+        "max" => q.parts.iter().map(nearest).fold(0.0, f32::max),
+        "pair" if q.parts.len() >= 2 && p.parts.len() >= 2 => {
+            let (a, b) = (&q.parts[0], &q.parts[1]);
+            let (e, f) = (&p.parts[0].1, &p.parts[1].1);
+            let two =
+                (a.0 * d(&a.1, e) + b.0 * d(&b.1, f)).min(a.0 * d(&a.1, f) + b.0 * d(&b.1, e));
+            let rest: f32 = q.parts[2..].iter().map(|c| c.0 * nearest(c)).sum();
+            (two + rest) / total
+        }
+        _ => q.parts.iter().map(|c| c.0 * nearest(c)).sum::<f32>() / total,
+    }
+}
+
 struct Entry {
     class: String,
     source: usize,
@@ -1293,6 +1327,30 @@ fn main() {
             }
         }
     }
+    // EXPLORE_PIECES="0,1,2": every collection shape also gets, per listed principal axis
+    // a, a piece view: the shape cut in two capped halves by the plane through its
+    // centroid normal to axis a (the split generator's cut, axis 0 being its own). A query
+    // in pieces may match a collection shape through them (EXPLORE_PIECES_RULE).
+    let split_kind = kinds.iter().position(|k| k == "split");
+    // An entry "a:x" cuts normal to axis a at x × the extent from the centroid instead.
+    let piece_cuts: Vec<(usize, f64)> = std::env::var("EXPLORE_PIECES")
+        .ok()
+        .map(|v| {
+            v.split(',')
+                .map(|c| match c.split_once(':') {
+                    Some((a, x)) => (a.parse().unwrap(), x.parse().unwrap()),
+                    None => (c.parse().unwrap(), 0.0),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    if let Some(sk) = split_kind {
+        for i in 0..piece_cuts.len() {
+            for si in 0..shapes.len() {
+                jobs.push((si, Some(sk), 1, PIECE_VIEW + i as u8));
+            }
+        }
+    }
     let mut per_class: BTreeMap<&str, usize> = BTreeMap::new();
     for (si, s) in shapes.iter().enumerate() {
         let n = per_class.entry(s.class.as_str()).or_default();
@@ -1312,6 +1370,10 @@ fn main() {
         .filter_map(|&(si, k, st, view)| {
             let vs = if view == 0 {
                 variant_seed(seed, &shapes[si].path)
+            } else if view >= PIECE_VIEW {
+                let (a, x) = piece_cuts[usize::from(view - PIECE_VIEW)];
+                let key = 0x9ecf_0000 ^ (a as u64 + 1) ^ ((x * 1e4).round() as i64 as u64) << 8;
+                variant_seed(seed ^ key, &shapes[si].path)
             } else if let Some((n, fr)) = &fps_views {
                 // A cache key of its own per configuration.
                 let key = fr.iter().fold(*n as u64 * 1_000_003, |a, f| {
@@ -1329,6 +1391,22 @@ fn main() {
                         let (m, _) =
                             heatseek_mesh::load(&shapes[si].file).map_err(|e| e.to_string())?;
                         let v = match &fps_views {
+                            _ if view >= PIECE_VIEW => {
+                                let f = heatseek_eval::variants::geom::principal_frame(&m);
+                                let (a, x) = piece_cuts[usize::from(view - PIECE_VIEW)];
+                                let [mut h, mut g] =
+                                    heatseek_eval::variants::cut::halves(&m, &f, a, x);
+                                // Apart, or cleaning would weld the caps together.
+                                let far = m
+                                    .bounding_box()
+                                    .map_or(1.0, |(lo, hi)| (0..3).map(|i| hi[i] - lo[i]).sum());
+                                heatseek_mesh::transform::translate(
+                                    &mut g,
+                                    f.axes[a].map(|v| v * far),
+                                );
+                                h.append(&g);
+                                h
+                            }
                             Some((n, fr)) if view > 0 => {
                                 heatseek_mesh::crop::partial_views(&m, *n, fr)
                                     .into_iter()
@@ -1395,7 +1473,27 @@ fn main() {
             })
         })
         .collect();
+    let (pieces, entries): (Vec<Entry>, Vec<Entry>) =
+        entries.into_iter().partition(|e| e.view >= PIECE_VIEW);
     let (views, entries): (Vec<Entry>, Vec<Entry>) = entries.into_iter().partition(|e| e.view > 0);
+    let pieces_of: Vec<Vec<usize>> = entries
+        .iter()
+        .map(|e| {
+            if e.kind.is_some() {
+                return Vec::new();
+            }
+            (0..pieces.len())
+                .filter(|&v| pieces[v].source == e.source)
+                .collect()
+        })
+        .collect();
+    if !pieces.is_empty() {
+        eprintln!("{} piece views", pieces.len());
+    }
+    let pieces_rule = std::env::var("EXPLORE_PIECES_RULE").unwrap_or_else(|_| "sum".into());
+    let pieces_factor: f32 = std::env::var("EXPLORE_PIECES_F")
+        .ok()
+        .map_or(1.0, |f| f.parse().unwrap());
     // The views of each entry (collection entries only), as indices into `views`.
     let views_of: Vec<Vec<usize>> = entries
         .iter()
@@ -2067,6 +2165,14 @@ fn main() {
                 let in_pieces = entries[i].sigs[m1]
                     .as_ref()
                     .is_some_and(|s| s.parts.len() > 1);
+                if in_pieces && !pieces_of[j].is_empty() {
+                    let q = entries[i].sigs[m1].as_ref().unwrap();
+                    return pieces_of[j]
+                        .iter()
+                        .filter_map(|&p| pieces[p].sigs[m1].as_ref())
+                        .map(|p| pieces_factor * pieces_term(&pieces_rule, q, p))
+                        .fold(d, f32::min);
+                }
                 if views_of[j].is_empty() || entries[i].open < views_open || in_pieces {
                     return d;
                 }

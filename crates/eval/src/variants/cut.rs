@@ -128,12 +128,28 @@ pub fn partial(mesh: &TriMesh, centre: u32, fraction: f64) -> TriMesh {
 }
 
 /// Splits by the plane through (about) the centroid normal to the principal axis, caps
-/// both cuts so each side is closed, and moves the far side `gap` away along the axis.
-/// The plane is shifted by up to 2% of the length so that it passes no vertex closely
-/// (which would make slivers).
+/// both cuts so each side is closed ([`halves`]), and moves the far side `gap` away along
+/// the axis.
 pub fn split(mesh: &TriMesh, frame: &Frame, gap: f64) -> TriMesh {
-    let n = frame.axes[0];
-    let t: Vec<f64> = mesh.positions.iter().map(|p| frame.local(*p)[0]).collect();
+    let [mut out, mut far] = halves(mesh, frame, 0, 0.0);
+    heatseek_mesh::transform::translate(&mut far, frame.axes[0].map(|x| x * gap));
+    out.append(&far);
+    out
+}
+
+/// The two halves of `mesh` on either side of the plane normal to `frame.axes[axis]`
+/// through `at` × the extent along that axis from the centroid (0: the centroid), each
+/// with its cut capped ([negative side, positive side]). The plane is shifted by up to 2%
+/// of the extent so that it passes no vertex closely (which would make slivers). The
+/// development harness also cuts library shapes with it (`explore`, `EXPLORE_PIECES`).
+pub fn halves(mesh: &TriMesh, frame: &Frame, axis: usize, at: f64) -> [TriMesh; 2] {
+    let axis = axis.min(2);
+    let n = frame.axes[axis];
+    let t: Vec<f64> = mesh
+        .positions
+        .iter()
+        .map(|p| frame.local(*p)[axis])
+        .collect();
     let (lo, hi) = t
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
@@ -143,7 +159,7 @@ pub fn split(mesh: &TriMesh, frame: &Frame, gap: f64) -> TriMesh {
     // Pick the offset (of 41 candidates) whose crossings stay furthest from edge ends.
     let mut best = (f64::NEG_INFINITY, 0.0);
     for k in -20..=20 {
-        let o = 0.001 * k as f64 * len;
+        let o = (at + 0.001 * k as f64) * len;
         let mut worst = f64::INFINITY;
         for f in &mesh.faces {
             for e in 0..3 {
@@ -165,11 +181,7 @@ pub fn split(mesh: &TriMesh, frame: &Frame, gap: f64) -> TriMesh {
         &clip(mesh, &d.iter().map(|x| -x).collect::<Vec<_>>()),
         [-n[0], -n[1], -n[2]],
     );
-    let mut out = neg;
-    let mut far = pos;
-    heatseek_mesh::transform::translate(&mut far, n.map(|x| x * gap));
-    out.append(&far);
-    out
+    [neg, pos]
 }
 
 /// The part of `mesh` where `d > 0`, triangles cut exactly at `d = 0` (one new vertex per

@@ -970,62 +970,6 @@ struct Entry {
     view: u8,
 }
 
-/// Length of the longest loop of boundary edges (edges of one face) over √(total area):
-/// large for a shape with a region cut away, small for a few holes, 0 when closed.
-fn longest_open_loop(m: &heatseek_mesh::TriMesh) -> f64 {
-    use std::collections::HashMap;
-    let p = &m.positions;
-    let len = |a: u32, b: u32| {
-        let (pa, pb) = (p[a as usize], p[b as usize]);
-        ((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2)).sqrt()
-    };
-    let mut uses: HashMap<(u32, u32), u32> = HashMap::new();
-    let mut area = 0.0;
-    for f in &m.faces {
-        let (a, b, c) = (p[f[0] as usize], p[f[1] as usize], p[f[2] as usize]);
-        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let x = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
-        area += 0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-        for e in 0..3 {
-            let (a, b) = (f[e], f[(e + 1) % 3]);
-            *uses.entry((a.min(b), a.max(b))).or_default() += 1;
-        }
-    }
-    let mut parent: Vec<u32> = (0..p.len() as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
-    let boundary: Vec<(u32, u32)> = uses
-        .iter()
-        .filter(|(_, &c)| c == 1)
-        .map(|(&e, _)| e)
-        .collect();
-    for &(a, b) in &boundary {
-        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-        parent[ra as usize] = rb;
-    }
-    let mut loops: HashMap<u32, f64> = HashMap::new();
-    for &(a, b) in &boundary {
-        let r = find(&mut parent, a);
-        *loops.entry(r).or_default() += len(a, b);
-    }
-    let longest = loops.values().copied().fold(0.0, f64::max);
-    if area > 0.0 {
-        longest / area.sqrt()
-    } else {
-        0.0
-    }
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut root = None;
@@ -1442,7 +1386,9 @@ fn main() {
                     .map(|(v, _)| v),
                 None => None,
             };
-            let open = remade.as_ref().map_or(0.0, longest_open_loop);
+            let open = remade
+                .as_ref()
+                .map_or(0.0, heatseek_mesh::crop::longest_boundary_loop);
             let to_boundary = remade
                 .as_ref()
                 .filter(|_| methods.iter().any(|m| matches!(m.desc, Desc::Boundary(_))))

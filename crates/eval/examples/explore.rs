@@ -1421,7 +1421,55 @@ fn main() {
         .collect();
     let (pieces, entries): (Vec<Entry>, Vec<Entry>) =
         entries.into_iter().partition(|e| e.view >= PIECE_VIEW);
-    let (views, entries): (Vec<Entry>, Vec<Entry>) = entries.into_iter().partition(|e| e.view > 0);
+    let (mut views, entries): (Vec<Entry>, Vec<Entry>) =
+        entries.into_iter().partition(|e| e.view > 0);
+    // EXPLORE_VIEW_MIX=a1,a2,…: each view v of a shape with bag w also gives the mixtures
+    // (1 − a)·w + a·v (no eigensolve: a guess at a smaller cut than the view's).
+    if let Ok(mix) = std::env::var("EXPLORE_VIEW_MIX") {
+        let alphas: Vec<f32> = mix.split(',').map(|a| a.parse().unwrap()).collect();
+        let mut more = Vec::new();
+        for v in &views {
+            let Some(e) = entries
+                .iter()
+                .find(|e| e.kind.is_none() && e.source == v.source)
+            else {
+                continue;
+            };
+            for &a in &alphas {
+                let sigs = v
+                    .sigs
+                    .iter()
+                    .zip(&e.sigs)
+                    .map(|(sv, se)| match (sv, se) {
+                        (Some(sv), Some(se)) => Some(Sig {
+                            bag: se
+                                .bag
+                                .iter()
+                                .zip(&sv.bag)
+                                .map(|(w, x)| (1.0 - a) * w + a * x)
+                                .collect(),
+                            parts: Vec::new(),
+                            dna: sv.dna.clone(),
+                            ss: sv.ss.clone(),
+                            pts: sv.pts.clone(),
+                            dim: sv.dim,
+                        }),
+                        _ => None,
+                    })
+                    .collect();
+                more.push(Entry {
+                    class: v.class.clone(),
+                    source: v.source,
+                    kind: v.kind,
+                    strength: v.strength,
+                    sigs,
+                    open: 0.0,
+                    view: v.view,
+                });
+            }
+        }
+        views.extend(more);
+    }
     let pieces_of: Vec<Vec<usize>> = entries
         .iter()
         .map(|e| {

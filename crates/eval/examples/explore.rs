@@ -926,6 +926,11 @@ fn contain(q: &[f32], l: &[f32]) -> f32 {
 /// Views with `view ≥ PIECE_VIEW` are piece views (EXPLORE_PIECES), axis = view − PIECE_VIEW.
 const PIECE_VIEW: u8 = 200;
 
+/// L1 between two bags (the rule for pieces' distance).
+fn pieces_l1(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+}
+
 /// How a query in pieces `q` meets a library piece view `p` (both with part bags):
 /// `sum`: Σ_c w_c min_e L1(q_c, p_e), w the query parts' area shares (normalised);
 /// `pair`: the best one-to-one assignment of the query's two largest parts to the view's
@@ -935,7 +940,7 @@ fn pieces_term(rule: &str, q: &Sig, p: &Sig) -> f32 {
     if p.parts.is_empty() || q.parts.is_empty() {
         return f32::INFINITY;
     }
-    let d = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>();
+    let d = pieces_l1;
     let total: f32 = q.parts.iter().map(|c| c.0).sum::<f32>().max(1e-12);
     let nearest = |c: &(f32, Vec<f32>)| {
         p.parts
@@ -1281,6 +1286,7 @@ fn main() {
         .ok()
         .map(|v| {
             v.split(',')
+                .filter(|c| !c.is_empty())
                 .map(|c| match c.split_once(':') {
                     Some((a, x)) => (a.parse().unwrap(), x.parse().unwrap()),
                     None => (c.parse().unwrap(), 0.0),
@@ -1485,6 +1491,7 @@ fn main() {
         eprintln!("{} piece views", pieces.len());
     }
     let pieces_rule = std::env::var("EXPLORE_PIECES_RULE").unwrap_or_else(|_| "sum".into());
+    let via_views = std::env::var("EXPLORE_PIECES_VIA_VIEWS").is_ok_and(|v| v == "1");
     let pieces_factor: f32 = std::env::var("EXPLORE_PIECES_F")
         .ok()
         .map_or(1.0, |f| f.parse().unwrap());
@@ -2159,6 +2166,27 @@ fn main() {
                 let in_pieces = entries[i].sigs[m1]
                     .as_ref()
                     .is_some_and(|s| s.parts.len() > 1);
+                // EXPLORE_PIECES_VIA_VIEWS=1: a query in pieces also meets a collection
+                // shape by Σ_c w_c min over the shape and its partial views of d(q_c, ·).
+                if in_pieces && via_views && !views_of[j].is_empty() {
+                    let q = entries[i].sigs[m1].as_ref().unwrap();
+                    let l = entries[j].sigs[m1].as_ref().unwrap();
+                    let total: f32 = q.parts.iter().map(|c| c.0).sum::<f32>().max(1e-12);
+                    let term: f32 = q
+                        .parts
+                        .iter()
+                        .map(|(w, b)| {
+                            let near = views_of[j]
+                                .iter()
+                                .filter_map(|&v| views[v].sigs[m1].as_ref())
+                                .map(|v| pieces_l1(b, &v.bag))
+                                .fold(pieces_l1(b, &l.bag), f32::min);
+                            w * near
+                        })
+                        .sum::<f32>()
+                        / total;
+                    return d.min(pieces_factor * term);
+                }
                 if in_pieces && !pieces_of[j].is_empty() {
                     let q = entries[i].sigs[m1].as_ref().unwrap();
                     return pieces_of[j]

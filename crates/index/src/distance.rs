@@ -165,7 +165,9 @@ pub fn tfidf_scale(bag: &[f32], idf: &[f32]) -> f32 {
 ///   whole against whole (`local_distance(distance)`);
 /// - **an object with pieces added**: one of its parts is the source, whole against
 ///   whole by SI-HKS: min over query parts c of d(q_c, l), d being
-///   [`pieces_distance`]`(distance)`.
+///   [`pieces_distance`]`(distance)`;
+/// - and, when the library shape has partial views, **pieces of one object** again, each
+///   piece near the shape or one of its views by SI-HKS ([`pieces_through_views`]).
 ///
 /// Measured against using the local bags alone for such queries (explore, development
 /// data, README ablation): add-part 0.88 → 0.94–0.95 at equal or better split.
@@ -184,7 +186,8 @@ pub fn shape_distance(
                 .parts
                 .iter()
                 .map(|c| part.eval(&c.bag, l.bag, idf))
-                .fold(pieces, f32::min);
+                .fold(pieces, f32::min)
+                .min(pieces_through_views(part, q.parts, l, idf));
         }
     }
     let mut best = distance.eval(q.bag, l.bag, idf);
@@ -202,6 +205,37 @@ pub fn shape_distance(
         }
     }
     best
+}
+
+/// How a query in pieces meets a library shape with partial views: each part c finds the
+/// nearest of the shape and its views, Σ_c w_c min(d(q_c, l), min_v d(q_c, v)) over the
+/// parts' area shares w_c (normalised to sum 1); infinity when `l` has no views or the
+/// query no parts. A piece of a broken object resembles its source with a large region
+/// cut away, which is what the views are: on the development sets, with expansion, split
+/// 0.81 → 0.90 (synth) and 0.78 → 0.82 (poses, cat and horse), no new eigensolve
+/// (README, fourteenth pass).
+pub fn pieces_through_views(
+    distance: Distance,
+    parts: &[PartBag],
+    l: ShapeBags,
+    idf: &[f32],
+) -> f32 {
+    let total: f32 = parts.iter().map(|c| c.area_fraction).sum();
+    if l.views.is_empty() || parts.is_empty() || total.is_nan() || total <= 0.0 {
+        return f32::INFINITY;
+    }
+    parts
+        .iter()
+        .map(|c| {
+            let near = l
+                .views
+                .iter()
+                .map(|v| distance.eval(&c.bag, v, idf))
+                .fold(distance.eval(&c.bag, l.bag, idf), f32::min);
+            c.area_fraction * near
+        })
+        .sum::<f32>()
+        / total
 }
 
 /// A word "occurs" in a shape when the shape's bag gives it at least this fraction of a

@@ -47,7 +47,9 @@ use heatseek_descriptor::{DescriptorError, Descriptors, Params, ShapeSpectrum, T
 use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
-pub use distance::{local_distance, pieces_distance, shape_distance, Distance, ShapeBags};
+pub use distance::{
+    local_distance, pieces_distance, pieces_through_views, shape_distance, Distance, ShapeBags,
+};
 pub use expansion::{expand, median_class_size, Expansion};
 pub use format::FormatError;
 pub use views::{describe_views, is_open, ViewParams};

@@ -630,6 +630,9 @@ impl Searcher {
                 let (neigh, _) = local.search(&l.bag, k, &exclude)?;
                 neigh.iter().for_each(|n| offer(n.row, n.distance));
                 part_d = pieces_distance(d);
+                for (i, dist) in self.pieces_through_views(part_d, parts, k, &exclude)? {
+                    offer(i, dist);
+                }
             }
             _ => {
                 // Only an open one-part query meets views (shape_distance).
@@ -692,6 +695,75 @@ impl Searcher {
                 }
             })
             .collect())
+    }
+
+    /// The exact k nearest shapes, with their distances, under
+    /// [`heatseek_index::pieces_through_views`] for a query in pieces `parts`: each part
+    /// searches the whole bags and the views for `fetch` rows; every shape seen is scored
+    /// exactly, and a shape seen by none is at least Σ_c w_c min(r_c) away (r_c: the last
+    /// rows' distances), so the search stops once the k-th score is under that bound, else
+    /// fetches 4× more. Empty without views.
+    fn pieces_through_views(
+        &self,
+        d: Distance,
+        parts: &[PartBag],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> Result<Vec<(u32, f32)>, QueryError> {
+        let total: f32 = parts.iter().map(|p| p.area_fraction).sum();
+        if k == 0 || parts.is_empty() || self.views_per_shape == 0 || total.is_nan() || total <= 0.0
+        {
+            return Ok(Vec::new());
+        }
+        let Some((views, owner)) = self.views_engine(d)? else {
+            return Ok(Vec::new());
+        };
+        let whole = self.engine(d)?;
+        let (shapes, idf) = (&self.index.shapes, &self.index.idf);
+        let queries = parts
+            .iter()
+            .map(|p| transform(d, &p.bag, idf))
+            .collect::<Result<Vec<_>, _>>()?;
+        let n = shapes.len();
+        let mut fetch = k.min(n);
+        loop {
+            let mut seen = std::collections::HashSet::new();
+            let mut bound = 0f32;
+            for (p, q) in parts.iter().zip(&queries) {
+                let (w, _) = whole.search(q, fetch, exclude)?;
+                let rows = fetch.saturating_mul(self.views_per_shape);
+                let (v, _) = views.search(q, rows, &|r| exclude(owner[r as usize]))?;
+                let last = |hits: &[crate::engine::Neighbour], want: usize| {
+                    if hits.len() < want {
+                        f32::INFINITY
+                    } else {
+                        hits.last().map_or(f32::INFINITY, |h| h.distance)
+                    }
+                };
+                bound += p.area_fraction * last(&w, fetch).min(last(&v, rows));
+                seen.extend(w.iter().map(|h| h.row));
+                seen.extend(v.iter().map(|h| owner[h.row as usize]));
+            }
+            let bound = bound / total;
+            let mut scored: Vec<(u32, f32)> = seen
+                .into_iter()
+                .map(|i| {
+                    let l = shapes[i as usize].as_bags();
+                    (i, heatseek_index::pieces_through_views(d, parts, l, idf))
+                })
+                .collect();
+            scored.sort_by(|a, b| {
+                a.1.total_cmp(&b.1)
+                    .then(shapes[a.0 as usize].id.cmp(&shapes[b.0 as usize].id))
+            });
+            // The engines' sums and the index's differ in the last bits: a margin.
+            let settled = scored.len() >= k && scored[k - 1].1 < bound * (1.0 - 1e-5) - 1e-6;
+            if settled || !bound.is_finite() || fetch >= n {
+                scored.truncate(k);
+                return Ok(scored);
+            }
+            fetch = fetch.saturating_mul(4).min(n);
+        }
     }
 
     /// Ranks the library for an in-memory mesh or point cloud (no source file, so nothing

@@ -209,3 +209,117 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
         "views decided only {view_decided} distances"
     );
 }
+
+#[test]
+fn a_query_in_pieces_meets_views_part_by_part_exactly() {
+    // With local bags (the default index), a query in pieces is also scored by
+    // pieces_through_views: the searcher's top k equals the brute force of shape_distance,
+    // for every distance and strategy, and the views decide some of those distances.
+    let mut index = index_with_views(240);
+    let v = index.params.vocab_size;
+    let local = synthetic_bags(index.shapes.len() * 3, v, BagKind::Clustered, 23);
+    for (i, s) in index.shapes.iter_mut().enumerate() {
+        s.local = Some(heatseek_index::LocalBags {
+            bag: local.row(3 * i).to_vec(),
+            parts: s
+                .parts
+                .iter()
+                .enumerate()
+                .map(|(j, p)| PartBag {
+                    area_fraction: p.area_fraction,
+                    bag: local.row(3 * i + 1 + j).to_vec(),
+                })
+                .collect(),
+        });
+    }
+    index.local_vocabulary = Some(index.vocabulary.clone());
+    index.validate().unwrap();
+    let fresh = synthetic_bags(12, v, BagKind::Clustered, 29);
+    let mut decided = 0;
+    for d in [
+        Distance::Hellinger,
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+    ] {
+        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
+            let options = SearchOptions {
+                distance: Some(d),
+                exclude_self: false,
+                strategy,
+                expansion: Expansion::OFF,
+            };
+            let s = Searcher::with_options(index.clone(), options).unwrap();
+            for qi in 0..6 {
+                // Part 0 is one shape's view, part 1 another's: that shape pays only for
+                // part 1's distance to it.
+                let owners: Vec<&ShapeRecord> = index
+                    .shapes
+                    .iter()
+                    .filter(|r| !r.views.is_empty())
+                    .collect();
+                let a = owners[(qi * 11) % owners.len()];
+                let parts = vec![
+                    PartBag {
+                        area_fraction: 0.6,
+                        bag: a.views[0].clone(),
+                    },
+                    PartBag {
+                        area_fraction: 0.4,
+                        bag: fresh.row(qi).to_vec(),
+                    },
+                ];
+                let ql = heatseek_index::LocalBags {
+                    bag: fresh.row(6 + qi).to_vec(),
+                    parts: Vec::new(),
+                };
+                let q = ShapeBags {
+                    bag: fresh.row((qi + 3) % 6),
+                    parts: &parts,
+                    local: Some(&ql),
+                    views: &[],
+                    open: false,
+                };
+                let mut want: Vec<(u32, f32)> = index
+                    .shapes
+                    .iter()
+                    .map(|l| {
+                        let full = shape_distance(d, true, q, l.as_bags(), &index.idf);
+                        let without = shape_distance(
+                            d,
+                            true,
+                            q,
+                            ShapeBags {
+                                views: &[],
+                                ..l.as_bags()
+                            },
+                            &index.idf,
+                        );
+                        if full < without {
+                            decided += 1;
+                        }
+                        (l.id, full)
+                    })
+                    .collect();
+                want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                want.truncate(10);
+                let got: Vec<(u32, f32)> = s
+                    .search_bags(q, 10, &Exclusion::default())
+                    .unwrap()
+                    .iter()
+                    .map(|h| (h.shape_id, h.distance))
+                    .collect();
+                assert_eq!(got.len(), want.len());
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!(
+                        g.0, w.0,
+                        "{d:?} {strategy:?} query {qi}: {got:?} vs {want:?}"
+                    );
+                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
+                }
+                assert!(got.iter().any(|h| h.0 == a.id), "the view's owner is found");
+            }
+        }
+    }
+    assert!(decided > 50, "views decided only {decided} distances");
+}

@@ -6,10 +6,11 @@
 //! therefore also describes each library shape with a geodesic disc of
 //! [`ViewParams::fraction`] of its area removed around each of [`ViewParams::count`]
 //! well-spread centres (`heatseek_mesh::crop::partial_views`), and bags those views with
-//! the library's words. A one-part query is compared with a library shape's views as with
-//! its parts: the distance is the smallest of the whole and each view
-//! ([`crate::shape_distance`]). Only the library pays (one eigensolve per view at ingest);
-//! a query is described once, as before.
+//! the library's words. An open one-part query is compared with a library shape's views as
+//! with its parts: the distance is the smallest of the whole and each view
+//! ([`crate::shape_distance`]); a query in pieces meets them part by part
+//! ([`crate::pieces_through_views`]). Only the library pays (one eigensolve per view at
+//! ingest); a query is described once, as before.
 
 use heatseek_descriptor::{Descriptors, Params};
 use heatseek_mesh::TriMesh;

@@ -3,13 +3,16 @@
 //! (V = 48, k = 10, the index's default distance, quantised engine) without parts, with parts (a share of the
 //! shapes has 2 part bags), and with 4 partial views per shape; queries without and with 2
 //! parts, and open one-part queries (which also search the views). One thread.
+//! With HEATSEEK_PARTS_LOCAL=1 every shape and query also has local bags, as in a default
+//! index: a query in pieces is then ranked by the rule for pieces, which also meets the
+//! views part by part (`heatseek_index::pieces_through_views`).
 //!
 //! Run: `cargo run --release -p heatseek-query --example part_search`
 //! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100.
 
 use std::time::Instant;
 
-use heatseek_index::{Expansion, Index, IndexParams, PartBag, ShapeBags, ShapeRecord};
+use heatseek_index::{Expansion, Index, IndexParams, LocalBags, PartBag, ShapeBags, ShapeRecord};
 use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
 use heatseek_query::{Exclusion, SearchOptions, Searcher};
 
@@ -20,7 +23,7 @@ fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
         .unwrap_or(d)
 }
 
-fn library(n: usize, share: f64, views: usize) -> Index {
+fn library(n: usize, share: f64, views: usize, local: bool) -> Index {
     let params = IndexParams::default();
     let v = params.vocab_size;
     let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
@@ -49,7 +52,10 @@ fn library(n: usize, share: f64, views: usize) -> Index {
             } else {
                 Vec::new()
             },
-            local: None,
+            local: local.then(|| LocalBags {
+                bag: bags.row((i * 11 + 3) % n).to_vec(),
+                parts: Vec::new(),
+            }),
             band: (0.0, 1.0),
             fits_window: true,
             content_hash: String::new(),
@@ -59,23 +65,30 @@ fn library(n: usize, share: f64, views: usize) -> Index {
             open_boundary: 0.0,
         })
         .collect();
-    synthetic_index(params, shapes)
+    let mut index = synthetic_index(params, shapes);
+    if local {
+        index.local_vocabulary = Some(index.vocabulary.clone());
+    }
+    index
 }
 
 fn main() {
     let n: usize = env("HEATSEEK_PARTS_N", 1_000_000);
     let share: f64 = env("HEATSEEK_PARTS_SHARE", 0.2);
     let nq: usize = env("HEATSEEK_PARTS_QUERIES", 100);
+    let local = env("HEATSEEK_PARTS_LOCAL", 0u8) == 1;
     let qs = synthetic_bags(3 * nq, 48, BagKind::Clustered, 0xfeed);
     let d = IndexParams::default().distance.name();
-    println!("{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread");
+    println!(
+        "{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread, local bags {local}"
+    );
     for (label, sh, views) in [
         ("no parts", 0.0, 0),
         ("with parts", share, 0),
         ("4 views", 0.0, 4),
     ] {
         let t = Instant::now();
-        let lib = library(n, sh, views);
+        let lib = library(n, sh, views, local);
         let s = Searcher::new(lib.clone()).expect("searcher");
         let build = t.elapsed().as_secs_f64();
         // The same library ranked by the plain shape distance (no query expansion).
@@ -91,6 +104,10 @@ fn main() {
                 }
                 let mut times = Vec::with_capacity(nq);
                 for i in 0..nq {
+                    let query_local = LocalBags {
+                        bag: qs.row((i + 1) % nq).to_vec(),
+                        parts: Vec::new(),
+                    };
                     let parts: Vec<PartBag> = (0..qparts)
                         .map(|p| PartBag {
                             area_fraction: 0.5,
@@ -100,7 +117,7 @@ fn main() {
                     let q = ShapeBags {
                         bag: qs.row(i),
                         parts: &parts,
-                        local: None,
+                        local: (local && qparts > 0).then_some(&query_local),
                         views: &[],
                         open,
                     };

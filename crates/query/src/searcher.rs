@@ -255,7 +255,8 @@ fn items_of(
 
 /// The views matrix: every shape's partial-view bags (transformed as in [`bag_matrix`]),
 /// keyed by shape id, with the shape index of every row; None when no shape has views.
-/// Searched for open one-part queries only, so the rows every other query scans stay
+/// Searched for open one-part queries and, part by part, for queries in pieces
+/// ([`Searcher::pieces_through_views`]), so the rows every closed one-part query scans stay
 /// whole and part bags.
 fn views_matrix(
     shapes: &[ShapeRecord],

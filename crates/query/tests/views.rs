@@ -77,6 +77,42 @@ fn index_with_views(n: usize) -> Index {
     index
 }
 
+/// A searcher over `index` for every distance and strategy: plain distance (no expansion),
+/// nothing excluded.
+fn searchers(index: &Index) -> Vec<(Distance, Strategy, Searcher)> {
+    let mut out = Vec::new();
+    for d in [
+        Distance::Hellinger,
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+    ] {
+        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
+            let options = SearchOptions {
+                distance: Some(d),
+                exclude_self: false,
+                strategy,
+                expansion: Expansion::OFF,
+            };
+            out.push((
+                d,
+                strategy,
+                Searcher::with_options(index.clone(), options).unwrap(),
+            ));
+        }
+    }
+    out
+}
+
+/// The searcher's first 10 hits for `q`, as (shape id, distance).
+fn top10(s: &Searcher, q: ShapeBags) -> Vec<(u32, f32)> {
+    s.search_bags(q, 10, &Exclusion::default())
+        .unwrap()
+        .iter()
+        .map(|h| (h.shape_id, h.distance))
+        .collect()
+}
+
 fn pair(d: Distance, idf: &[f32], a: &[f32], b: &[f32]) -> f32 {
     let roots = |x: &[f32]| x.iter().map(|v| v.max(0.0).sqrt()).collect::<Vec<_>>();
     let tfidf = |x: &[f32]| {
@@ -110,95 +146,76 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
         },
     ];
     let mut view_decided = 0;
-    for d in [
-        Distance::Hellinger,
-        Distance::L1,
-        Distance::L2,
-        Distance::TfIdf,
-    ] {
-        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
-            let options = SearchOptions {
-                distance: Some(d),
-                exclude_self: false,
-                strategy,
-                expansion: Expansion::OFF,
+    for (d, strategy, s) in searchers(&index) {
+        for qi in 0..12 {
+            // Queries 0..6 are shapes' own views (found at distance 0 when open).
+            let bag: Vec<f32> = if qi < 6 {
+                let owner = index
+                    .shapes
+                    .iter()
+                    .filter(|r| !r.views.is_empty())
+                    .nth(qi * 7);
+                owner.unwrap().views[0].clone()
+            } else {
+                queries.row(qi).to_vec()
             };
-            let s = Searcher::with_options(index.clone(), options).unwrap();
-            for qi in 0..12 {
-                // Queries 0..6 are shapes' own views (found at distance 0 when open).
-                let bag: Vec<f32> = if qi < 6 {
+            for (open, parts) in [(true, &[][..]), (false, &[][..]), (true, &q_parts[..])] {
+                let q = ShapeBags {
+                    bag: &bag,
+                    parts,
+                    local: None,
+                    views: &[],
+                    open,
+                };
+                let meets_views = open && parts.is_empty();
+                let mut want: Vec<(u32, f32)> = index
+                    .shapes
+                    .iter()
+                    .map(|l| {
+                        let mut best = pair(d, &index.idf, &bag, &l.bag);
+                        for c in parts {
+                            best = best.min(pair(d, &index.idf, &c.bag, &l.bag));
+                        }
+                        for e in &l.parts {
+                            best = best.min(pair(d, &index.idf, &bag, &e.bag));
+                        }
+                        let whole_and_parts = best;
+                        if meets_views {
+                            for v in &l.views {
+                                best = best.min(pair(d, &index.idf, &bag, v));
+                            }
+                        }
+                        if best < whole_and_parts {
+                            view_decided += 1;
+                        }
+                        let reference = shape_distance(d, true, q, l.as_bags(), &index.idf);
+                        assert!((best - reference).abs() <= 1e-5, "{best} vs {reference}");
+                        (l.id, best)
+                    })
+                    .collect();
+                want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                want.truncate(10);
+                let got = top10(&s, q);
+                assert_eq!(got.len(), want.len());
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!(g.0, w.0, "{d:?} {strategy:?} query {qi} open {open}");
+                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
+                }
+                if qi < 6 && meets_views {
+                    assert_eq!(got[0].1, 0.0, "an open query equal to a view finds it");
+                }
+                if qi < 6 && !open {
+                    // The same bag, closed: the view's owner is found only by its
+                    // whole bag, so not at distance 0 (unless another shape's whole
+                    // bag is equal to it).
                     let owner = index
                         .shapes
                         .iter()
                         .filter(|r| !r.views.is_empty())
                         .nth(qi * 7);
-                    owner.unwrap().views[0].clone()
-                } else {
-                    queries.row(qi).to_vec()
-                };
-                for (open, parts) in [(true, &[][..]), (false, &[][..]), (true, &q_parts[..])] {
-                    let q = ShapeBags {
-                        bag: &bag,
-                        parts,
-                        local: None,
-                        views: &[],
-                        open,
-                    };
-                    let meets_views = open && parts.is_empty();
-                    let mut want: Vec<(u32, f32)> = index
-                        .shapes
-                        .iter()
-                        .map(|l| {
-                            let mut best = pair(d, &index.idf, &bag, &l.bag);
-                            for c in parts {
-                                best = best.min(pair(d, &index.idf, &c.bag, &l.bag));
-                            }
-                            for e in &l.parts {
-                                best = best.min(pair(d, &index.idf, &bag, &e.bag));
-                            }
-                            let whole_and_parts = best;
-                            if meets_views {
-                                for v in &l.views {
-                                    best = best.min(pair(d, &index.idf, &bag, v));
-                                }
-                            }
-                            if best < whole_and_parts {
-                                view_decided += 1;
-                            }
-                            let reference = shape_distance(d, true, q, l.as_bags(), &index.idf);
-                            assert!((best - reference).abs() <= 1e-5, "{best} vs {reference}");
-                            (l.id, best)
-                        })
-                        .collect();
-                    want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
-                    want.truncate(10);
-                    let got: Vec<(u32, f32)> = s
-                        .search_bags(q, 10, &Exclusion::default())
-                        .unwrap()
-                        .iter()
-                        .map(|h| (h.shape_id, h.distance))
-                        .collect();
-                    assert_eq!(got.len(), want.len());
-                    for (g, w) in got.iter().zip(&want) {
-                        assert_eq!(g.0, w.0, "{d:?} {strategy:?} query {qi} open {open}");
-                        assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
-                    }
-                    if qi < 6 && meets_views {
-                        assert_eq!(got[0].1, 0.0, "an open query equal to a view finds it");
-                    }
-                    if qi < 6 && !open {
-                        // The same bag, closed: the view's owner is found only by its
-                        // whole bag, so not at distance 0 (unless another shape's whole
-                        // bag is equal to it).
-                        let owner = index
-                            .shapes
-                            .iter()
-                            .filter(|r| !r.views.is_empty())
-                            .nth(qi * 7);
-                        let owner = owner.unwrap();
-                        if owner.bag != bag {
-                            assert!(got.iter().all(|h| h.0 != owner.id || h.1 > 0.0));
-                        }
+                    let owner = owner.unwrap();
+                    if owner.bag != bag {
+                        assert!(got.iter().all(|h| h.0 != owner.id || h.1 > 0.0));
                     }
                 }
             }
@@ -236,89 +253,70 @@ fn a_query_in_pieces_meets_views_part_by_part_exactly() {
     index.validate().unwrap();
     let fresh = synthetic_bags(12, v, BagKind::Clustered, 29);
     let mut decided = 0;
-    for d in [
-        Distance::Hellinger,
-        Distance::L1,
-        Distance::L2,
-        Distance::TfIdf,
-    ] {
-        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
-            let options = SearchOptions {
-                distance: Some(d),
-                exclude_self: false,
-                strategy,
-                expansion: Expansion::OFF,
+    for (d, strategy, s) in searchers(&index) {
+        for qi in 0..6 {
+            // Part 0 is one shape's view, part 1 another's: that shape pays only for
+            // part 1's distance to it.
+            let owners: Vec<&ShapeRecord> = index
+                .shapes
+                .iter()
+                .filter(|r| !r.views.is_empty())
+                .collect();
+            let a = owners[(qi * 11) % owners.len()];
+            let parts = vec![
+                PartBag {
+                    area_fraction: 0.6,
+                    bag: a.views[0].clone(),
+                },
+                PartBag {
+                    area_fraction: 0.4,
+                    bag: fresh.row(qi).to_vec(),
+                },
+            ];
+            let ql = heatseek_index::LocalBags {
+                bag: fresh.row(6 + qi).to_vec(),
+                parts: Vec::new(),
             };
-            let s = Searcher::with_options(index.clone(), options).unwrap();
-            for qi in 0..6 {
-                // Part 0 is one shape's view, part 1 another's: that shape pays only for
-                // part 1's distance to it.
-                let owners: Vec<&ShapeRecord> = index
-                    .shapes
-                    .iter()
-                    .filter(|r| !r.views.is_empty())
-                    .collect();
-                let a = owners[(qi * 11) % owners.len()];
-                let parts = vec![
-                    PartBag {
-                        area_fraction: 0.6,
-                        bag: a.views[0].clone(),
-                    },
-                    PartBag {
-                        area_fraction: 0.4,
-                        bag: fresh.row(qi).to_vec(),
-                    },
-                ];
-                let ql = heatseek_index::LocalBags {
-                    bag: fresh.row(6 + qi).to_vec(),
-                    parts: Vec::new(),
-                };
-                let q = ShapeBags {
-                    bag: fresh.row((qi + 3) % 6),
-                    parts: &parts,
-                    local: Some(&ql),
-                    views: &[],
-                    open: false,
-                };
-                let mut want: Vec<(u32, f32)> = index
-                    .shapes
-                    .iter()
-                    .map(|l| {
-                        let full = shape_distance(d, true, q, l.as_bags(), &index.idf);
-                        let without = shape_distance(
-                            d,
-                            true,
-                            q,
-                            ShapeBags {
-                                views: &[],
-                                ..l.as_bags()
-                            },
-                            &index.idf,
-                        );
-                        if full < without {
-                            decided += 1;
-                        }
-                        (l.id, full)
-                    })
-                    .collect();
-                want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
-                want.truncate(10);
-                let got: Vec<(u32, f32)> = s
-                    .search_bags(q, 10, &Exclusion::default())
-                    .unwrap()
-                    .iter()
-                    .map(|h| (h.shape_id, h.distance))
-                    .collect();
-                assert_eq!(got.len(), want.len());
-                for (g, w) in got.iter().zip(&want) {
-                    assert_eq!(
-                        g.0, w.0,
-                        "{d:?} {strategy:?} query {qi}: {got:?} vs {want:?}"
+            let q = ShapeBags {
+                bag: fresh.row((qi + 3) % 6),
+                parts: &parts,
+                local: Some(&ql),
+                views: &[],
+                open: false,
+            };
+            let mut want: Vec<(u32, f32)> = index
+                .shapes
+                .iter()
+                .map(|l| {
+                    let full = shape_distance(d, true, q, l.as_bags(), &index.idf);
+                    let without = shape_distance(
+                        d,
+                        true,
+                        q,
+                        ShapeBags {
+                            views: &[],
+                            ..l.as_bags()
+                        },
+                        &index.idf,
                     );
-                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
-                }
-                assert!(got.iter().any(|h| h.0 == a.id), "the view's owner is found");
+                    if full < without {
+                        decided += 1;
+                    }
+                    (l.id, full)
+                })
+                .collect();
+            want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+            want.truncate(10);
+            let got = top10(&s, q);
+            assert_eq!(got.len(), want.len());
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(
+                    g.0, w.0,
+                    "{d:?} {strategy:?} query {qi}: {got:?} vs {want:?}"
+                );
+                assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
             }
+            assert!(got.iter().any(|h| h.0 == a.id), "the view's owner is found");
         }
     }
     assert!(decided > 50, "views decided only {decided} distances");

@@ -420,8 +420,8 @@ fn principal_directions(bags: &BagMatrix, m: usize) -> Vec<f64> {
 
 /// Relative slack on the reduced lower bound, covering f32 rounding of the projection and
 /// of kiddo's distance (both ~1e-6 relative); plus an absolute slack for tiny distances.
-const BOUND_REL_SLACK: f32 = 1e-4;
-const BOUND_ABS_SLACK: f32 = 1e-6;
+pub(crate) const BOUND_REL_SLACK: f32 = 1e-4;
+pub(crate) const BOUND_ABS_SLACK: f32 = 1e-6;
 
 /// kiddo tree over `P·x` (PCA, orthonormal rows), a lower bound for L2 and L1.
 struct ReducedTree {
@@ -464,33 +464,43 @@ fn project(proj: &[f32], dim: usize, x: &[f32]) -> [f32; REDUCED_DIM] {
 // The quantised scan.
 
 /// u8 codes of every bag (global scale), plus each row's exact quantisation error.
-struct Quantised {
+pub(crate) struct Quantised {
     scale: f32, // value = code * scale
-    codes: Vec<u8>,
-    err: Vec<f32>, // ‖x − x̃‖ under the engine metric, rounded up
+    pub(crate) codes: Vec<u8>,
+    pub(crate) err: Vec<f32>, // ‖x − x̃‖ under the engine metric, rounded up
     err_max: f32,
 }
 
 impl Quantised {
     fn build(bags: &BagMatrix, metric: Metric) -> Self {
+        let rows = (0..bags.rows()).map(|i| bags.row(i));
+        Self::from_rows(bags.dim(), metric, largest(bags.data()), rows)
+    }
+
+    /// The codes of `rows` (each `dim` long) on the step `max / 255`, `max` being the
+    /// largest |value| of them all (the caller's first pass, [`largest`]).
+    pub(crate) fn from_rows<R: AsRef<[f32]>>(
+        dim: usize,
+        metric: Metric,
+        max: f32,
+        rows: impl Iterator<Item = R>,
+    ) -> Self {
         // Step from the largest value (a high quantile instead was measured: more clamped
         // rows with loose bounds, 5x the exact evaluations on clustered bags).
-        let max = bags.data().iter().fold(0f32, |m, &v| m.max(v.abs()));
         // Bags are non-negative histograms. A negative value would be clamped to code 0:
         // the exact per-row error term keeps the bound valid whatever the clamp did.
         let scale = if max > 0.0 { max / 255.0 } else { 1.0 };
-        let dim = bags.dim();
-        let mut codes = vec![0u8; bags.data().len()];
-        let mut err = vec![0f32; bags.rows()];
+        let mut codes = Vec::new();
+        let mut err = Vec::new();
         let mut deq = vec![0f32; dim];
-        for i in 0..bags.rows() {
-            let row = bags.row(i);
+        for row in rows {
+            let row = row.as_ref();
             for (j, &v) in row.iter().enumerate() {
                 let c = (v / scale).round().clamp(0.0, 255.0) as u8;
-                codes[i * dim + j] = c;
+                codes.push(c);
                 deq[j] = c as f32 * scale;
             }
-            err[i] = rounding_error(metric, row, &deq);
+            err.push(rounding_error(metric, row, &deq[..row.len()]));
         }
         let err_max = err.iter().fold(0f32, |m, &e| m.max(e));
         Quantised {
@@ -500,6 +510,47 @@ impl Quantised {
             err_max,
         }
     }
+
+    /// A query's codes on this step, and its own quantisation error.
+    pub(crate) fn query(&self, metric: Metric, q: &[f32]) -> (Vec<u8>, f32) {
+        let qc: Vec<u8> = q
+            .iter()
+            .map(|&v| (v / self.scale).round().clamp(0.0, 255.0) as u8)
+            .collect();
+        let qdeq: Vec<f32> = qc.iter().map(|&c| c as f32 * self.scale).collect();
+        let qerr = rounding_error(metric, q, &qdeq);
+        (qc, qerr)
+    }
+
+    /// [`Quantised::to_real`] of every code distance of `codes`, into `out` (same length).
+    pub(crate) fn to_reals(&self, metric: Metric, codes: &[u32], out: &mut [f32]) {
+        let s = self.scale;
+        match metric {
+            Metric::L1 => out
+                .iter_mut()
+                .zip(codes)
+                .for_each(|(o, &c)| *o = c as f32 * s),
+            Metric::L2 => out
+                .iter_mut()
+                .zip(codes)
+                .for_each(|(o, &c)| *o = (c as f32).sqrt() * s),
+        }
+    }
+
+    /// A code distance in real units: L1 = s·Σ|Δc|, L2 = s·√ΣΔc². The exact distance of
+    /// row x to query q lies within `err[x] + qerr` of it.
+    #[inline]
+    pub(crate) fn to_real(&self, metric: Metric, c: u32) -> f32 {
+        match metric {
+            Metric::L1 => c as f32 * self.scale,
+            Metric::L2 => (c as f32).sqrt() * self.scale,
+        }
+    }
+}
+
+/// The largest |value| of `data` (0 for none): the quantisation step's reference.
+pub(crate) fn largest(data: &[f32]) -> f32 {
+    data.iter().fold(0f32, |m, &v| m.max(v.abs()))
 }
 
 /// Integer distance between a code row and the query's codes: Σ|a−b| (L1) or Σ(a−b)² (L2).
@@ -560,6 +611,9 @@ unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out:
     if q.len() != dim || dim >= 1 << 16 {
         return code_dist_body(metric, q, rows, dim, out);
     }
+    if metric == Metric::L1 {
+        return l1_codes_avx2(q, rows, dim, out);
+    }
     let chunks = dim / 16;
     let tail = chunks * 16;
     for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
@@ -601,7 +655,130 @@ unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out:
     }
 }
 
-fn code_distances(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
+/// The L1 case of [`code_dist_avx2`]: 32 codes per `vpsadbw` (then 16, then one by one), the
+/// query's codes held in registers across rows. For `q.len() == dim < 2^16`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn l1_codes_avx2(q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
+    use std::arch::x86_64::*;
+    let wide = dim / 32;
+    let half = (dim % 32) / 16;
+    let tail = 32 * wide + 16 * half;
+    // SAFETY (all loads below): offsets + width ≤ dim = q.len() = row.len(); unaligned.
+    let qh = if half == 1 {
+        _mm_loadu_si128(q.as_ptr().add(32 * wide) as *const __m128i)
+    } else {
+        _mm_setzero_si128()
+    };
+    for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+        let mut acc = _mm256_setzero_si256();
+        for w in 0..wide {
+            let a = _mm256_loadu_si256(q.as_ptr().add(32 * w) as *const __m256i);
+            let b = _mm256_loadu_si256(r.as_ptr().add(32 * w) as *const __m256i);
+            acc = _mm256_add_epi64(acc, _mm256_sad_epu8(a, b));
+        }
+        let mut s = _mm_add_epi64(
+            _mm256_castsi256_si128(acc),
+            _mm256_extracti128_si256::<1>(acc),
+        );
+        if half == 1 {
+            let b = _mm_loadu_si128(r.as_ptr().add(32 * wide) as *const __m128i);
+            s = _mm_add_epi64(s, _mm_sad_epu8(qh, b));
+        }
+        let mut total = (_mm_cvtsi128_si64(s) + _mm_extract_epi64::<1>(s)) as u32;
+        for j in tail..dim {
+            total += q[j].abs_diff(r[j]) as u32;
+        }
+        *o = total;
+    }
+}
+
+/// L1 code distances of several queries to the same rows, by query: `out[c * n + r]` for
+/// query c and row r of the `n` rows. With AVX2 each row is loaded once for up to four
+/// queries (a query in pieces scans every shape's whole bag and views, [`crate::groups`]);
+/// else [`code_distances`] per query. Integer sums, so equal to [`code_dist_body`]'s.
+pub(crate) fn l1_code_distances_many(qs: &[&[u8]], rows: &[u8], dim: usize, out: &mut [u32]) {
+    let n = rows.len() / dim.max(1);
+    assert!(out.len() >= qs.len() * n, "one output row per query");
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() && dim > 0 && dim < 1 << 16 && qs.iter().all(|q| q.len() == dim) {
+        let mut c = 0;
+        while c < qs.len() {
+            let out = &mut out[c * n..];
+            // SAFETY: the CPU supports AVX2 (checked above); every query is `dim` long.
+            c += unsafe {
+                match qs.len() - c {
+                    1 => l1_many_avx2::<1>([qs[c]], rows, dim, n, out),
+                    2 => l1_many_avx2::<2>([qs[c], qs[c + 1]], rows, dim, n, out),
+                    3 => l1_many_avx2::<3>([qs[c], qs[c + 1], qs[c + 2]], rows, dim, n, out),
+                    _ => l1_many_avx2::<4>(
+                        [qs[c], qs[c + 1], qs[c + 2], qs[c + 3]],
+                        rows,
+                        dim,
+                        n,
+                        out,
+                    ),
+                }
+            };
+        }
+        return;
+    }
+    for (c, q) in qs.iter().enumerate() {
+        code_distances(Metric::L1, q, rows, dim, &mut out[c * n..(c + 1) * n]);
+    }
+}
+
+/// [`l1_code_distances_many`] for `N` queries of length `dim` (0 < dim < 2^16): `out[c * n
+/// + r]`. Returns `N`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn l1_many_avx2<const N: usize>(
+    qs: [&[u8]; N],
+    rows: &[u8],
+    dim: usize,
+    n: usize,
+    out: &mut [u32],
+) -> usize {
+    use std::arch::x86_64::*;
+    let wide = dim / 32;
+    let half = (dim % 32) / 16;
+    let tail = 32 * wide + 16 * half;
+    // SAFETY (all loads below): offsets + width ≤ dim = q.len() = row.len(); unaligned.
+    for (r, row) in rows.chunks_exact(dim).enumerate().take(n) {
+        let mut acc = [_mm256_setzero_si256(); N];
+        for w in 0..wide {
+            let b = _mm256_loadu_si256(row.as_ptr().add(32 * w) as *const __m256i);
+            for c in 0..N {
+                let a = _mm256_loadu_si256(qs[c].as_ptr().add(32 * w) as *const __m256i);
+                acc[c] = _mm256_add_epi64(acc[c], _mm256_sad_epu8(a, b));
+            }
+        }
+        let b = if half == 1 {
+            _mm_loadu_si128(row.as_ptr().add(32 * wide) as *const __m128i)
+        } else {
+            _mm_setzero_si128()
+        };
+        for c in 0..N {
+            let mut s = _mm_add_epi64(
+                _mm256_castsi256_si128(acc[c]),
+                _mm256_extracti128_si256::<1>(acc[c]),
+            );
+            if half == 1 {
+                let a = _mm_loadu_si128(qs[c].as_ptr().add(32 * wide) as *const __m128i);
+                s = _mm_add_epi64(s, _mm_sad_epu8(a, b));
+            }
+            let mut total = (_mm_cvtsi128_si64(s) + _mm_extract_epi64::<1>(s)) as u32;
+            for j in tail..dim {
+                total += qs[c][j].abs_diff(row[j]) as u32;
+            }
+            *out.get_unchecked_mut(c * n + r) = total;
+        }
+    }
+    N
+}
+
+/// [`code_dist_body`], by the AVX2 kernel when the CPU has it.
+pub(crate) fn code_distances(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the CPU supports AVX2 (checked above); the body is safe code.
@@ -821,22 +998,12 @@ impl Engine {
             return (Vec::new(), stats);
         }
         // Query codes and the query's own quantisation error.
-        let qc: Vec<u8> = q
-            .iter()
-            .map(|&v| (v / qz.scale).round().clamp(0.0, 255.0) as u8)
-            .collect();
-        let qdeq: Vec<f32> = qc.iter().map(|&c| c as f32 * qz.scale).collect();
-        let qerr = rounding_error(self.metric, q, &qdeq);
+        let (qc, qerr) = qz.query(self.metric, q);
         let scale = qz.scale;
-        // Approximate distance in real units: L1 = s·Σ|Δc|, L2 = s·√ΣΔc². The bounds:
-        // exact ∈ [approx − e_x − e_q, approx + e_x + e_q]; a small relative slack covers the
-        // f32 rounding of these few operations.
-        let to_real = |c: u32| -> f32 {
-            match self.metric {
-                Metric::L1 => c as f32 * scale,
-                Metric::L2 => (c as f32).sqrt() * scale,
-            }
-        };
+        // Approximate distance in real units. The bounds: exact ∈ [approx − e_x − e_q,
+        // approx + e_x + e_q]; a small relative slack covers the f32 rounding of these few
+        // operations.
+        let to_real = |c: u32| qz.to_real(self.metric, c);
         // Pass 1: running k-th smallest upper bound; keep candidates whose lower bound ≤ it.
         // A k-sized max-structure of upper bounds (sorted small vec).
         let mut ub_top: Vec<f32> = Vec::with_capacity(k + 1);
@@ -948,6 +1115,41 @@ mod tests {
     }
 
     #[test]
+    fn many_queries_l1_code_distances_are_the_scalar_ones() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut byte = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            match x % 8 {
+                0 => 0,
+                1 => 255,
+                _ => (x >> 24) as u8,
+            }
+        };
+        for dim in [1, 15, 16, 17, 31, 32, 48, 63, 100] {
+            for nq in [1, 2, 3, 4, 5, 9] {
+                let qs: Vec<Vec<u8>> = (0..nq)
+                    .map(|_| (0..dim).map(|_| byte()).collect())
+                    .collect();
+                let rows: Vec<u8> = (0..dim * 23).map(|_| byte()).collect();
+                let refs: Vec<&[u8]> = qs.iter().map(|q| q.as_slice()).collect();
+                let mut got = vec![0u32; nq * 23];
+                l1_code_distances_many(&refs, &rows, dim, &mut got);
+                for (c, q) in qs.iter().enumerate() {
+                    let mut want = vec![0u32; 23];
+                    code_dist_body(Metric::L1, q, &rows, dim, &mut want);
+                    assert_eq!(
+                        &got[c * 23..(c + 1) * 23],
+                        &want[..],
+                        "dim {dim}, {nq} queries"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn avx2_code_distances_are_the_scalar_ones() {
         if !has_avx2() {
             return;
@@ -964,7 +1166,7 @@ mod tests {
                 _ => (x >> 24) as u8,
             }
         };
-        for dim in [1, 15, 16, 17, 48, 100, 257] {
+        for dim in [1, 15, 16, 17, 31, 32, 33, 48, 63, 64, 100, 257] {
             let q: Vec<u8> = (0..dim).map(|_| byte()).collect();
             let rows: Vec<u8> = (0..dim * 37).map(|_| byte()).collect();
             for metric in [Metric::L1, Metric::L2] {

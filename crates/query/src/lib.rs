@@ -30,6 +30,7 @@
 //! ```
 
 pub mod engine;
+pub mod groups;
 pub mod report;
 pub mod searcher;
 pub mod synthetic;

@@ -33,6 +33,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::engine::{BagMatrix, Engine, EngineError, Metric, Strategy};
+use crate::groups::GroupCodes;
 
 /// One ranked shape.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -362,6 +363,8 @@ pub struct Searcher {
     items: [OnceLock<Result<ItemsEngine, String>>; 4],
     /// The partial views' bags (open one-part queries), per distance, built on first use.
     views: [OnceLock<Result<Option<ItemsEngine>, String>>; 4],
+    /// Every shape's whole bag and views, as codes for queries in pieces, per distance.
+    shape_views: [OnceLock<Result<GroupCodes, String>>; 4],
     /// Most views of one shape.
     views_per_shape: usize,
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
@@ -443,6 +446,7 @@ impl Searcher {
             engines: Default::default(),
             items: Default::default(),
             views: Default::default(),
+            shape_views: Default::default(),
             views_per_shape,
             rows_per_shape,
             local: Default::default(),
@@ -534,6 +538,31 @@ impl Searcher {
         }
     }
 
+    /// The codes of every shape's whole bag and partial views for distance `d`, one group
+    /// per shape (queries in pieces, [`Searcher::pieces_through_views`]), built on first use.
+    fn shape_and_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
+        let (shapes, idf) = (&self.index.shapes, &self.index.idf);
+        self.shape_views[slot(d)]
+            .get_or_init(|| {
+                let dim = shapes.first().map_or(1, |s| s.bag.len());
+                let rows = |i: usize| -> Result<Vec<Vec<f32>>, QueryError> {
+                    let s = &shapes[i];
+                    std::iter::once(&s.bag)
+                        .chain(&s.views)
+                        .map(|b| transform(d, b, idf))
+                        .collect()
+                };
+                // A row that cannot be transformed (tf-idf with an idf of the wrong length)
+                // leaves its group empty, which the builder refuses.
+                let keys = shapes.iter().map(|s| s.id).collect();
+                GroupCodes::build(dim, metric(d), keys, |i| rows(i).unwrap_or_default()).ok_or_else(
+                    || format!("a shape's bag or view does not fit the {} codes", d.name()),
+                )
+            })
+            .as_ref()
+            .map_err(|e| QueryError::Build(e.clone()))
+    }
+
     /// The engine over the local-signature whole bags for distance `d` (already the local
     /// distance, L1 or L2), built on first use.
     fn local_engine(&self, d: Distance) -> Result<&Engine, QueryError> {
@@ -622,6 +651,8 @@ impl Searcher {
         // The distance of the query-part term: `pieces_distance` for a query in pieces
         // ranked by its local bags, else the index's.
         let mut part_d = d;
+        // Whether a query part alone against the whole bags was already searched.
+        let mut parts_alone_searched = false;
         match q.local {
             Some(l) if part_matching && self.has_local && !parts.is_empty() => {
                 // Pieces of one object (local bags, whole vs whole) or an object with
@@ -631,8 +662,9 @@ impl Searcher {
                 let (neigh, _) = local.search(&l.bag, k, &exclude)?;
                 neigh.iter().for_each(|n| offer(n.row, n.distance));
                 part_d = pieces_distance(d);
-                for (i, dist) in self.pieces_through_views(part_d, parts, k, &exclude)? {
-                    offer(i, dist);
+                if let Some(found) = self.pieces_through_views(part_d, parts, k, &exclude)? {
+                    found.into_iter().for_each(|(i, dist)| offer(i, dist));
+                    parts_alone_searched = true;
                 }
             }
             _ => {
@@ -661,10 +693,12 @@ impl Searcher {
                 }
             }
         }
-        let engine = self.engine(part_d)?;
-        for p in parts {
-            let (neigh, _) = engine.search(&transform(part_d, &p.bag, idf)?, k, &exclude)?;
-            neigh.iter().for_each(|n| offer(n.row, n.distance));
+        if !parts_alone_searched {
+            let engine = self.engine(part_d)?;
+            for p in parts {
+                let (neigh, _) = engine.search(&transform(part_d, &p.bag, idf)?, k, &exclude)?;
+                neigh.iter().for_each(|n| offer(n.row, n.distance));
+            }
         }
         let mut found: Vec<(u32, f32)> = best.into_iter().collect();
         found.sort_by(|a, b| {
@@ -698,73 +732,41 @@ impl Searcher {
             .collect())
     }
 
-    /// The exact k nearest shapes, with their distances, under
-    /// [`heatseek_index::pieces_through_views`] for a query in pieces `parts`: each part
-    /// searches the whole bags and the views for `fetch` rows; every shape seen is scored
-    /// exactly, and a shape seen by none is at least Σ_c w_c min(r_c) away (r_c: the last
-    /// rows' distances), so the search stops once the k-th score is under that bound, else
-    /// fetches 4× more. Empty without views.
+    /// The exact k nearest shapes for two explanations of a query in pieces `parts`, by the
+    /// smaller: [`heatseek_index::pieces_through_views`] and a part alone against the whole
+    /// bag (min_c d(q_c, l), [`heatseek_index::shape_distance`]). One pass over the codes of
+    /// every shape's whole bag and views bounds both ([`GroupCodes::nearest`]), and the
+    /// shapes the bounds do not rule out are scored exactly. None without views (the caller
+    /// then searches the parts alone).
     fn pieces_through_views(
         &self,
         d: Distance,
         parts: &[PartBag],
         k: usize,
         exclude: &dyn Fn(u32) -> bool,
-    ) -> Result<Vec<(u32, f32)>, QueryError> {
-        let total: f32 = parts.iter().map(|p| p.area_fraction).sum();
-        if k == 0 || parts.is_empty() || self.views_per_shape == 0 || total.is_nan() || total <= 0.0
-        {
-            return Ok(Vec::new());
+    ) -> Result<Option<Vec<(u32, f32)>>, QueryError> {
+        if self.views_per_shape == 0 {
+            return Ok(None);
         }
-        let Some((views, owner)) = self.views_engine(d)? else {
-            return Ok(Vec::new());
-        };
-        let whole = self.engine(d)?;
+        let groups = self.shape_and_views(d)?;
         let (shapes, idf) = (&self.index.shapes, &self.index.idf);
         let queries = parts
             .iter()
             .map(|p| transform(d, &p.bag, idf))
             .collect::<Result<Vec<_>, _>>()?;
-        let n = shapes.len();
-        let mut fetch = k.min(n);
-        loop {
-            let mut seen = std::collections::HashSet::new();
-            let mut bound = 0f32;
-            for (p, q) in parts.iter().zip(&queries) {
-                let (w, _) = whole.search(q, fetch, exclude)?;
-                let rows = fetch.saturating_mul(self.views_per_shape);
-                let (v, _) = views.search(q, rows, &|r| exclude(owner[r as usize]))?;
-                let last = |hits: &[crate::engine::Neighbour], want: usize| {
-                    if hits.len() < want {
-                        f32::INFINITY
-                    } else {
-                        hits.last().map_or(f32::INFINITY, |h| h.distance)
-                    }
-                };
-                bound += p.area_fraction * last(&w, fetch).min(last(&v, rows));
-                seen.extend(w.iter().map(|h| h.row));
-                seen.extend(v.iter().map(|h| owner[h.row as usize]));
-            }
-            let bound = bound / total;
-            let mut scored: Vec<(u32, f32)> = seen
-                .into_iter()
-                .map(|i| {
-                    let l = shapes[i as usize].as_bags();
-                    (i, heatseek_index::pieces_through_views(d, parts, l, idf))
-                })
-                .collect();
-            scored.sort_by(|a, b| {
-                a.1.total_cmp(&b.1)
-                    .then(shapes[a.0 as usize].id.cmp(&shapes[b.0 as usize].id))
-            });
-            // The engines' sums and the index's differ in the last bits: a margin.
-            let settled = scored.len() >= k && scored[k - 1].1 < bound * (1.0 - 1e-5) - 1e-6;
-            if settled || !bound.is_finite() || fetch >= n {
-                scored.truncate(k);
-                return Ok(scored);
-            }
-            fetch = fetch.saturating_mul(4).min(n);
-        }
+        let pieces: Vec<(&[f32], f32)> = queries
+            .iter()
+            .zip(parts)
+            .map(|(q, p)| (q.as_slice(), p.area_fraction))
+            .collect();
+        let exact = |i: u32| {
+            let l = shapes[i as usize].as_bags();
+            parts.iter().map(|c| d.eval(&c.bag, l.bag, idf)).fold(
+                heatseek_index::pieces_through_views(d, parts, l, idf),
+                f32::min,
+            )
+        };
+        Ok(Some(groups.nearest(&pieces, true, k, exclude, &exact)))
     }
 
     /// Ranks the library for an in-memory mesh or point cloud (no source file, so nothing

@@ -307,6 +307,35 @@ impl TopK {
     }
 }
 
+/// The k smallest upper bounds seen so far, for a filter-and-refine scan: once k are in,
+/// the k-th is the threshold a lower bound must not exceed.
+pub(crate) struct UpperBounds {
+    k: usize,
+    top: Vec<f32>,
+}
+
+impl UpperBounds {
+    pub(crate) fn new(k: usize) -> Self {
+        UpperBounds {
+            k,
+            top: Vec::with_capacity(k + 1),
+        }
+    }
+
+    /// Offers an upper bound; returns the new threshold when it changed and k are in.
+    #[inline]
+    pub(crate) fn offer(&mut self, upper: f32) -> Option<f32> {
+        let k = self.k;
+        if k == 0 || (self.top.len() == k && upper >= self.top[k - 1]) {
+            return None;
+        }
+        let pos = self.top.partition_point(|&x| x < upper);
+        self.top.insert(pos, upper);
+        self.top.truncate(k);
+        (self.top.len() == k).then(|| self.top[k - 1])
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // PCA (cyclic Jacobi on the covariance; V ≤ a few hundred).
 
@@ -1006,7 +1035,7 @@ impl Engine {
         let to_real = |c: u32| qz.to_real(self.metric, c);
         // Pass 1: running k-th smallest upper bound; keep candidates whose lower bound ≤ it.
         // A k-sized max-structure of upper bounds (sorted small vec).
-        let mut ub_top: Vec<f32> = Vec::with_capacity(k + 1);
+        let mut ub_top = UpperBounds::new(k);
         let mut cands: Vec<(f32, u32)> = Vec::new(); // (lower bound, row)
         let mut buf = [0u32; BLOCK];
         let mut thresh = f32::INFINITY;
@@ -1046,14 +1075,9 @@ impl Engine {
                 }
                 let upper = (approx + e) * (1.0 + BOUND_REL_SLACK) + BOUND_ABS_SLACK;
                 cands.push((lower, row as u32));
-                if ub_top.len() < k || upper < ub_top[k - 1] {
-                    let pos = ub_top.partition_point(|&x| x < upper);
-                    ub_top.insert(pos, upper);
-                    ub_top.truncate(k);
-                    if ub_top.len() == k {
-                        thresh = ub_top[k - 1];
-                        ccut = code_cut(thresh);
-                    }
+                if let Some(t) = ub_top.offer(upper) {
+                    thresh = t;
+                    ccut = code_cut(thresh);
                 }
             }
         }
@@ -1114,10 +1138,10 @@ mod tests {
         assert!((dotp.abs() - 1.0).abs() < 1e-12);
     }
 
-    #[test]
-    fn many_queries_l1_code_distances_are_the_scalar_ones() {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut byte = || {
+    /// Pseudo-random codes (xorshift), with the extremes 0 and 255 as well as the middle:
+    /// they test the saturation and the squares.
+    fn code_bytes(mut x: u64) -> impl FnMut() -> u8 {
+        move || {
             x ^= x << 13;
             x ^= x >> 7;
             x ^= x << 17;
@@ -1126,7 +1150,12 @@ mod tests {
                 1 => 255,
                 _ => (x >> 24) as u8,
             }
-        };
+        }
+    }
+
+    #[test]
+    fn many_queries_l1_code_distances_are_the_scalar_ones() {
+        let mut byte = code_bytes(0x9e37_79b9_7f4a_7c15);
         for dim in [1, 15, 16, 17, 31, 32, 48, 63, 100] {
             for nq in [1, 2, 3, 4, 5, 9] {
                 let qs: Vec<Vec<u8>> = (0..nq)
@@ -1154,18 +1183,7 @@ mod tests {
         if !has_avx2() {
             return;
         }
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut byte = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            // Extremes as well as the middle: 0 and 255 test the saturation and squares.
-            match x % 8 {
-                0 => 0,
-                1 => 255,
-                _ => (x >> 24) as u8,
-            }
-        };
+        let mut byte = code_bytes(0x2545_f491_4f6c_dd1d);
         for dim in [1, 15, 16, 17, 31, 32, 33, 48, 63, 64, 100, 257] {
             let q: Vec<u8> = (0..dim).map(|_| byte()).collect();
             let rows: Vec<u8> = (0..dim * 37).map(|_| byte()).collect();

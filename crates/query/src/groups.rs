@@ -14,8 +14,8 @@
 //! ([`crate::engine`]); 47 ms at 1M shapes with query expansion (`part_search`).
 
 use crate::engine::{
-    code_distances, l1_code_distances_many, largest, Metric, Quantised, BOUND_ABS_SLACK,
-    BOUND_REL_SLACK,
+    code_distances, l1_code_distances_many, largest, Metric, Quantised, UpperBounds,
+    BOUND_ABS_SLACK, BOUND_REL_SLACK,
 };
 
 /// Rows per block: their code distances (every piece's) stay in cache for the bounds.
@@ -158,7 +158,7 @@ impl GroupCodes {
         let qcodes: Vec<&[u8]> = queries.iter().map(|q| q.0.as_slice()).collect();
         // Pass 1: bounds of every group's score; keep the groups whose lower bound is at
         // most the running k-th smallest upper bound.
-        let mut ub_top: Vec<f32> = Vec::with_capacity(k + 1);
+        let mut ub_top = UpperBounds::new(k);
         let mut thresh = f32::INFINITY;
         let mut cands: Vec<(f32, u32)> = Vec::new();
         let mut buf = vec![0u32; queries.len() * BLOCK_ROWS];
@@ -268,13 +268,8 @@ impl GroupCodes {
                 }
                 let upper = hi * (1.0 + BOUND_REL_SLACK) + BOUND_ABS_SLACK;
                 cands.push((lower, g as u32));
-                if ub_top.len() < k || upper < ub_top[k - 1] {
-                    let pos = ub_top.partition_point(|&x| x < upper);
-                    ub_top.insert(pos, upper);
-                    ub_top.truncate(k);
-                    if ub_top.len() == k {
-                        thresh = ub_top[k - 1];
-                    }
+                if let Some(t) = ub_top.offer(upper) {
+                    thresh = t;
                 }
             }
             g0 = g1;

@@ -1491,7 +1491,13 @@ fn main() {
         eprintln!("{} piece views", pieces.len());
     }
     let pieces_rule = std::env::var("EXPLORE_PIECES_RULE").unwrap_or_else(|_| "sum".into());
-    let via_views = std::env::var("EXPLORE_PIECES_VIA_VIEWS").is_ok_and(|v| v == "1");
+    // "1": each piece meets the nearest of the shape and its views; "distinct": no two
+    // pieces meet the same view (the pieces of one object lack different regions).
+    let via_views_rule = std::env::var("EXPLORE_PIECES_VIA_VIEWS").unwrap_or_default();
+    let via_views = ["1", "distinct", "mean"].contains(&via_views_rule.as_str());
+    // "mean": the views' term is averaged with the rule's own distance (both must agree).
+    let mean_views = via_views_rule == "mean";
+    let distinct_views = via_views_rule == "distinct";
     let pieces_factor: f32 = std::env::var("EXPLORE_PIECES_F")
         .ok()
         .map_or(1.0, |f| f.parse().unwrap());
@@ -2172,6 +2178,37 @@ fn main() {
                     let q = entries[i].sigs[m1].as_ref().unwrap();
                     let l = entries[j].sigs[m1].as_ref().unwrap();
                     let total: f32 = q.parts.iter().map(|c| c.0).sum::<f32>().max(1e-12);
+                    if distinct_views {
+                        let vs: Vec<&[f32]> = views_of[j]
+                            .iter()
+                            .filter_map(|&v| views[v].sigs[m1].as_ref())
+                            .map(|v| v.bag.as_slice())
+                            .take(16)
+                            .collect();
+                        // Min over assignments: DP over the set of views used so far.
+                        let mut best = vec![f32::INFINITY; 1 << vs.len()];
+                        best[0] = 0.0;
+                        for (w, b) in &q.parts {
+                            let whole = w * pieces_l1(b, &l.bag);
+                            let dv: Vec<f32> = vs.iter().map(|v| w * pieces_l1(b, v)).collect();
+                            let mut next = vec![f32::INFINITY; best.len()];
+                            for (mask, &c) in best.iter().enumerate() {
+                                if !c.is_finite() {
+                                    continue;
+                                }
+                                next[mask] = next[mask].min(c + whole);
+                                for (v, &x) in dv.iter().enumerate() {
+                                    if mask & (1 << v) == 0 {
+                                        let m = mask | (1 << v);
+                                        next[m] = next[m].min(c + x);
+                                    }
+                                }
+                            }
+                            best = next;
+                        }
+                        let term = best.iter().copied().fold(f32::INFINITY, f32::min) / total;
+                        return d.min(pieces_factor * term);
+                    }
                     let term: f32 = q
                         .parts
                         .iter()
@@ -2185,6 +2222,9 @@ fn main() {
                         })
                         .sum::<f32>()
                         / total;
+                    if mean_views {
+                        return d.min(0.5 * (d + term));
+                    }
                     return d.min(pieces_factor * term);
                 }
                 if in_pieces && !pieces_of[j].is_empty() {

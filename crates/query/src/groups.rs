@@ -117,11 +117,6 @@ impl GroupCodes {
         })
     }
 
-    /// How many groups.
-    pub fn groups(&self) -> usize {
-        self.keys.len()
-    }
-
     /// The k groups of smallest score for the pieces `parts` (each a transformed bag and its
     /// weight), sorted by (score, key), skipping groups for which `exclude(g)` is true. The
     /// score is Σ_c w_c min_{r ∈ g} d(q_c, r) / Σ_c w_c; with `alone`, the smaller of that

@@ -754,6 +754,14 @@ impl Searcher {
             .iter()
             .map(|p| transform(d, &p.bag, idf))
             .collect::<Result<Vec<_>, _>>()?;
+        // As the engines refuse a query bag: of the wrong length, or not finite.
+        let want = self.index.shapes.first().map_or(0, |s| s.bag.len());
+        if let Some(q) = queries
+            .iter()
+            .find(|q| q.len() != want || q.iter().any(|x| !x.is_finite()))
+        {
+            return Err(EngineError::Query { got: q.len(), want }.into());
+        }
         let pieces: Vec<(&[f32], f32)> = queries
             .iter()
             .zip(parts)

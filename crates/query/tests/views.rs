@@ -254,6 +254,35 @@ fn a_query_in_pieces_meets_views_part_by_part_exactly() {
     let fresh = synthetic_bags(12, v, BagKind::Clustered, 29);
     let mut decided = 0;
     for (d, strategy, s) in searchers(&index) {
+        // A part that is not a bag (not finite, or of the wrong length) is an error, as a
+        // one-part query's bag is, not a ranking.
+        let ql = heatseek_index::LocalBags {
+            bag: fresh.row(0).to_vec(),
+            parts: Vec::new(),
+        };
+        let mut nan = fresh.row(1).to_vec();
+        nan[3] = f32::NAN;
+        for bad in [nan, vec![0.1; v - 1]] {
+            let parts = [
+                PartBag {
+                    area_fraction: 0.5,
+                    bag: fresh.row(2).to_vec(),
+                },
+                PartBag {
+                    area_fraction: 0.5,
+                    bag: bad,
+                },
+            ];
+            let q = ShapeBags {
+                bag: fresh.row(3),
+                parts: &parts,
+                local: Some(&ql),
+                views: &[],
+                open: false,
+            };
+            let r = s.search_bags(q, 10, &Exclusion::default());
+            assert!(r.is_err(), "{d:?} {strategy:?}: {r:?}");
+        }
         for qi in 0..6 {
             // Part 0 is one shape's view, part 1 another's: that shape pays only for
             // part 1's distance to it.

@@ -97,6 +97,29 @@ pub fn synthetic_bags(n: usize, dim: usize, kind: BagKind, seed: u64) -> BagMatr
     BagMatrix::with_row_keys(dim, data).expect("synthetic bags are finite and well shaped")
 }
 
+/// A shape record for tests and benchmarks: shape `i` of `classes` classes (class `i %
+/// classes`, a path from both), with id `id` and bag `bag` and nothing else described (one
+/// component; no parts, local bags or views; a band that fits).
+pub fn synthetic_record(i: usize, classes: usize, id: u32, bag: Vec<f32>) -> ShapeRecord {
+    let class = format!("class{}", i % classes.max(1));
+    ShapeRecord {
+        id,
+        path: format!("{class}/shape-{i:04}.obj"),
+        class,
+        vertices: 10,
+        faces: 16,
+        components: 1,
+        bag,
+        parts: Vec::new(),
+        local: None,
+        band: (-10.0, -2.0),
+        fits_window: true,
+        content_hash: String::new(),
+        views: Vec::new(),
+        open_boundary: 0.0,
+    }
+}
+
 /// An index around `shapes` for tests and benchmarks: `params`, a vocabulary of
 /// `params.vocab_size` words in a 2-D descriptor space (only its size matters to a search
 /// over given bags), and the shapes' idf weights.

@@ -7,7 +7,7 @@ use heatseek_index::{
     PartBag, ShapeBags, ShapeRecord, MAX_PARTS,
 };
 use heatseek_query::engine::exact_distance;
-use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, synthetic_record, BagKind};
 use heatseek_query::{Exclusion, Metric, SearchOptions, Searcher, Strategy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -45,21 +45,11 @@ fn index_with_parts(n: usize, part_matching: bool) -> Index {
                     }
                 })
                 .collect();
+            let id = (i as u32 * 37) % 1009 + 3 * i as u32;
             ShapeRecord {
-                id: (i as u32 * 37) % 1009 + 3 * i as u32,
-                path: format!("class{}/shape-{i:04}.obj", i % 3),
-                class: format!("class{}", i % 3),
-                vertices: 10,
-                faces: 16,
                 components: 1 + np as u32,
-                bag: bags.row(i).to_vec(),
                 parts,
-                local: None,
-                band: (-10.0, -2.0),
-                fits_window: true,
-                content_hash: String::new(),
-                views: Vec::new(),
-                open_boundary: 0.0,
+                ..synthetic_record(i, 3, id, bags.row(i).to_vec())
             }
         })
         .collect();

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use heatseek_index::{Distance, Expansion, Index, IndexParams, ShapeRecord};
-use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, synthetic_record, BagKind};
 use heatseek_query::{same_source, Exclusion, SearchOptions, Searcher, Strategy};
 
 fn fake_index(n: usize) -> Index {
@@ -13,21 +13,9 @@ fn fake_index(n: usize) -> Index {
     let v = params.vocab_size;
     let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
     let shapes: Vec<ShapeRecord> = (0..n)
-        .map(|i| ShapeRecord {
-            id: (i as u32 * 37) % 1009 + 3 * i as u32, // unique, not the row order
-            path: format!("class{}/shape-{i:04}.obj", i % 3),
-            class: format!("class{}", i % 3),
-            vertices: 10,
-            faces: 16,
-            components: 1,
-            bag: bags.row(i).to_vec(),
-            parts: Vec::new(),
-            local: None,
-            band: (-10.0, -2.0),
-            fits_window: true,
-            content_hash: String::new(),
-            views: Vec::new(),
-            open_boundary: 0.0,
+        .map(|i| {
+            let id = (i as u32 * 37) % 1009 + 3 * i as u32; // unique, not the row order
+            synthetic_record(i, 3, id, bags.row(i).to_vec())
         })
         .collect();
     synthetic_index(params, shapes)

@@ -6,7 +6,7 @@ use heatseek_index::{
     shape_distance, Distance, Expansion, Index, IndexParams, PartBag, ShapeBags, ShapeRecord,
 };
 use heatseek_query::engine::exact_distance;
-use heatseek_query::synthetic::{synthetic_bags, synthetic_index, BagKind};
+use heatseek_query::synthetic::{synthetic_bags, synthetic_index, synthetic_record, BagKind};
 use heatseek_query::{Exclusion, Metric, SearchOptions, Searcher, Strategy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -55,20 +55,10 @@ fn index_with_views(n: usize) -> Index {
                 Vec::new()
             };
             ShapeRecord {
-                id: 5 * i as u32 + 1,
-                path: format!("class{}/shape-{i:04}.obj", i % 4),
-                class: format!("class{}", i % 4),
-                vertices: 10,
-                faces: 16,
                 components: 1 + parts.len() as u32,
-                bag: bags.row(i).to_vec(),
                 parts,
-                local: None,
-                band: (-10.0, -2.0),
-                fits_window: true,
-                content_hash: String::new(),
                 views,
-                open_boundary: 0.0,
+                ..synthetic_record(i, 4, 5 * i as u32 + 1, bags.row(i).to_vec())
             }
         })
         .collect();

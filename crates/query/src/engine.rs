@@ -901,6 +901,8 @@ impl Engine {
         exclude: &dyn Fn(u32) -> bool,
     ) -> Result<(Vec<Neighbour>, SearchStats), EngineError> {
         self.check_query(q)?;
+        // No more hits than rows: a huge k must not size the top-k lists.
+        let k = k.min(self.bags.rows());
         Ok(match self.strategy {
             Strategy::Scan => self.scan(q, k, exclude),
             Strategy::Tree => self.tree_search(q, k, exclude),
@@ -916,7 +918,7 @@ impl Engine {
         exclude: &dyn Fn(u32) -> bool,
     ) -> Result<Vec<Neighbour>, EngineError> {
         self.check_query(q)?;
-        Ok(self.scan(q, k, exclude).0)
+        Ok(self.scan(q, k.min(self.bags.rows()), exclude).0)
     }
 
     fn scan(

@@ -134,6 +134,7 @@ impl GroupCodes {
         exact: &dyn Fn(u32) -> f32,
     ) -> Vec<(u32, f32)> {
         let total: f32 = parts.iter().map(|p| p.1).sum();
+        let k = k.min(self.keys.len());
         if k == 0
             || parts.is_empty()
             || !(total > 0.0 && total.is_finite())
@@ -390,6 +391,9 @@ mod tests {
             .nearest(&[(&q, 1.0)], false, 0, &none, &exact)
             .is_empty());
         assert_eq!(codes.nearest(&[(&q, 1.0)], true, 5, &none, &exact).len(), 5);
+        // A k beyond the groups returns each once, and sizes nothing by k.
+        let all = codes.nearest(&[(&q, 1.0)], true, usize::MAX, &none, &exact);
+        assert_eq!(all.len(), 20);
         // A group with no rows, or a row of the wrong length, builds no codes.
         assert!(GroupCodes::build(8, Metric::L1, vec![0], |_| Vec::new()).is_none());
         assert!(GroupCodes::build(8, Metric::L1, vec![0], |_| vec![vec![0.0; 7]]).is_none());

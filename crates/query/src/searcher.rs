@@ -627,7 +627,8 @@ impl Searcher {
         exclusion: &Exclusion,
     ) -> Result<Vec<Hit>, QueryError> {
         let expansion = self.expansion;
-        let want = k;
+        // No more hits than shapes: a huge k (`-k 10000000000000`) must not size the lists.
+        let want = k.min(self.index.shapes.len());
         let k = expansion.fetch(want);
         let part_matching = self.index.params.part_matching;
         let d = self.distance();

@@ -173,3 +173,28 @@ fn same_source_matches_trailing_components() {
     std::os::unix::fs::symlink(real.join("cat-01.obj"), &link).unwrap();
     assert!(same_source(&link, "cat/cat-01.obj"));
 }
+
+#[test]
+fn a_huge_k_returns_every_shape_once() {
+    // k beyond the library (`heatseek query -k 10000000000000`) must not size any list
+    // by k: every strategy returns each shape once, with and without expansion.
+    let index = fake_index(200);
+    let q = synthetic_bags(1, index.params.vocab_size, BagKind::Clustered, 5);
+    for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
+        for expansion in [Expansion::OFF, Expansion::default()] {
+            let options = SearchOptions {
+                strategy,
+                expansion,
+                ..SearchOptions::default()
+            };
+            let s = Searcher::with_options(index.clone(), options).unwrap();
+            for k in [usize::MAX, 10_000_000_000_000] {
+                let hits = s.search_bag(q.row(0), k);
+                let mut ids: Vec<u32> = hits.iter().map(|h| h.shape_id).collect();
+                ids.sort_unstable();
+                ids.dedup();
+                assert_eq!((hits.len(), ids.len()), (200, 200), "{strategy:?}");
+            }
+        }
+    }
+}

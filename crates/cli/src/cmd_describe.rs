@@ -184,6 +184,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         },
         ..Default::default()
     };
+    params.check().map_err(anyhow::Error::msg)?;
     for (shape, b) in std::iter::once(&main).chain(other.iter()).zip(&bands) {
         let fit = window_fit(*b, &window, (1.0, 1.0));
         if !fit.fits {

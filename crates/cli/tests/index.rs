@@ -263,3 +263,30 @@ fn overrides_are_stored_and_bad_files_are_refused_by_info() {
         text(&o)
     );
 }
+
+#[test]
+fn more_bins_than_the_window_has_samples_is_a_clear_error() {
+    // `--bins 100000000000` sized N × 2·bins matrices and aborted on the allocation; now
+    // it is refused once the τ window is known, naming the window's samples, and no
+    // library is written.
+    let dir = tempfile::tempdir().unwrap();
+    let lib = dir.path().join("lib");
+    library(&lib);
+    let out = dir.path().join("lib.hsx");
+    let o = heatseek(&[
+        "index",
+        p(&lib),
+        "-o",
+        p(&out),
+        "--bins",
+        "100000000000",
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("do not fit the τ window's") && e.contains("samples"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

@@ -528,6 +528,12 @@ fn run_worker(worker: &mut Worker, job: &Job) -> Result<WorkerReport, ClusterErr
     params.descriptor.sihks.window = window;
     summary.window = Some(window);
     summary.window_source = source;
+    // Every worker has the same window and parameters, so every one stops here alike.
+    params
+        .descriptor
+        .sihks
+        .check()
+        .map_err(|e| ClusterError::Ingest(IngestError::Parameters(e)))?;
     let (ids, local): (Vec<u32>, Vec<Scanned>) = plan.into_iter().unzip();
     let t1 = Instant::now();
     // Add trains nothing: no sample.

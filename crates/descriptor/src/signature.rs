@@ -99,6 +99,31 @@ impl Default for SiHksParams {
 }
 
 impl SiHksParams {
+    /// Why these settings cannot describe a shape, if they cannot: the kept DFT bins
+    /// `first_bin..first_bin + bins` must lie among the window's samples (a DFT of N
+    /// samples has N bins; more would only repeat them, and the matrices behind them are
+    /// N × 2·bins: `--bins 100000000000` once asked for a petabyte).
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.window.len();
+        if n < 2 {
+            return Err(format!(
+                "the τ window {:?} has fewer than two samples",
+                self.window
+            ));
+        }
+        match self.first_bin.checked_add(self.bins) {
+            Some(end) if end <= n => Ok(()),
+            _ => Err(format!(
+                "SI-HKS bins {}..{} (first bin {}, {} bins) do not fit the τ window's {n} \
+                 samples: keep first bin + bins at most {n}",
+                self.first_bin,
+                self.first_bin.saturating_add(self.bins),
+                self.first_bin,
+                self.bins
+            )),
+        }
+    }
+
     /// Whether a shape's band has to lie inside the window: in absolute time only. In
     /// area-normalised time nothing moves along τ with scale and the window is a chosen
     /// sub-band ([`crate::area_normalised_window`]) that no rescale could move a band into,
@@ -814,6 +839,29 @@ pub fn hks_curves(
 mod tests {
     use super::*;
     use crate::spectrum::spectrum_from_eigenpairs;
+
+    #[test]
+    fn kept_bins_must_lie_among_the_window_samples() {
+        let mut p = SiHksParams::default();
+        let n = p.window.len();
+        assert!(p.check().is_ok());
+        p.bins = n - p.first_bin;
+        assert!(
+            p.check().is_ok(),
+            "the last bin is the window's last sample"
+        );
+        p.bins += 1;
+        let e = p.check().unwrap_err();
+        assert!(e.contains(&format!("{n} samples")), "{e}");
+        p.first_bin = usize::MAX;
+        assert!(
+            p.check().is_err(),
+            "first bin + bins overflowing is refused too"
+        );
+        p = SiHksParams::default();
+        p.window.step = 0.0;
+        assert!(p.check().unwrap_err().contains("fewer than two samples"));
+    }
 
     /// A deterministic pseudo-random spectrum: a constant zero mode (λ0 given) and k−1
     /// modes with λ_i ≈ 4πi/area and values in [−1, 1]/√area.

@@ -251,6 +251,10 @@ pub enum IngestError {
     /// An index-level error (bag of an added shape, etc.).
     #[error("{0}")]
     Index(#[from] IndexError),
+    /// The parameters cannot describe a shape (for example more SI-HKS bins than the
+    /// τ window has samples: [`heatseek_descriptor::SiHksParams::check`]).
+    #[error("{0}")]
+    Parameters(String),
     /// [`IngestOptions::cancel`] was set: the run stopped between shapes.
     #[error("cancelled")]
     Cancelled,
@@ -1088,6 +1092,11 @@ fn ingest_in_pool(
     summary.window_source = source.into();
     params.descriptor.sihks.window = window;
     summary.window = Some(window);
+    params
+        .descriptor
+        .sihks
+        .check()
+        .map_err(IngestError::Parameters)?;
 
     // Pass 1.
     let t1 = Instant::now();

@@ -26,9 +26,19 @@ impl SplitMix64 {
     }
 }
 
+/// The most points one call draws: 100 million (2.4 GB of positions). `-n 100000000000000`
+/// once asked for 2.4 PB and aborted on the allocation.
+pub const MAX_POINTS: usize = 100_000_000;
+
 /// Why a mesh cannot be sampled.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SampleError {
+    /// More points than [`MAX_POINTS`] asked for.
+    #[error("{asked} points asked for, at most {MAX_POINTS} are drawn at once")]
+    TooMany {
+        /// Points asked for.
+        asked: usize,
+    },
     /// No face has a positive, finite area.
     #[error("the mesh has no area to sample ({faces} faces)")]
     NoArea {
@@ -38,8 +48,12 @@ pub enum SampleError {
 }
 
 /// `n` points drawn uniformly by area from `mesh`'s surface with generator seed `seed`
-/// (see the module docs). Faces with a non-finite area are never drawn.
+/// (see the module docs). Faces with a non-finite area are never drawn. At most
+/// [`MAX_POINTS`].
 pub fn sample_surface(mesh: &TriMesh, n: usize, seed: u64) -> Result<PointCloud, SampleError> {
+    if n > MAX_POINTS {
+        return Err(SampleError::TooMany { asked: n });
+    }
     let mut cum = Vec::with_capacity(mesh.face_count());
     let mut total = 0.0f64;
     for f in 0..mesh.face_count() {

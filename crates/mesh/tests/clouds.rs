@@ -130,6 +130,12 @@ fn a_sampled_mesh_is_a_cloud_that_loads() {
     let sphere = heatseek_mesh::subdivide::icosphere(3);
     let c = sample::sample_surface(&sphere, 500, 42).unwrap();
     assert_eq!(c.len(), 500);
+    // More than MAX_POINTS is an error, not a petabyte allocation.
+    let too_many = sample::MAX_POINTS + 1;
+    assert_eq!(
+        sample::sample_surface(&sphere, too_many, 42).unwrap_err(),
+        sample::SampleError::TooMany { asked: too_many }
+    );
     for q in &c.positions {
         let r = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
         assert!(

@@ -224,7 +224,7 @@ pub(crate) fn sihks_params(
             "alpha must be a finite number > 1, not {alpha}"
         )));
     }
-    Ok(SiHksParams {
+    let params = SiHksParams {
         alpha,
         window: w,
         first_bin,
@@ -235,7 +235,9 @@ pub(crate) fn sihks_params(
             Derivative::Analytic
         },
         area_normalised,
-    })
+    };
+    params.check().map_err(err::<PyValueError>)?;
+    Ok(params)
 }
 
 /// A (min, max, step) tuple as a window, refused when it has fewer than 2 samples.

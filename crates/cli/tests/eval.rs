@@ -154,6 +154,35 @@ fn eval_rejects_bad_arguments_clearly() {
         .args(["--strengths", "0..7"]));
     assert!(!ok);
     assert!(err.contains("strengths must lie in 1..5"), "{err}");
+    // A baseline dimension that once aborted on its allocation is refused by name.
+    let (ok, _, err) = run(bin()
+        .arg("eval")
+        .arg(&coll)
+        .arg("--out")
+        .arg(tmp.path().join("r"))
+        .args(["--hks-times", "100000000000", "-q"]));
+    assert!(!ok);
+    assert!(
+        err.contains("HKS times asked for the baseline, at most"),
+        "{err}"
+    );
+    // A wrapped error is said once, not once per level that repeats it.
+    let (ok, _, err) = run(bin()
+        .arg("eval")
+        .arg(&coll)
+        .arg("--out")
+        .arg(tmp.path().join("r"))
+        .args([
+            "--vocab-size",
+            "100000000",
+            "--variants",
+            "scale",
+            "--strengths",
+            "1",
+            "-q",
+        ]));
+    assert!(!ok);
+    assert_eq!(err.matches("descriptor samples").count(), 1, "{err}");
 }
 
 #[test]

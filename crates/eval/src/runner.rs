@@ -149,6 +149,10 @@ impl Default for EvalOptions {
     }
 }
 
+/// The most HKS times the baseline takes (its descriptor dimension). `--hks-times
+/// 100000000000` once sized a vertices × times matrix by it and aborted on the allocation.
+pub const MAX_HKS_TIMES: usize = 1024;
+
 /// Why an evaluation could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
@@ -386,6 +390,12 @@ pub fn run(
     variants: Option<&dyn VariantMaker>,
     progress: Option<Progress<'_>>,
 ) -> Result<Report, EvalError> {
+    if opts.hks_times > MAX_HKS_TIMES {
+        return Err(EvalError::Options(format!(
+            "{} HKS times asked for the baseline, at most {MAX_HKS_TIMES}",
+            opts.hks_times
+        )));
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()

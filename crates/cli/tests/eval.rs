@@ -166,6 +166,14 @@ fn eval_rejects_bad_arguments_clearly() {
         err.contains("HKS times asked for the baseline, at most"),
         "{err}"
     );
+    let (ok, _, err) = run(bin()
+        .arg("eval")
+        .arg(&coll)
+        .arg("--out")
+        .arg(tmp.path().join("r"))
+        .args(["-j", "100000", "-q"]));
+    assert!(!ok);
+    assert!(err.contains("worker threads asked for, at most"), "{err}");
     // A wrapped error is said once, not once per level that repeats it.
     let (ok, _, err) = run(bin()
         .arg("eval")

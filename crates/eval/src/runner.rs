@@ -390,6 +390,13 @@ pub fn run(
     variants: Option<&dyn VariantMaker>,
     progress: Option<Progress<'_>>,
 ) -> Result<Report, EvalError> {
+    if opts.jobs > heatseek_ingest::MAX_JOBS {
+        return Err(EvalError::Options(format!(
+            "{} worker threads asked for, at most {} (0: every core)",
+            opts.jobs,
+            heatseek_ingest::MAX_JOBS
+        )));
+    }
     if opts.hks_times > MAX_HKS_TIMES {
         return Err(EvalError::Options(format!(
             "{} HKS times asked for the baseline, at most {MAX_HKS_TIMES}",

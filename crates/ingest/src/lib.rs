@@ -442,7 +442,17 @@ mod path_bytes {
     }
 }
 
+/// The most worker threads a run starts (`--jobs`; 0 is every core). `-j 100000` spent
+/// minutes starting threads before any work.
+pub const MAX_JOBS: usize = 256;
+
 fn pool(jobs: usize) -> Result<rayon::ThreadPool, IngestError> {
+    if jobs > MAX_JOBS {
+        return Err(IngestError::Threads {
+            jobs,
+            reason: format!("at most {MAX_JOBS} are started (0: every core)"),
+        });
+    }
     rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()

@@ -192,6 +192,11 @@ fn gen_progress(total: usize, what: &str, quiet: bool) -> indicatif::ProgressBar
 
 /// Runs `f` on a pool of `jobs` threads (all cores when 0).
 fn with_jobs<T: Send>(jobs: usize, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {
+    let most = heatseek_ingest::MAX_JOBS;
+    anyhow::ensure!(
+        jobs <= most,
+        "{jobs} worker threads asked for, at most {most} (0: every core)"
+    );
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
     Ok(pool.install(f))
 }

@@ -107,9 +107,19 @@ pub enum SynthError {
         /// What the last check found.
         reason: String,
     },
-    /// A resolution too small to mesh anything.
-    #[error("resolution {0} is too small (at least 8)")]
+    /// A resolution too small to mesh anything, or over [`MAX_RESOLUTION`].
+    #[error("resolution {0} is outside 8..={MAX_RESOLUTION}")]
     Resolution(usize),
+    /// More poses or vertices than the generator makes ([`MAX_POSES`], [`MAX_VERTICES`]).
+    #[error("{what} {asked} is over the generator's {most}")]
+    TooMany {
+        /// "poses per class" or "vertices per shape".
+        what: &'static str,
+        /// What was asked for.
+        asked: usize,
+        /// The most it makes.
+        most: usize,
+    },
     /// Writing failed.
     #[error("writing {path}: {source}")]
     Io {
@@ -225,8 +235,15 @@ fn first_valid(
     opts: &SynthOptions,
     mut candidate: impl FnMut(usize) -> Vec<f64>,
 ) -> Result<SynthShape, SynthError> {
-    if opts.resolution < 8 {
+    if !(8..=MAX_RESOLUTION).contains(&opts.resolution) {
         return Err(SynthError::Resolution(opts.resolution));
+    }
+    if let Some(v) = opts.target_vertices.filter(|&v| v > MAX_VERTICES) {
+        return Err(SynthError::TooMany {
+            what: "vertices per shape",
+            asked: v,
+            most: MAX_VERTICES,
+        });
     }
     let mut reason = String::new();
     let attempts = opts.max_attempts.max(1);
@@ -298,6 +315,14 @@ pub fn repose(
     })
 }
 
+/// The finest grid the mesher takes (cells across a class's nominal size; 126 gives about
+/// 20k vertices, 1000 over a million). `--resolution 100000000` once panicked in the mesher.
+pub const MAX_RESOLUTION: usize = 1000;
+/// The most vertices a shape may be fitted to ([`SynthOptions::target_vertices`]).
+pub const MAX_VERTICES: usize = 1_000_000;
+/// The most poses per class (`--poses 100000000000` once aborted on its allocation).
+pub const MAX_POSES: usize = 10_000;
+
 /// Generates every (class, pose) of `opts`, in class order then pose order.
 pub fn generate(opts: &SynthOptions) -> Result<Vec<SynthShape>, SynthError> {
     generate_with(opts, &|_| {})
@@ -311,6 +336,13 @@ pub fn generate_with(
     done: &(dyn Fn(&SynthShape) + Sync),
 ) -> Result<Vec<SynthShape>, SynthError> {
     let classes = resolve_classes(&opts.classes)?;
+    if opts.poses > MAX_POSES {
+        return Err(SynthError::TooMany {
+            what: "poses per class",
+            asked: opts.poses,
+            most: MAX_POSES,
+        });
+    }
     let jobs: Vec<(&ClassDef, usize)> = classes
         .iter()
         .flat_map(|c| (0..opts.poses).map(move |p| (*c, p)))

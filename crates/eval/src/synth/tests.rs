@@ -146,4 +146,25 @@ fn bad_options_are_errors() {
         generate(&opts(&["ring"], 1, 4)),
         Err(SynthError::Resolution(4))
     ));
+    // Sizes that once panicked, ran for ever or aborted are refused up front.
+    assert!(matches!(
+        generate(&opts(&["ring"], 1, 100_000_000)),
+        Err(SynthError::Resolution(100_000_000))
+    ));
+    assert!(matches!(
+        generate(&opts(&["ring"], 100_000_000_000, 32)),
+        Err(SynthError::TooMany {
+            what: "poses per class",
+            ..
+        })
+    ));
+    let mut o = opts(&["ring"], 1, 32);
+    o.target_vertices = Some(100_000_000_000);
+    assert!(matches!(
+        generate(&o),
+        Err(SynthError::TooMany {
+            what: "vertices per shape",
+            ..
+        })
+    ));
 }

@@ -61,6 +61,11 @@ pub enum Derivative {
     FiniteDifference,
 }
 
+/// The most τ samples a window may have ([`SiHksParams::check`]): the windows chosen for
+/// libraries have 150–500; `--tau-min -100000 --tau-max 100000 --tau-step 0.001` (2·10⁸)
+/// once ran for ever.
+pub const MAX_WINDOW_SAMPLES: usize = 100_000;
+
 /// SI-HKS settings. Serialised into the index (the window is the library's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -109,6 +114,12 @@ impl SiHksParams {
             return Err(format!(
                 "the τ window {:?} has fewer than two samples",
                 self.window
+            ));
+        }
+        if n > MAX_WINDOW_SAMPLES {
+            return Err(format!(
+                "the τ window {:?}..{:?} step {:?} has {n} samples, at most {MAX_WINDOW_SAMPLES}",
+                self.window.min, self.window.max, self.window.step
             ));
         }
         match self.first_bin.checked_add(self.bins) {
@@ -861,6 +872,12 @@ mod tests {
         p = SiHksParams::default();
         p.window.step = 0.0;
         assert!(p.check().unwrap_err().contains("fewer than two samples"));
+        p.window = TauWindow {
+            min: -100_000.0,
+            max: 100_000.0,
+            step: 0.001,
+        };
+        assert!(p.check().unwrap_err().contains("at most 100000"));
     }
 
     /// A deterministic pseudo-random spectrum: a constant zero mode (λ0 given) and k−1

@@ -85,7 +85,8 @@ impl TauWindow {
         if !(self.step > 0.0 && self.max >= self.min && self.min.is_finite()) {
             return 0;
         }
-        ((self.max - self.min) / self.step).round() as usize + 1
+        // Saturating: a window of 10⁶⁰⁰ samples must not wrap to 0 (f64 → usize saturates).
+        (((self.max - self.min) / self.step).round() as usize).saturating_add(1)
     }
 
     /// True when the window has no samples (bad step or max < min).

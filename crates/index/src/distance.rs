@@ -182,11 +182,8 @@ pub fn shape_distance(
         if let (Some(ql), Some(ll)) = (q.local, l.local) {
             let pieces = local_distance(distance).eval(&ql.bag, &ll.bag, &[]);
             let part = pieces_distance(distance);
-            return q
-                .parts
-                .iter()
-                .map(|c| part.eval(&c.bag, l.bag, idf))
-                .fold(pieces, f32::min)
+            return pieces
+                .min(part_alone(part, q.parts, l, idf))
                 .min(pieces_through_views(part, q.parts, l, idf));
         }
     }
@@ -205,6 +202,15 @@ pub fn shape_distance(
         }
     }
     best
+}
+
+/// How a query in pieces with pieces added meets its source: one of its parts alone,
+/// min_c d(q_c, l) over the whole bag (infinity for no parts).
+pub fn part_alone(distance: Distance, parts: &[PartBag], l: ShapeBags, idf: &[f32]) -> f32 {
+    parts
+        .iter()
+        .map(|c| distance.eval(&c.bag, l.bag, idf))
+        .fold(f32::INFINITY, f32::min)
 }
 
 /// How a query in pieces meets a library shape with partial views: each part c finds the

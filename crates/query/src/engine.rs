@@ -97,6 +97,17 @@ pub enum EngineError {
     },
 }
 
+/// A query bag every search accepts: `dim` values, all finite.
+pub(crate) fn check_query_bag(q: &[f32], dim: usize) -> Result<(), EngineError> {
+    if q.len() != dim || q.iter().any(|v| !v.is_finite()) {
+        return Err(EngineError::Query {
+            got: q.len(),
+            want: dim,
+        });
+    }
+    Ok(())
+}
+
 /// A bag matrix (row-major `rows × dim` f32) with one key per row.
 ///
 /// Why a plain matrix: the engine is built from an index's shape records *or* from
@@ -641,7 +652,9 @@ unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out:
         return code_dist_body(metric, q, rows, dim, out);
     }
     if metric == Metric::L1 {
-        return l1_codes_avx2(q, rows, dim, out);
+        // 32 codes per `vpsadbw`: the many-query kernel with one query.
+        l1_many_avx2::<1>([q], rows, dim, out.len(), out);
+        return;
     }
     let chunks = dim / 16;
     let tail = chunks * 16;
@@ -679,44 +692,6 @@ unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out:
                 Metric::L1 => d,
                 Metric::L2 => d * d,
             };
-        }
-        *o = total;
-    }
-}
-
-/// The L1 case of [`code_dist_avx2`]: 32 codes per `vpsadbw` (then 16, then one by one), the
-/// query's codes held in registers across rows. For `q.len() == dim < 2^16`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn l1_codes_avx2(q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
-    use std::arch::x86_64::*;
-    let wide = dim / 32;
-    let half = (dim % 32) / 16;
-    let tail = 32 * wide + 16 * half;
-    // SAFETY (all loads below): offsets + width ≤ dim = q.len() = row.len(); unaligned.
-    let qh = if half == 1 {
-        _mm_loadu_si128(q.as_ptr().add(32 * wide) as *const __m128i)
-    } else {
-        _mm_setzero_si128()
-    };
-    for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
-        let mut acc = _mm256_setzero_si256();
-        for w in 0..wide {
-            let a = _mm256_loadu_si256(q.as_ptr().add(32 * w) as *const __m256i);
-            let b = _mm256_loadu_si256(r.as_ptr().add(32 * w) as *const __m256i);
-            acc = _mm256_add_epi64(acc, _mm256_sad_epu8(a, b));
-        }
-        let mut s = _mm_add_epi64(
-            _mm256_castsi256_si128(acc),
-            _mm256_extracti128_si256::<1>(acc),
-        );
-        if half == 1 {
-            let b = _mm_loadu_si128(r.as_ptr().add(32 * wide) as *const __m128i);
-            s = _mm_add_epi64(s, _mm_sad_epu8(qh, b));
-        }
-        let mut total = (_mm_cvtsi128_si64(s) + _mm_extract_epi64::<1>(s)) as u32;
-        for j in tail..dim {
-            total += q[j].abs_diff(r[j]) as u32;
         }
         *o = total;
     }
@@ -883,13 +858,7 @@ impl Engine {
     }
 
     fn check_query(&self, q: &[f32]) -> Result<(), EngineError> {
-        if q.len() != self.bags.dim() || q.iter().any(|v| !v.is_finite()) {
-            return Err(EngineError::Query {
-                got: q.len(),
-                want: self.bags.dim(),
-            });
-        }
-        Ok(())
+        check_query_bag(q, self.bags.dim())
     }
 
     /// The k nearest bags to `q` by the engine's strategy, skipping rows for which

@@ -72,6 +72,11 @@ impl std::fmt::Debug for GroupCodes {
 }
 
 impl GroupCodes {
+    /// The length of every row (and of every piece `nearest` takes).
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
     /// Codes for `keys.len()` groups, group g's rows (each `dim` long, already transformed
     /// for `metric`) given by `rows(g)`; called twice per group (the step, then the codes).
     /// None when a row is not `dim` long or a group has no rows.

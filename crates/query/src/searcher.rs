@@ -32,7 +32,7 @@ use heatseek_mesh::ShapeRef;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::engine::{BagMatrix, Engine, EngineError, Metric, Strategy};
+use crate::engine::{check_query_bag, BagMatrix, Engine, EngineError, Metric, Strategy};
 use crate::groups::GroupCodes;
 
 /// One ranked shape.
@@ -256,9 +256,9 @@ fn items_of(
 
 /// The views matrix: every shape's partial-view bags (transformed as in [`bag_matrix`]),
 /// keyed by shape id, with the shape index of every row; None when no shape has views.
-/// Searched for open one-part queries and, part by part, for queries in pieces
-/// ([`Searcher::pieces_through_views`]), so the rows every closed one-part query scans stay
-/// whole and part bags.
+/// Searched for open one-part queries only (queries in pieces meet the views through
+/// [`Searcher::shape_and_views`]), so the rows every closed one-part query scans stay whole
+/// and part bags.
 fn views_matrix(
     shapes: &[ShapeRecord],
     distance: Distance,
@@ -755,13 +755,9 @@ impl Searcher {
             .iter()
             .map(|p| transform(d, &p.bag, idf))
             .collect::<Result<Vec<_>, _>>()?;
-        // As the engines refuse a query bag: of the wrong length, or not finite.
-        let want = self.index.shapes.first().map_or(0, |s| s.bag.len());
-        if let Some(q) = queries
-            .iter()
-            .find(|q| q.len() != want || q.iter().any(|x| !x.is_finite()))
-        {
-            return Err(EngineError::Query { got: q.len(), want }.into());
+        // Refused as the engines refuse a query bag: of the wrong length, or not finite.
+        for q in &queries {
+            check_query_bag(q, groups.dim())?;
         }
         let pieces: Vec<(&[f32], f32)> = queries
             .iter()
@@ -770,10 +766,8 @@ impl Searcher {
             .collect();
         let exact = |i: u32| {
             let l = shapes[i as usize].as_bags();
-            parts.iter().map(|c| d.eval(&c.bag, l.bag, idf)).fold(
-                heatseek_index::pieces_through_views(d, parts, l, idf),
-                f32::min,
-            )
+            heatseek_index::part_alone(d, parts, l, idf)
+                .min(heatseek_index::pieces_through_views(d, parts, l, idf))
         };
         Ok(Some(groups.nearest(&pieces, true, k, exclude, &exact)))
     }

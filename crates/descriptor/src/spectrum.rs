@@ -307,6 +307,18 @@ impl Surface<'_> {
     }
 }
 
+/// `mesh` with its spikes put back ([`heatseek_mesh::spikes`]): the mesh [`spectrum`]
+/// describes and [`SpectrumParams::for_shape`] judges. Borrowed when it has none, so a
+/// clean mesh is described exactly as given.
+pub fn despiked(mesh: &TriMesh) -> Cow<'_, TriMesh> {
+    let (clean, moved) = heatseek_mesh::spikes::remove(mesh);
+    if moved == 0 {
+        Cow::Borrowed(mesh)
+    } else {
+        Cow::Owned(clean)
+    }
+}
+
 /// The triangles [`spectrum`] decomposes (see [`Surface`]); ingest's Weyl estimate reads
 /// the same. Errors as [`spectrum`]'s, before any eigensolve.
 pub fn surface<'a>(
@@ -316,25 +328,27 @@ pub fn surface<'a>(
     let shape = shape.into();
     let params = &params.for_shape(shape);
     match shape {
-        ShapeRef::Mesh(mesh) => {
-            check_mesh(mesh)?;
-            if params.fairing > 0.0 {
-                let faired = fair(mesh, params.fairing, |m| {
+        ShapeRef::Mesh(given) => {
+            check_mesh(given)?;
+            let mesh = despiked(given);
+            let mesh = if params.fairing > 0.0 {
+                Cow::Owned(fair(&mesh, params.fairing, |m| {
                     params.laplacian.build(m, params.mass)
-                });
-                let (refined, refinement, noise) = crate::refine::prepare(&faired, params)?;
-                let refined = match refined {
-                    Cow::Owned(m) => Some(m),
-                    Cow::Borrowed(_) => None,
-                };
-                return Ok(Surface {
-                    mesh: Cow::Owned(refined.unwrap_or(faired)),
-                    cloud: false,
-                    refinement,
-                    noise,
-                });
-            }
-            let (mesh, refinement, noise) = crate::refine::prepare(mesh, params)?;
+                }))
+            } else {
+                mesh
+            };
+            let (mesh, refinement, noise) = match mesh {
+                Cow::Borrowed(m) => crate::refine::prepare(m, params)?,
+                Cow::Owned(m) => {
+                    let (refined, refinement, noise) = crate::refine::prepare(&m, params)?;
+                    let refined = match refined {
+                        Cow::Owned(r) => Some(r),
+                        Cow::Borrowed(_) => None,
+                    };
+                    (Cow::Owned(refined.unwrap_or(m)), refinement, noise)
+                }
+            };
             Ok(Surface {
                 mesh,
                 cloud: false,

@@ -493,7 +493,7 @@ fn run_in_pool(
         .map(|s| {
             let r = load_hashed(&s.file).and_then(|(hash, m)| {
                 let sp = spectrum_params.for_shape(&m);
-                let key = SpectraCache::shape_key(&hash, &sp);
+                let key = SpectraCache::shape_key(&hash, &sp, (&m).into());
                 cache
                     .get_or_compute(&key, || spectrum(&m, &sp))
                     .map(|(sp, _)| (hash, m, sp))

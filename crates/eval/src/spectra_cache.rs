@@ -25,6 +25,26 @@ pub fn generator_version(kind: &str) -> u32 {
     }
 }
 
+/// Whether `mesh` has spikes, which its spectrum is computed without
+/// (`heatseek_descriptor::spectrum::despiked`).
+fn has_spikes(mesh: &heatseek_mesh::TriMesh) -> bool {
+    !heatseek_mesh::spikes::find(mesh).is_empty()
+}
+
+/// `key`, or for a mesh with spikes a key that also names the spike rule
+/// ([`heatseek_mesh::spikes::SPIKE_RATIO`]): the spectra of meshes without spikes keep the
+/// keys they had before the rule.
+fn with_spikes(key: String, spiky: bool) -> String {
+    if !spiky {
+        return key;
+    }
+    let mut h = blake3::Hasher::new();
+    h.update(b"heatseek eval despiked\0");
+    h.update(&heatseek_mesh::spikes::SPIKE_RATIO.to_le_bytes());
+    h.update(key.as_bytes());
+    h.finalize().to_hex().to_string()
+}
+
 const SPECTRUM_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXEVSPC",
     version: 1,
@@ -65,22 +85,32 @@ impl SpectraCache {
         h.finalize().to_hex().to_string()
     }
 
-    /// The key of a collection shape's spectrum: its content hash and the parameters.
-    pub fn shape_key(source_hash: &str, params: &SpectrumParams) -> String {
+    /// The key of a collection shape's spectrum: its content hash and the parameters
+    /// (and, for a mesh with spikes, [`with_spikes`]).
+    pub fn shape_key(
+        source_hash: &str,
+        params: &SpectrumParams,
+        shape: heatseek_mesh::ShapeRef<'_>,
+    ) -> String {
         let mut h = blake3::Hasher::new();
         h.update(b"heatseek eval shape spectrum\0");
         h.update(source_hash.as_bytes());
         h.update(b"\0");
         h.update(params_bytes(params).as_slice());
-        h.finalize().to_hex().to_string()
+        let key = h.finalize().to_hex().to_string();
+        let spiky = match shape {
+            heatseek_mesh::ShapeRef::Mesh(m) => has_spikes(m),
+            heatseek_mesh::ShapeRef::Cloud(_) => false,
+        };
+        with_spikes(key, spiky)
     }
 
     /// The spectrum of one variant through the cache: `make` builds the (clean) variant,
-    /// `describe` solves it under the parameters it is given. With `fairing_only_noisy`,
-    /// whether the variant is faired depends on the variant, so it is made first (cheap
-    /// next to an eigensolve) and keyed by the parameters resolved for it
-    /// (`SpectrumParams::for_shape`); otherwise it is made only on a miss. The bool says
-    /// whether the spectrum came from the cache.
+    /// `describe` solves it under the parameters it is given. Whether the variant is faired
+    /// (with `fairing_only_noisy`) and whether it has spikes depend on the variant, so on
+    /// the first run it is made first (cheap next to an eigensolve) and keyed by the
+    /// parameters resolved for it (`SpectrumParams::for_shape`) and [`with_spikes`]; both
+    /// decisions are cached. The bool says whether the spectrum came from the cache.
     #[allow(clippy::too_many_arguments)]
     pub fn variant_spectrum(
         &self,
@@ -92,30 +122,34 @@ impl SpectraCache {
         make: impl FnOnce() -> Result<heatseek_mesh::TriMesh, String>,
         describe: impl FnOnce(&heatseek_mesh::TriMesh, &SpectrumParams) -> Result<ShapeSpectrum, String>,
     ) -> Result<(ShapeSpectrum, bool), String> {
-        if params.fairing_only_noisy {
-            // The decision is cached too, so a rerun whose spectra are all cached makes no
-            // variant at all (it was most of a cached evaluation's time).
-            let dkey = Self::decision_key(&Self::variant_key(
-                source_hash,
-                kind,
-                strength,
-                seed,
-                params,
-            ));
-            if let Some(noisy) = self.decision(&dkey) {
-                let p = params.resolved(noisy);
-                let key = Self::variant_key(source_hash, kind, strength, seed, &p);
-                return self.get_or_compute(&key, || describe(&make()?, &p));
-            }
-            let m = make()?;
-            let p = params.for_shape(&m);
-            self.store_decision(&dkey, p.fairing != 0.0);
-            let key = Self::variant_key(source_hash, kind, strength, seed, &p);
-            self.get_or_compute(&key, || describe(&m, &p))
-        } else {
-            let key = Self::variant_key(source_hash, kind, strength, seed, params);
-            self.get_or_compute(&key, || describe(&make()?, params))
+        // The decision (and whether the variant has spikes, which the spectrum removes
+        // first: `heatseek_descriptor::spectrum::despiked`) is cached too, so a rerun whose
+        // spectra are all cached makes no variant at all (it was most of a cached
+        // evaluation's time).
+        let dkey = Self::decision_key(&Self::variant_key(
+            source_hash,
+            kind,
+            strength,
+            seed,
+            params,
+        ));
+        if let Some((noisy, spiky)) = self.decision(&dkey) {
+            let p = params.resolved(noisy);
+            let key = with_spikes(
+                Self::variant_key(source_hash, kind, strength, seed, &p),
+                spiky,
+            );
+            return self.get_or_compute(&key, || describe(&make()?, &p));
         }
+        let m = make()?;
+        let p = params.for_shape(&m);
+        let spiky = has_spikes(&m);
+        self.store_decision(&dkey, p.fairing != 0.0, spiky);
+        let key = with_spikes(
+            Self::variant_key(source_hash, kind, strength, seed, &p),
+            spiky,
+        );
+        self.get_or_compute(&key, || describe(&m, &p))
     }
 
     /// The key of the only-noisy rule's decision for a variant, from `unresolved`, the
@@ -123,22 +157,25 @@ impl SpectraCache {
     /// rule's threshold.
     fn decision_key(unresolved: &str) -> String {
         let mut h = blake3::Hasher::new();
-        h.update(b"heatseek eval fairing decision\0");
+        h.update(b"heatseek eval fairing and spikes decision\0");
+        h.update(&heatseek_mesh::spikes::SPIKE_RATIO.to_le_bytes());
         h.update(&heatseek_descriptor::roughness::NOISY_BALANCE.to_le_bytes());
         h.update(unresolved.as_bytes());
         h.finalize().to_hex().to_string()
     }
 
-    /// A cached decision (whether the variant looks noisy); None on a miss or without a
-    /// cache. One byte, `1` or `0`; anything else is a miss.
-    fn decision(&self, key: &str) -> Option<bool> {
+    /// A cached decision (whether the variant looks noisy, whether it has spikes); None
+    /// on a miss or without a cache. Two bytes, `1` or `0` each; anything else is a miss.
+    fn decision(&self, key: &str) -> Option<(bool, bool)> {
         let dir = self.dir.as_ref()?;
-        match std::fs::read(dir.join(format!("{key}.fair")))
-            .ok()?
-            .as_slice()
-        {
-            b"1" => Some(true),
-            b"0" => Some(false),
+        let bytes = std::fs::read(dir.join(format!("{key}.fair"))).ok()?;
+        let flag = |b: u8| match b {
+            b'1' => Some(true),
+            b'0' => Some(false),
+            _ => None,
+        };
+        match bytes.as_slice() {
+            [a, b] => Some((flag(*a)?, flag(*b)?)),
             _ => None,
         }
     }
@@ -185,13 +222,14 @@ impl SpectraCache {
         Ok((b, Some(m)))
     }
 
-    fn store_decision(&self, key: &str, noisy: bool) {
+    fn store_decision(&self, key: &str, noisy: bool, spiky: bool) {
         let Some(dir) = &self.dir else { return };
         // A failed write only costs making the variant again next time.
         if std::fs::create_dir_all(dir).is_ok() {
-            let byte: &[u8] = if noisy { b"1" } else { b"0" };
+            let flag = |b: bool| if b { b'1' } else { b'0' };
             let path = dir.join(format!("{key}.fair"));
-            let _ = format::write_atomic(&path, byte, format::Fault::default());
+            let _ =
+                format::write_atomic(&path, &[flag(noisy), flag(spiky)], format::Fault::default());
         }
     }
 
@@ -279,7 +317,7 @@ mod tests {
         let m = icosphere(2);
         let key = SpectraCache::variant_key("abc", "noise", 3, 7, &p);
         assert_ne!(key, SpectraCache::variant_key("abc", "noise", 4, 7, &p));
-        assert_ne!(key, SpectraCache::shape_key("abc", &p));
+        assert_ne!(key, SpectraCache::shape_key("abc", &p, (&m).into()));
         let faired = SpectrumParams {
             fairing: 1e-4,
             ..p.clone()
@@ -352,5 +390,65 @@ mod tests {
             .unwrap();
         assert!(hit);
         assert_eq!(a, c);
+    }
+
+    #[test]
+    fn a_variant_with_spikes_has_its_own_entry_and_is_not_made_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = SpectraCache::new(Some(dir.path()));
+        let p = SpectrumParams {
+            k: 10,
+            fairing: 1e-4,
+            fairing_only_noisy: true,
+            ..Default::default()
+        };
+        let describe = |m: &heatseek_mesh::TriMesh, q: &SpectrumParams| {
+            spectrum(m, q).map_err(|e| e.to_string())
+        };
+        let mut spiky = icosphere(2);
+        spiky.positions[7] = spiky.positions[7].map(|x| 4.0 * x);
+        assert!(has_spikes(&spiky));
+        let (a, hit) = cache
+            .variant_spectrum(
+                "abc",
+                "shot-noise",
+                5,
+                7,
+                &p,
+                || Ok(spiky.clone()),
+                describe,
+            )
+            .unwrap();
+        assert!(!hit);
+        let (b, hit) = cache
+            .variant_spectrum(
+                "abc",
+                "shot-noise",
+                5,
+                7,
+                &p,
+                || Err("must not be made".into()),
+                describe,
+            )
+            .unwrap();
+        assert!(hit);
+        assert_eq!(a, b);
+        // Not under the key a clean variant would have: a spectrum cached before the spike
+        // rule (with the spikes in it) is not used.
+        let resolved = p.for_shape(&spiky);
+        let clean_key = SpectraCache::variant_key("abc", "shot-noise", 5, 7, &resolved);
+        let missed = cache.get_or_compute(&clean_key, || -> Result<ShapeSpectrum, String> {
+            Err("not cached".into())
+        });
+        assert!(missed.is_err());
+        assert_eq!(
+            with_spikes(clean_key.clone(), false),
+            clean_key,
+            "clean variants keep their keys"
+        );
+        assert_ne!(
+            SpectraCache::shape_key("abc", &p, (&spiky).into()),
+            SpectraCache::shape_key("abc", &p, (&icosphere(2)).into())
+        );
     }
 }

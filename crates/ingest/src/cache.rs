@@ -15,11 +15,13 @@ use serde::{Deserialize, Serialize};
 /// The descriptor cache's container kind. Version 2: entries record the power-of-two
 /// rescale (`Described::rescaled_by`); version 3: and the refinement
 /// (`Described::refinement`) and the local signature (`Described::local`); version 4: the
-/// partial views (`Described::views`). Older entries are recomputed.
+/// partial views (`Described::views`); version 5: described without spikes
+/// (`heatseek_descriptor::spectrum::despiked`; a version-4 entry of a mesh with spikes
+/// holds its spikes' descriptors). Older entries are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
-    version: 4,
-    oldest: 4,
+    version: 5,
+    oldest: 5,
     what: "heatseek descriptor cache entry",
 };
 

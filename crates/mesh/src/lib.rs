@@ -36,6 +36,7 @@ pub mod crop;
 pub mod error;
 pub mod io;
 pub mod sample;
+pub mod spikes;
 pub mod subdivide;
 pub mod transform;
 pub mod validate;

@@ -137,10 +137,10 @@ fn main() {
         .par_iter()
         .zip(&hashes)
         .map(|(s, h)| {
-            let key = SpectraCache::shape_key(h, &sp);
+            let (m, _) = heatseek_mesh::load(&s.file).unwrap();
+            let key = SpectraCache::shape_key(h, &sp, (&m).into());
             cache
                 .get_or_compute(&key, || {
-                    let (m, _) = heatseek_mesh::load(&s.file).map_err(|e| e.to_string())?;
                     heatseek_descriptor::spectrum(&m, &sp).map_err(|e| e.to_string())
                 })
                 .unwrap()

@@ -1,0 +1,288 @@
+//! Spikes: single vertices thrown far off the surface (scanner outliers, shot noise).
+//!
+//! A spike's few long triangles can hold more area than hundreds of ordinary vertices
+//! (a vertex moved 20 edge lengths away makes its ring's triangles ~20× as large), and a
+//! spectrum in units of area then describes the spikes more than the shape. [`find`]
+//! flags a vertex whose distance `h` from the centroid `c` of its one-ring is more than
+//! [`SPIKE_RATIO`] times the ring's size (the median length of the edges opposite the
+//! vertex, or the ring's median distance from `c` where larger: a vertex at a crease or
+//! at the corner of a fan of slivers has its ring spread around it), *and* whose surface
+//! continues around the ring: its second ring lies further from the spike's axis (the
+//! line from `c` to the vertex) than the ring. Only interior vertices are judged. That second test keeps the apex of a cone
+//! or a needle (its ring bounds the base, whose other vertices lie inside the ring, or
+//! are the ring itself, or go on under it). [`remove`]
+//! moves each flagged vertex to the centroid of its ring's other (unflagged) vertices, in
+//! passes until none is left.
+
+use crate::{dot, norm, sub, TriMesh};
+
+/// `h` over the ring's spacing above which a vertex is a spike (given the second-ring
+/// test).
+pub const SPIKE_RATIO: f64 = 6.0;
+
+/// A spike's second ring lies around its ring, not under it: its mean distance from the
+/// spike's axis is more than this times the ring's (median) (about 2 on a smooth surface;
+/// about 1 under a cone's apex or a finger's tip).
+const AROUND: f64 = 1.25;
+
+/// At most this many passes of [`remove`].
+const PASSES: usize = 4;
+
+/// The vertices of `mesh` that are spikes (ascending).
+pub fn find(mesh: &TriMesh) -> Vec<u32> {
+    find_with(mesh, &Rings::new(mesh))
+}
+
+/// `mesh` with its spikes moved onto the centroids of their rings' other vertices, and how
+/// many vertices were moved (0: the mesh is returned unchanged, bit for bit).
+pub fn remove(mesh: &TriMesh) -> (TriMesh, usize) {
+    let rings = Rings::new(mesh);
+    let mut out = mesh.clone();
+    let mut moved = vec![false; mesh.positions.len()];
+    let mut flagged = vec![false; mesh.positions.len()];
+    for _ in 0..PASSES {
+        let spikes = find_with(&out, &rings);
+        if spikes.is_empty() {
+            break;
+        }
+        for &v in &spikes {
+            flagged[v as usize] = true;
+        }
+        let to: Vec<[f64; 3]> = spikes
+            .iter()
+            .map(|&v| centroid(&out, &rings.neighbours[v as usize], &flagged))
+            .collect();
+        for (&v, p) in spikes.iter().zip(to) {
+            out.positions[v as usize] = p;
+            moved[v as usize] = true;
+            flagged[v as usize] = false;
+        }
+    }
+    let count = moved.iter().filter(|m| **m).count();
+    (out, count)
+}
+
+/// Each vertex's distinct neighbours (sorted) and the edges opposite it in its faces.
+struct Rings {
+    neighbours: Vec<Vec<u32>>,
+    opposite: Vec<Vec<(u32, u32)>>,
+}
+
+impl Rings {
+    fn new(mesh: &TriMesh) -> Rings {
+        let n = mesh.positions.len();
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut opposite: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
+        for f in &mesh.faces {
+            for k in 0..3 {
+                let (a, b, c) = (f[k], f[(k + 1) % 3], f[(k + 2) % 3]);
+                if a != b {
+                    neighbours[a as usize].push(b);
+                    neighbours[b as usize].push(a);
+                }
+                if a != b && a != c && b != c {
+                    opposite[a as usize].push((b, c));
+                }
+            }
+        }
+        for r in &mut neighbours {
+            r.sort_unstable();
+            r.dedup();
+        }
+        Rings {
+            neighbours,
+            opposite,
+        }
+    }
+}
+
+/// The centroid of `ring`'s vertices, leaving out those in `skip` (all of them when that
+/// would leave none).
+fn centroid(mesh: &TriMesh, ring: &[u32], skip: &[bool]) -> [f64; 3] {
+    let kept: Vec<u32> = ring
+        .iter()
+        .copied()
+        .filter(|&u| !skip[u as usize])
+        .collect();
+    let use_ = if kept.is_empty() { ring } else { &kept[..] };
+    let mut c = [0.0; 3];
+    for &u in use_ {
+        let p = mesh.positions[u as usize];
+        for d in 0..3 {
+            c[d] += p[d];
+        }
+    }
+    c.map(|x| x / use_.len() as f64)
+}
+
+/// The median length of the edges opposite `v` in its faces: the ring's spacing, which a
+/// second spike in the ring lengthens for two of its edges only.
+fn spacing(mesh: &TriMesh, opposite: &[(u32, u32)]) -> f64 {
+    median(
+        opposite
+            .iter()
+            .map(|&(a, b)| norm(sub(mesh.positions[a as usize], mesh.positions[b as usize])))
+            .collect(),
+    )
+}
+
+/// The median (0 for none).
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+fn find_with(mesh: &TriMesh, rings: &Rings) -> Vec<u32> {
+    let pos = |i: u32| mesh.positions[i as usize];
+    let none = vec![false; mesh.positions.len()];
+    let mut out = Vec::new();
+    let mut mark = vec![u32::MAX; mesh.positions.len()];
+    for (v, r) in rings.neighbours.iter().enumerate() {
+        // Only interior vertices of a closed fan (as many faces as neighbours): a boundary
+        // vertex's ring lies on one side of it by nature.
+        if r.len() < 3 || rings.opposite[v].len() != r.len() {
+            continue;
+        }
+        let c = centroid(mesh, r, &none);
+        let h = norm(sub(pos(v as u32), c));
+        // The ring's size: its spacing, or its spread about c where that is larger (a
+        // vertex at a crease or at the corner of a fan of slivers).
+        let spread = median(r.iter().map(|&u| norm(sub(pos(u), c))).collect());
+        let size = spacing(mesh, &rings.opposite[v]).max(spread);
+        if !(size > 0.0 && h > SPIKE_RATIO * size) {
+            continue;
+        }
+        // Distances from the spike's axis (through c, towards v): the ring's median, and
+        // the mean of the second ring (neighbours of the ring, neither v nor in the ring).
+        let axis = sub(pos(v as u32), c).map(|x| x / h);
+        let off_axis = |w: u32| {
+            let d = sub(pos(w), c);
+            let along = dot(d, axis);
+            norm(sub(d, axis.map(|x| x * along)))
+        };
+        let radius = median(r.iter().map(|&u| off_axis(u)).collect());
+        mark[v] = v as u32;
+        for &u in r {
+            mark[u as usize] = v as u32;
+        }
+        let (mut sum, mut count) = (0.0, 0usize);
+        for &u in r {
+            for &w in &rings.neighbours[u as usize] {
+                if mark[w as usize] != v as u32 {
+                    mark[w as usize] = v as u32;
+                    sum += off_axis(w);
+                    count += 1;
+                }
+            }
+        }
+        if count > 0 && sum / count as f64 > AROUND * radius {
+            out.push(v as u32);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::subdivide::icosphere;
+
+    /// A flat grid of (n+1)² vertices, spacing 1, in the z = 0 plane.
+    fn grid(n: u32) -> TriMesh {
+        let mut positions = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                positions.push([i as f64, j as f64, 0.0]);
+            }
+        }
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let mut faces = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        TriMesh::new(positions, faces)
+    }
+
+    #[test]
+    fn a_vertex_thrown_off_a_plane_is_found_and_put_back() {
+        let mut m = grid(10);
+        let v = 5 * 11 + 5;
+        m.positions[v] = [5.3, 4.8, 12.0];
+        assert_eq!(find(&m), vec![v as u32]);
+        let (fixed, moved) = remove(&m);
+        assert_eq!(moved, 1);
+        assert!(norm(sub(fixed.positions[v], [5.0, 5.0, 0.0])) < 1e-9);
+        assert!(find(&fixed).is_empty());
+    }
+
+    #[test]
+    fn two_spikes_side_by_side_both_go() {
+        let mut m = grid(10);
+        m.positions[5 * 11 + 5][2] = 15.0;
+        m.positions[5 * 11 + 6][2] = -15.0;
+        let (fixed, moved) = remove(&m);
+        assert_eq!(moved, 2);
+        assert!(
+            fixed.positions.iter().all(|p| p[2].abs() < 1.0),
+            "{:?}",
+            fixed.positions
+        );
+    }
+
+    #[test]
+    fn clean_surfaces_and_cone_apexes_are_left_alone() {
+        let sphere = icosphere(3);
+        assert!(find(&sphere).is_empty());
+        let (same, moved) = remove(&sphere);
+        assert_eq!((moved, &same), (0, &sphere));
+        // A needle-like cone (height 20 × base radius, 12 sides) with a fan base around a
+        // centre vertex, and one whose base is the ring itself (no centre vertex).
+        for centre in [true, false] {
+            let mut positions = vec![[0.0, 0.0, 20.0]];
+            let mut faces = Vec::new();
+            for i in 0..12u32 {
+                let a = std::f64::consts::TAU * i as f64 / 12.0;
+                positions.push([a.cos(), a.sin(), 0.0]);
+                faces.push([0, 1 + i, 1 + (i + 1) % 12]);
+            }
+            if centre {
+                positions.push([0.0, 0.0, 0.0]);
+                for i in 0..12u32 {
+                    faces.push([13, 1 + (i + 1) % 12, 1 + i]);
+                }
+            } else {
+                for i in 1..11u32 {
+                    faces.push([1, 1 + (i + 1), 1 + i]);
+                }
+            }
+            let cone = TriMesh::new(positions, faces);
+            assert!(find(&cone).is_empty(), "centre {centre}");
+        }
+        // A needle: its tip 20 above a ring of radius 1, a wider ring (1.2) under it.
+        let mut positions = vec![[0.0, 0.0, 20.0]];
+        let mut faces = Vec::new();
+        for i in 0..12u32 {
+            let a = std::f64::consts::TAU * i as f64 / 12.0;
+            positions.push([a.cos(), a.sin(), 0.0]);
+            positions.push([1.2 * a.cos(), 1.2 * a.sin(), -1.0]);
+        }
+        for i in 0..12u32 {
+            let (r1, r1n) = (1 + 2 * i, 1 + 2 * ((i + 1) % 12));
+            faces.push([0, r1, r1n]);
+            faces.push([r1, r1 + 1, r1n + 1]);
+            faces.push([r1, r1n + 1, r1n]);
+        }
+        assert!(find(&TriMesh::new(positions, faces)).is_empty());
+    }
+}

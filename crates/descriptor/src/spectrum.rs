@@ -61,9 +61,10 @@ pub struct SpectrumParams {
     /// [`ShapeSpectrum::refinement`]) only when it is under `min_component_vertices`
     /// vertices *and* under this share of the shape's area.
     pub noise_area_fraction: f64,
-    /// Implicit fairing before anything else: one backward-Euler step of mean-curvature
-    /// flow of length `fairing` × each connected component's surface area, under
-    /// `laplacian` ([`heatseek_spectral::implicit_fairing`]); 0 (the default, also an
+    /// Implicit fairing before anything else (but spikes, [`despiked`]): one backward-Euler
+    /// step of mean-curvature flow of length `fairing` × each connected component's surface
+    /// area, under `laplacian` ([`heatseek_spectral::implicit_fairing`]), and a second when
+    /// the faired mesh is still very noisy ([`VERY_NOISY_BALANCE`]); 0 (the default, also an
     /// index's) describes the mesh as given. 1e-4 removes vertex noise and spikes, the
     /// detail the heat kernel's small times see most, but costs clean shapes of similar
     /// classes (README, sixth pass of the ablation: noise 0.81 → 0.95 on the shared poses,
@@ -332,9 +333,7 @@ pub fn surface<'a>(
             check_mesh(given)?;
             let mesh = despiked(given);
             let mesh = if params.fairing > 0.0 {
-                Cow::Owned(fair(&mesh, params.fairing, |m| {
-                    params.laplacian.build(m, params.mass)
-                }))
+                Cow::Owned(fair_while_noisy(&mesh, params))
             } else {
                 mesh
             };
@@ -367,6 +366,27 @@ pub fn surface<'a>(
             Ok(surf)
         }
     }
+}
+
+/// A faired mesh whose bending balance ([`crate::roughness::bending_balance`]) is still
+/// below this gets a second fairing step ([`fair_while_noisy`]). One step takes vertex noise
+/// of up to half a mean edge (our generator's strongest) from a balance of about 0.01 to
+/// 0.06–0.09 on the cat and horse poses; noise of one mean edge (a second generator's,
+/// `tools/othergen`) stays at 0.008–0.043, and those meshes found their class at mAP 0.84
+/// with one step, 1.00 with two. A second step for every mesh still under
+/// [`crate::roughness::NOISY_BALANCE`] cost the poses' noise kinds (0.974 → 0.961).
+pub const VERY_NOISY_BALANCE: f64 = 0.05;
+
+/// `mesh` after one fairing step ([`fair`], under `params`' operator), and after a second
+/// when it still bends both ways almost equally ([`VERY_NOISY_BALANCE`]). Never more:
+/// four steps collapsed our strength-5 shot-noise meshes until the eigensolver failed.
+fn fair_while_noisy(mesh: &TriMesh, params: &SpectrumParams) -> TriMesh {
+    let build = |m: &TriMesh| params.laplacian.build(m, params.mass);
+    let faired = fair(mesh, params.fairing, build);
+    if crate::roughness::bending_balance(&faired).is_some_and(|b| b < VERY_NOISY_BALANCE) {
+        return fair(&faired, params.fairing, build);
+    }
+    faired
 }
 
 /// `mesh` after one implicit fairing step under the operator `build` makes, each
@@ -668,6 +688,49 @@ pub fn spectrum_from_eigenpairs(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `mesh` with uniform noise of ±`amplitude` per coordinate (a fixed LCG).
+    fn noisy(mesh: &TriMesh, amplitude: f64) -> TriMesh {
+        let mut m = mesh.clone();
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        for p in &mut m.positions {
+            for x in p.iter_mut() {
+                s = s
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                *x += amplitude * (2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 1.0);
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_mesh_still_noisy_after_one_fairing_step_gets_a_second() {
+        let params = SpectrumParams {
+            fairing: 1e-4,
+            ..Default::default()
+        };
+        let build = |m: &TriMesh| params.laplacian.build(m, params.mass);
+        let sphere = heatseek_mesh::subdivide::icosphere(4); // edges ≈ 0.08
+                                                             // Balance 0.044 → 0.12 after one step (noisy, not very); 0.0093 → 0.020.
+        for (amplitude, steps) in [(0.04, 1), (0.08, 2)] {
+            let m = noisy(&sphere, amplitude);
+            assert!(crate::roughness::looks_noisy(&m), "amplitude {amplitude}");
+            let once = fair(&m, params.fairing, build);
+            let balance = crate::roughness::bending_balance(&once).unwrap();
+            assert_eq!(steps == 2, balance < VERY_NOISY_BALANCE, "{balance}");
+            let expected = if steps == 1 {
+                once
+            } else {
+                fair(&once, params.fairing, build)
+            };
+            assert_eq!(
+                fair_while_noisy(&m, &params),
+                expected,
+                "amplitude {amplitude}"
+            );
+        }
+    }
 
     #[test]
     fn eigenspaces_are_kept_whole() {

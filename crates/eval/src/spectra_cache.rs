@@ -284,7 +284,8 @@ fn variant_hasher(
 }
 
 /// The parameters as they enter a key. Without fairing the key is what it was before
-/// `SpectrumParams::fairing` existed, so spectra cached then stay valid; likewise without
+/// `SpectrumParams::fairing` existed, so spectra cached then stay valid (with fairing it
+/// names `VERY_NOISY_BALANCE`, since spectra faired once were cached); likewise without
 /// `fairing_only_noisy`, which callers resolve per shape first (`SpectrumParams::for_shape`),
 /// so a faired noisy variant shares its entry with an explicit `--fairing` run.
 fn params_bytes(p: &SpectrumParams) -> Vec<u8> {
@@ -292,6 +293,12 @@ fn params_bytes(p: &SpectrumParams) -> Vec<u8> {
     if let Some(o) = v.as_object_mut() {
         if p.fairing == 0.0 {
             o.remove("fairing");
+        } else {
+            // A faired mesh's spectrum also depends on when it gets a second step.
+            o.insert(
+                "very_noisy_balance".into(),
+                heatseek_descriptor::spectrum::VERY_NOISY_BALANCE.into(),
+            );
         }
         if !p.fairing_only_noisy {
             o.remove("fairing_only_noisy");

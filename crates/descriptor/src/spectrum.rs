@@ -689,17 +689,13 @@ pub fn spectrum_from_eigenpairs(
 mod tests {
     use super::*;
 
-    /// `mesh` with uniform noise of ±`amplitude` per coordinate (a fixed LCG).
+    /// `mesh` with uniform noise of ±`amplitude` per coordinate (seeded).
     fn noisy(mesh: &TriMesh, amplitude: f64) -> TriMesh {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
         let mut m = mesh.clone();
-        let mut s = 0x9e37_79b9_7f4a_7c15u64;
         for p in &mut m.positions {
-            for x in p.iter_mut() {
-                s = s
-                    .wrapping_mul(6_364_136_223_846_793_005)
-                    .wrapping_add(1_442_695_040_888_963_407);
-                *x += amplitude * (2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 1.0);
-            }
+            *p = p.map(|x| x + amplitude * rng.random_range(-1.0..1.0));
         }
         m
     }
@@ -712,7 +708,7 @@ mod tests {
         };
         let build = |m: &TriMesh| params.laplacian.build(m, params.mass);
         let sphere = heatseek_mesh::subdivide::icosphere(4); // edges ≈ 0.08
-                                                             // Balance 0.044 → 0.12 after one step (noisy, not very); 0.0093 → 0.020.
+                                                             // After one step: noisy but not very (balance about 0.1); still very noisy.
         for (amplitude, steps) in [(0.04, 1), (0.08, 2)] {
             let m = noisy(&sphere, amplitude);
             assert!(crate::roughness::looks_noisy(&m), "amplitude {amplitude}");

@@ -1,8 +1,13 @@
-//! The fairing step (`SpectrumParams::fairing`, issue 12): it brings a noisy mesh's spectrum
-//! back toward the clean one's, it is exact under power-of-two scaling, and a part's faired
-//! spectrum does not depend on another part beside it. Small spheres (dense eigensolver
+//! What the spectrum does to a noisy mesh first (issue 12). The fairing step
+//! (`SpectrumParams::fairing`) brings a noisy mesh's spectrum back toward the clean one's, is
+//! exact under power-of-two scaling, and a part's faired spectrum does not depend on another
+//! part beside it. Spikes (`heatseek_mesh::spikes`) are put back, so a sphere with vertices
+//! thrown far off it has about the clean sphere's spectrum. Small spheres (dense eigensolver
 //! path) keep this fast.
 
+use std::borrow::Cow;
+
+use heatseek_descriptor::spectrum::despiked;
 use heatseek_descriptor::{spectrum, ShapeSpectrum, SpectrumParams};
 use heatseek_mesh::subdivide::icosphere;
 use heatseek_mesh::{transform, TriMesh};
@@ -123,4 +128,31 @@ fn only_noisy_fairing_leaves_a_smooth_mesh_as_given_and_fairs_a_noisy_one() {
         positions: rough.positions.clone(),
     };
     assert_eq!(only_noisy.for_shape(&cloud).fairing, 0.0);
+}
+
+#[test]
+fn a_sphere_with_spikes_has_the_clean_spectrum() {
+    let clean = icosphere(3); // 642 vertices on the unit sphere, edges ≈ 0.16
+    let mut spiky = clean.clone();
+    // 12 vertices (about 2%) thrown 2–4 radii out, or through the centre to half a radius
+    // beyond it, and tilted.
+    for (i, v) in (0..642).step_by(53).enumerate() {
+        let p = spiky.positions[v];
+        let f = [3.0, 5.0, -0.5][i % 3];
+        let tilt = [0.3, -0.2, 0.1];
+        spiky.positions[v] = [0, 1, 2].map(|d| p[d] * f + tilt[(d + i) % 3]);
+    }
+    let reference = normalised(&spectrum(&clean, &params(0.0)).unwrap());
+    let described = normalised(&spectrum(&spiky, &params(0.0)).unwrap());
+    let err = relative_error(&described, &reference);
+    assert!(err < 0.02, "despiked spectrum off the clean one by {err}");
+    // The spikes were found (else the spectrum above would be the spiky one's: its area
+    // alone is far off the sphere's).
+    let Cow::Owned(fixed) = despiked(&spiky) else {
+        panic!("no spikes found")
+    };
+    assert!((fixed.total_area() / clean.total_area() - 1.0).abs() < 0.01);
+    assert!(spiky.total_area() > 1.1 * clean.total_area());
+    // A clean mesh is described as given.
+    assert!(matches!(despiked(&clean), Cow::Borrowed(_)));
 }

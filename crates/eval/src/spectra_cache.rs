@@ -312,6 +312,7 @@ mod tests {
     use super::*;
     use heatseek_descriptor::spectrum;
     use heatseek_mesh::subdivide::icosphere;
+    use heatseek_mesh::TriMesh;
 
     #[test]
     fn second_lookup_is_a_hit_with_the_same_spectrum() {
@@ -357,36 +358,52 @@ mod tests {
         assert_eq!(a, c);
     }
 
-    #[test]
-    fn a_cached_only_noisy_variant_is_not_made_again() {
-        let dir = tempfile::tempdir().unwrap();
-        let cache = SpectraCache::new(Some(dir.path()));
-        let p = SpectrumParams {
+    /// The index's fairing rule, at a small k.
+    fn only_noisy() -> SpectrumParams {
+        SpectrumParams {
             k: 10,
             fairing: 1e-4,
             fairing_only_noisy: true,
             ..Default::default()
-        };
-        let describe = |m: &heatseek_mesh::TriMesh, q: &SpectrumParams| {
-            spectrum(m, q).map_err(|e| e.to_string())
-        };
+        }
+    }
+
+    /// `mesh`'s spectrum as variant (`kind`, `strength`) of source "abc": computed on the
+    /// first lookup, and found on the second without making the variant.
+    fn made_once(
+        cache: &SpectraCache,
+        kind: &str,
+        strength: u8,
+        p: &SpectrumParams,
+        mesh: TriMesh,
+    ) -> ShapeSpectrum {
+        let describe = |m: &TriMesh, q: &SpectrumParams| spectrum(m, q).map_err(|e| e.to_string());
         let (a, hit) = cache
-            .variant_spectrum("abc", "noise", 1, 7, &p, || Ok(icosphere(2)), describe)
+            .variant_spectrum("abc", kind, strength, 7, p, || Ok(mesh), describe)
             .unwrap();
         assert!(!hit);
         let (b, hit) = cache
             .variant_spectrum(
                 "abc",
-                "noise",
-                1,
+                kind,
+                strength,
                 7,
-                &p,
+                p,
                 || Err("must not be made".into()),
                 describe,
             )
             .unwrap();
         assert!(hit);
         assert_eq!(a, b);
+        a
+    }
+
+    #[test]
+    fn a_cached_only_noisy_variant_is_not_made_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = SpectraCache::new(Some(dir.path()));
+        let p = only_noisy();
+        let a = made_once(&cache, "noise", 1, &p, icosphere(2));
         // The clean sphere was not faired: its entry is the no-fairing one.
         let plain = p.resolved(false);
         let (c, hit) = cache
@@ -403,43 +420,11 @@ mod tests {
     fn a_variant_with_spikes_has_its_own_entry_and_is_not_made_again() {
         let dir = tempfile::tempdir().unwrap();
         let cache = SpectraCache::new(Some(dir.path()));
-        let p = SpectrumParams {
-            k: 10,
-            fairing: 1e-4,
-            fairing_only_noisy: true,
-            ..Default::default()
-        };
-        let describe = |m: &heatseek_mesh::TriMesh, q: &SpectrumParams| {
-            spectrum(m, q).map_err(|e| e.to_string())
-        };
+        let p = only_noisy();
         let mut spiky = icosphere(2);
         spiky.positions[7] = spiky.positions[7].map(|x| 4.0 * x);
         assert!(has_spikes(&spiky));
-        let (a, hit) = cache
-            .variant_spectrum(
-                "abc",
-                "shot-noise",
-                5,
-                7,
-                &p,
-                || Ok(spiky.clone()),
-                describe,
-            )
-            .unwrap();
-        assert!(!hit);
-        let (b, hit) = cache
-            .variant_spectrum(
-                "abc",
-                "shot-noise",
-                5,
-                7,
-                &p,
-                || Err("must not be made".into()),
-                describe,
-            )
-            .unwrap();
-        assert!(hit);
-        assert_eq!(a, b);
+        made_once(&cache, "shot-noise", 5, &p, spiky.clone());
         // Not under the key a clean variant would have: a spectrum cached before the spike
         // rule (with the spikes in it) is not used.
         let resolved = p.for_shape(&spiky);

@@ -20,6 +20,13 @@ and kind). Kinds:
   lscalehard         a ball of radius 12% scaled x1.8 with no fall-off (torn edges)
   cluster60, cluster30  vertex clustering on a 60^3 / 30^3 grid (decimation by welding)
   noised05, noised1  Gaussian noise of 0.5% / 1% of the diagonal per coordinate
+  shatter2, shatter3 faces cut by 2 / 3 random planes (each through an area quantile in
+                     0.35..0.65), every connected piece left open and moved 15% of the
+                     diagonal away from the centre (on the 31 poses: 3..10 / 5..16
+                     pieces over 1% of the area, the largest 47% / 38% at the median)
+  qdec97, qdec99     quadric edge-collapse decimation to 3% / 1% of the faces (needs the
+                     fast-simplification package: pip install fast-simplification; not
+                     made unless named)
 """
 import sys, os, zlib, numpy as np
 
@@ -86,6 +93,30 @@ def split(V, F, rng, frac, pca=False):
     Va = Va + d * 0.2 * diag
     return np.vstack([Va, Vb]), np.vstack([Fa, Fb + len(Va)])
 
+def shatter(V, F, rng, planes):
+    """Faces cut by `planes` random planes, each through a random area quantile in
+    0.35..0.65 along its normal (so up to 2^planes pieces, limbs cut off on their own);
+    every connected piece open and jagged, moved 15% of the diagonal away from the centre."""
+    C = V[F].mean(axis=1); diag = np.linalg.norm(V.max(0) - V.min(0))
+    code = np.zeros(len(F), np.int64)
+    for _ in range(planes):
+        d = rand_dir(rng); o = np.quantile(C @ d, rng.uniform(0.35, 0.65))
+        code = code * 2 + (C @ d > o)
+    Vs, Fs, base = [], [], 0
+    for c in np.unique(code):
+        Vp, Fp = compact(V, F[code == c])
+        away = Vp.mean(0) - V.mean(0); away /= max(np.linalg.norm(away), 1e-12)
+        Vs.append(Vp + 0.15 * diag * away); Fs.append(Fp + base); base += len(Vp)
+    return np.vstack(Vs), np.vstack(Fs)
+
+def quadric(V, F, rng, reduction):
+    """Quadric edge-collapse decimation (the `fast-simplification` package, pip; only
+    these kinds need it), `reduction` of the faces removed."""
+    import fast_simplification
+    Vd, Fd = fast_simplification.simplify(V.astype(np.float32), F.astype(np.int32),
+                                          target_reduction=reduction)
+    return Vd.astype(float), Fd.astype(np.int64)
+
 def partial(V, F, rng, frac):
     d = rand_dir(rng); o = side_offset(V, F, d, frac)
     c = V[F].mean(axis=1) @ d
@@ -147,10 +178,19 @@ KINDS = {
     'plane15': lambda V, F, r: partial(V, F, r, 0.15),
     'plane30': lambda V, F, r: partial(V, F, r, 0.3),
     'shot5': lambda V, F, r: shot(V, F, r, 0.05, 4.0),
+    'shatter2': lambda V, F, r: shatter(V, F, r, 2),
+    'shatter3': lambda V, F, r: shatter(V, F, r, 3),
+    'qdec97': lambda V, F, r: quadric(V, F, r, 0.97),
+    'qdec99': lambda V, F, r: quadric(V, F, r, 0.99),
 }
+# Kinds made when none are named: all but those that need a package beyond numpy.
+DEFAULT = [k for k in KINDS if not k.startswith('qdec')]
 
 src, out = sys.argv[1], sys.argv[2]
-only = sys.argv[3].split(',') if len(sys.argv) > 3 else list(KINDS)
+only = sys.argv[3].split(',') if len(sys.argv) > 3 else DEFAULT
+unknown = [k for k in only if k not in KINDS]
+if unknown:
+    sys.exit(f'unknown kind(s) {unknown}; kinds: {list(KINDS)}')
 for cls in sorted(os.listdir(src)):
     for fn in sorted(os.listdir(os.path.join(src, cls))):
         if not fn.endswith('.obj'): continue

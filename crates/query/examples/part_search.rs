@@ -1,7 +1,8 @@
 //! Search time of the part-aware searcher (bag given), with query expansion (the default) and
 //! without: a synthetic library of N shapes
 //! (V = 48, k = 10, the index's default distance, quantised engine) without parts, with parts (a share of the
-//! shapes has 2 part bags), and with 4 partial views per shape; queries without and with 2
+//! shapes has 2 part bags), and with 4 partial views per shape (HEATSEEK_PARTS_VIEWS=4,8 for
+//! more counts, each its own library); queries without and with 2
 //! parts, and open one-part queries (which also search the views). One thread.
 //! With HEATSEEK_PARTS_LOCAL=1 every shape and query also has local bags, as in a default
 //! index: a query in pieces is then ranked by the rule for pieces, which also meets the
@@ -82,11 +83,20 @@ fn main() {
     println!(
         "{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread, local bags {local}"
     );
-    for (label, sh, views) in [
-        ("no parts", 0.0, 0),
-        ("with parts", share, 0),
-        ("4 views", 0.0, 4),
-    ] {
+    // View counts to measure, comma-separated (the index's default is 4).
+    let view_counts: Vec<usize> = std::env::var("HEATSEEK_PARTS_VIEWS")
+        .unwrap_or_else(|_| "4".into())
+        .split(',')
+        .filter_map(|v| v.trim().parse().ok())
+        .collect();
+    let mut configs = vec![
+        ("no parts".to_string(), 0.0, 0),
+        ("with parts".into(), share, 0),
+    ];
+    for &v in &view_counts {
+        configs.push((format!("{v} views"), 0.0, v));
+    }
+    for (label, sh, views) in configs {
         let t = Instant::now();
         let lib = library(n, sh, views, local);
         let s = Searcher::new(lib.clone()).expect("searcher");

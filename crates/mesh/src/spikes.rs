@@ -70,24 +70,19 @@ struct Rings {
 
 impl Rings {
     fn new(mesh: &TriMesh) -> Rings {
-        let n = mesh.positions.len();
-        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
-        let mut opposite: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
+        // A degenerate face makes a vertex its own neighbour: not part of its ring.
+        let mut neighbours = crate::crop::neighbours(mesh);
+        for (v, r) in neighbours.iter_mut().enumerate() {
+            r.retain(|&u| u as usize != v);
+        }
+        let mut opposite: Vec<Vec<(u32, u32)>> = vec![Vec::new(); mesh.positions.len()];
         for f in &mesh.faces {
             for k in 0..3 {
                 let (a, b, c) = (f[k], f[(k + 1) % 3], f[(k + 2) % 3]);
-                if a != b {
-                    neighbours[a as usize].push(b);
-                    neighbours[b as usize].push(a);
-                }
                 if a != b && a != c && b != c {
                     opposite[a as usize].push((b, c));
                 }
             }
-        }
-        for r in &mut neighbours {
-            r.sort_unstable();
-            r.dedup();
         }
         Rings {
             neighbours,

@@ -124,6 +124,12 @@ pub struct IndexArgs {
     /// ingest; queries cost the same.
     #[arg(long, value_name = "N")]
     pub views: Option<u32>,
+    /// Share of the area each plane view cuts away (default 0.3; 0: no plane views): for
+    /// each of the views' points the shape is also described without the side beyond a
+    /// plane facing that point, as a scan of one side or a saw cuts it. Only open one-part
+    /// queries meet plane views. Each is one more eigensolve at ingest.
+    #[arg(long, value_name = "F")]
+    pub plane_views: Option<f64>,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -489,6 +495,13 @@ pub fn run_index(a: IndexArgs) -> anyhow::Result<ExitCode> {
         );
         params.views.count = n;
     }
+    if let Some(f) = a.plane_views {
+        anyhow::ensure!(
+            (0.0..1.0).contains(&f),
+            "--plane-views must be a share of the area in [0, 1) (0: none), not {f}"
+        );
+        params.views.plane_fraction = f;
+    }
     anyhow::ensure!(a.dir.is_dir(), "{}: not a folder", a.dir.display());
     let cache = if a.no_cache {
         None
@@ -833,9 +846,18 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
             "none".to_string()
         } else {
             format!(
-                "{} per shape, {}% of the area cut away each (open queries meet them)",
+                "{} per shape, {}% of the area cut away each (open queries meet them){}",
                 p.views.count,
-                100.0 * p.views.fraction
+                100.0 * p.views.fraction,
+                if p.views.has_planes() {
+                    format!(
+                        "; and {} plane views, {}% cut away by a plane (open one-part queries meet them)",
+                        p.views.count,
+                        100.0 * p.views.plane_fraction
+                    )
+                } else {
+                    String::new()
+                }
             )
         }
     )?;

@@ -243,6 +243,8 @@ struct Bagged {
     local: Option<LocalBags>,
     /// Partial views' bags (collection shapes of an index with views).
     views: Vec<Vec<f32>>,
+    /// Plane views' bags (collection shapes of an index with plane views).
+    plane_views: Vec<Vec<f32>>,
     /// Longest boundary loop over √area (whether, as a query, it meets views).
     open_boundary: f32,
     fits_window: bool,
@@ -298,6 +300,7 @@ impl Libraries {
             parts,
             local,
             views: Vec::new(),
+            plane_views: Vec::new(),
             open_boundary: 0.0,
             fits_window: mb.fits_window,
         })
@@ -672,6 +675,7 @@ fn run_in_pool(
                 b.bags[0] = rec.bag.clone();
                 b.parts = rec.parts.clone();
                 b.views = rec.views.clone();
+                b.plane_views = rec.plane_views.clone();
                 b.open_boundary = rec.open_boundary;
                 b.fits_window = rec.fits_window;
                 collection.push(Entry {
@@ -1031,6 +1035,7 @@ fn rank_protocol<'a>(
                         parts: if m == 0 { &b.parts } else { &[] },
                         local: b.local.as_ref().filter(|_| m == 0),
                         views: if m == 0 { &b.views } else { &[] },
+                        plane_views: if m == 0 { &b.plane_views } else { &[] },
                         open: m == 0 && heatseek_index::is_open(b.open_boundary),
                     };
                     let between = |a: &'a Bagged, b: &'a Bagged| {

@@ -89,6 +89,9 @@ pub struct ShapeBags<'a> {
     /// Bags of its partial views (library shapes of an index with views; empty for a
     /// query): an open one-part query meets them as it meets the shape's parts.
     pub views: &'a [Vec<f32>],
+    /// Bags of its plane views ([`crate::ViewParams::plane_fraction`]): met only by an
+    /// open one-part query, never by a query's pieces.
+    pub plane_views: &'a [Vec<f32>],
     /// Whether this shape, as a query, is open ([`crate::is_open`]): only an open query
     /// meets the library's views.
     pub open: bool,
@@ -102,6 +105,7 @@ impl<'a> ShapeBags<'a> {
             parts: &[],
             local: None,
             views: &[],
+            plane_views: &[],
             open: false,
         }
     }
@@ -152,8 +156,9 @@ pub fn tfidf_scale(bag: &[f32], idf: &[f32]) -> f32 {
 /// its source matches it through one of its parts; a query that is one piece of a
 /// library shape matches through that shape's part. Part-vs-part pairs are not compared
 /// (two shapes sharing one small piece must not look identical). An open one-part query
-/// ([`ShapeBags::open`]) also meets each of the library shape's partial views (`l.views`, [`crate::views`]): a query
-/// with a region cut away matches its source through the view cut nearest to it. Without
+/// ([`ShapeBags::open`]) also meets each of the library shape's partial views (`l.views`
+/// and `l.plane_views`, [`crate::views`]): a query with a region cut away matches its
+/// source through the view cut nearest to it. Without
 /// part matching, or without parts and views, this is `distance.eval(q.bag, l.bag, idf)`.
 ///
 /// A query in several parts, with part matching and local bags on both sides
@@ -196,7 +201,7 @@ pub fn shape_distance(
             best = best.min(distance.eval(q.bag, &e.bag, idf));
         }
         if q.open && q.parts.is_empty() {
-            for v in l.views {
+            for v in l.views.iter().chain(l.plane_views) {
                 best = best.min(distance.eval(q.bag, v, idf));
             }
         }
@@ -219,7 +224,9 @@ pub fn part_alone(distance: Distance, parts: &[PartBag], l: ShapeBags, idf: &[f3
 /// query no parts. A piece of a broken object resembles its source with a large region
 /// cut away, which is what the views are: on the development sets, with expansion, split
 /// 0.81 → 0.90 (synth) and 0.78 → 0.82 (poses, cat and horse), no new eigensolve
-/// (README, fourteenth pass).
+/// (README, fourteenth pass). The plane views are left out: with them a piece found some
+/// other class's plane view nearer too (a second generator's shapes shattered by two
+/// planes 0.80 → 0.66; README, eighteenth pass).
 pub fn pieces_through_views(
     distance: Distance,
     parts: &[PartBag],

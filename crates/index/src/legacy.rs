@@ -1,6 +1,9 @@
-//! Index files of format 6 and 7, before the partial views: the same layout less
-//! `IndexParams::views` and `ShapeRecord::views`. Read into the current types with no
-//! views, so they answer as they did.
+//! Index files of formats 6 to 8, read into the current types so they answer as they did.
+//! Formats 6 and 7 are the layout before the partial views (no `IndexParams::views`,
+//! `ShapeRecord::views` or boundaries); format 8 has the disc views but not the plane views
+//! (`ViewParams::plane_fraction`, `ShapeRecord::plane_views`). Bincode writes a struct as
+//! its fields one after another, so a format-8 record is a format-7 record followed by
+//! what format 8 added.
 
 use heatseek_descriptor::Params;
 use serde::{Deserialize, Serialize};
@@ -10,15 +13,24 @@ use crate::{
     INDEX_FORMAT,
 };
 
-/// Whether `bytes` are an index file older than format 8 (a header too short or damaged
-/// to say is left to the current decoder, which names the problem).
-pub(crate) fn is_before_views(bytes: &[u8]) -> bool {
-    bytes.len() >= 12
-        && bytes[..8] == INDEX_FORMAT.magic
-        && u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) < 8
+/// The format version `bytes` claim, when they are a heatseek index header (a header too
+/// short or damaged to say is left to the current decoder, which names the problem).
+fn version_of(bytes: &[u8]) -> Option<u32> {
+    (bytes.len() >= 12 && bytes[..8] == INDEX_FORMAT.magic)
+        .then(|| u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]))
 }
 
-#[derive(Serialize, Deserialize)]
+/// Whether `bytes` are an index file older than format 8.
+pub(crate) fn is_before_views(bytes: &[u8]) -> bool {
+    version_of(bytes).is_some_and(|v| v < 8)
+}
+
+/// Whether `bytes` are a format-8 index file (disc views, no plane views).
+pub(crate) fn is_before_planes(bytes: &[u8]) -> bool {
+    version_of(bytes) == Some(8)
+}
+
+#[derive(Clone, Serialize, Deserialize)]
 struct IndexParamsV7 {
     descriptor: Params,
     vocab_size: usize,
@@ -56,42 +68,80 @@ pub(crate) struct IndexV7 {
     idf: Vec<f32>,
 }
 
+/// Format 8's view parameters: disc views only.
+#[derive(Serialize, Deserialize)]
+struct ViewParamsV8 {
+    count: u32,
+    fraction: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct IndexParamsV8 {
+    before: IndexParamsV7,
+    views: ViewParamsV8,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ShapeRecordV8 {
+    before: ShapeRecordV7,
+    views: Vec<Vec<f32>>,
+    open_boundary: f32,
+}
+
+#[derive(Serialize, Deserialize)]
+pub(crate) struct IndexV8 {
+    params: IndexParamsV8,
+    vocabulary: Vocabulary,
+    local_vocabulary: Option<Vocabulary>,
+    shapes: Vec<ShapeRecordV8>,
+    skipped: Vec<Skipped>,
+    idf: Vec<f32>,
+}
+
+fn params_from(p: IndexParamsV7, views: ViewParams) -> IndexParams {
+    IndexParams {
+        descriptor: p.descriptor,
+        vocab_size: p.vocab_size,
+        sample_cap: p.sample_cap,
+        seed: p.seed,
+        distance: p.distance,
+        scale_range: p.scale_range,
+        part_matching: p.part_matching,
+        standardise: p.standardise,
+        views,
+    }
+}
+
+fn record_from(s: ShapeRecordV7, views: Vec<Vec<f32>>, open_boundary: f32) -> ShapeRecord {
+    ShapeRecord {
+        id: s.id,
+        path: s.path,
+        class: s.class,
+        vertices: s.vertices,
+        faces: s.faces,
+        components: s.components,
+        bag: s.bag,
+        parts: s.parts,
+        local: s.local,
+        band: s.band,
+        fits_window: s.fits_window,
+        content_hash: s.content_hash,
+        views,
+        plane_views: Vec::new(),
+        open_boundary,
+    }
+}
+
 impl From<IndexV7> for Index {
     fn from(i: IndexV7) -> Index {
-        let p = i.params;
         Index {
-            params: IndexParams {
-                descriptor: p.descriptor,
-                vocab_size: p.vocab_size,
-                sample_cap: p.sample_cap,
-                seed: p.seed,
-                distance: p.distance,
-                scale_range: p.scale_range,
-                part_matching: p.part_matching,
-                standardise: p.standardise,
-                views: ViewParams::NONE,
-            },
+            params: params_from(i.params, ViewParams::NONE),
             vocabulary: i.vocabulary,
             local_vocabulary: i.local_vocabulary,
             shapes: i
                 .shapes
                 .into_iter()
-                .map(|s| ShapeRecord {
-                    id: s.id,
-                    path: s.path,
-                    class: s.class,
-                    vertices: s.vertices,
-                    faces: s.faces,
-                    components: s.components,
-                    bag: s.bag,
-                    parts: s.parts,
-                    local: s.local,
-                    band: s.band,
-                    fits_window: s.fits_window,
-                    content_hash: s.content_hash,
-                    views: Vec::new(),
-                    open_boundary: 0.0,
-                })
+                .map(|s| record_from(s, Vec::new(), 0.0))
                 .collect(),
             skipped: i.skipped,
             idf: i.idf,
@@ -99,48 +149,108 @@ impl From<IndexV7> for Index {
     }
 }
 
+impl From<IndexV8> for Index {
+    fn from(i: IndexV8) -> Index {
+        let v = i.params.views;
+        let views = ViewParams {
+            count: v.count,
+            fraction: v.fraction,
+            plane_fraction: 0.0,
+        };
+        Index {
+            params: params_from(i.params.before, views),
+            vocabulary: i.vocabulary,
+            local_vocabulary: i.local_vocabulary,
+            shapes: i
+                .shapes
+                .into_iter()
+                .map(|s| record_from(s.before, s.views, s.open_boundary))
+                .collect(),
+            skipped: i.skipped,
+            idf: i.idf,
+        }
+    }
+}
+
+fn params_v7(p: &IndexParams) -> IndexParamsV7 {
+    IndexParamsV7 {
+        descriptor: p.descriptor.clone(),
+        vocab_size: p.vocab_size,
+        sample_cap: p.sample_cap,
+        seed: p.seed,
+        distance: p.distance,
+        scale_range: p.scale_range,
+        part_matching: p.part_matching,
+        standardise: p.standardise,
+    }
+}
+
+fn record_v7(s: &ShapeRecord) -> ShapeRecordV7 {
+    ShapeRecordV7 {
+        id: s.id,
+        path: s.path.clone(),
+        class: s.class.clone(),
+        vertices: s.vertices,
+        faces: s.faces,
+        components: s.components,
+        bag: s.bag.clone(),
+        parts: s.parts.clone(),
+        local: s.local.clone(),
+        band: s.band,
+        fits_window: s.fits_window,
+        content_hash: s.content_hash.clone(),
+    }
+}
+
+fn encode_as<T: Serialize>(version: u32, body: &T) -> Result<Vec<u8>, String> {
+    let kind = crate::format::Kind {
+        version,
+        ..INDEX_FORMAT
+    };
+    crate::format::encode(&kind, body)
+}
+
 /// The bytes a build of format `version` (6 or 7) would have written for `index` (its
 /// views and boundaries dropped): for tests of reading old files.
 #[doc(hidden)]
 pub fn encode_before_views(index: &Index, version: u32) -> Result<Vec<u8>, String> {
-    let p = &index.params;
     let old = IndexV7 {
-        params: IndexParamsV7 {
-            descriptor: p.descriptor.clone(),
-            vocab_size: p.vocab_size,
-            sample_cap: p.sample_cap,
-            seed: p.seed,
-            distance: p.distance,
-            scale_range: p.scale_range,
-            part_matching: p.part_matching,
-            standardise: p.standardise,
+        params: params_v7(&index.params),
+        vocabulary: index.vocabulary.clone(),
+        local_vocabulary: index.local_vocabulary.clone(),
+        shapes: index.shapes.iter().map(record_v7).collect(),
+        skipped: index.skipped.clone(),
+        idf: index.idf.clone(),
+    };
+    encode_as(version, &old)
+}
+
+/// The bytes a build of format 8 would have written for `index` (its plane views and
+/// plane fraction dropped): for tests of reading old files.
+#[doc(hidden)]
+pub fn encode_before_planes(index: &Index) -> Result<Vec<u8>, String> {
+    let p = &index.params;
+    let old = IndexV8 {
+        params: IndexParamsV8 {
+            before: params_v7(p),
+            views: ViewParamsV8 {
+                count: p.views.count,
+                fraction: p.views.fraction,
+            },
         },
         vocabulary: index.vocabulary.clone(),
         local_vocabulary: index.local_vocabulary.clone(),
         shapes: index
             .shapes
             .iter()
-            .map(|s| ShapeRecordV7 {
-                id: s.id,
-                path: s.path.clone(),
-                class: s.class.clone(),
-                vertices: s.vertices,
-                faces: s.faces,
-                components: s.components,
-                bag: s.bag.clone(),
-                parts: s.parts.clone(),
-                local: s.local.clone(),
-                band: s.band,
-                fits_window: s.fits_window,
-                content_hash: s.content_hash.clone(),
+            .map(|s| ShapeRecordV8 {
+                before: record_v7(s),
+                views: s.views.clone(),
+                open_boundary: s.open_boundary,
             })
             .collect(),
         skipped: index.skipped.clone(),
         idf: index.idf.clone(),
     };
-    let kind = crate::format::Kind {
-        version,
-        ..INDEX_FORMAT
-    };
-    crate::format::encode(&kind, &old)
+    encode_as(8, &old)
 }

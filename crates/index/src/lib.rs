@@ -53,7 +53,7 @@ pub use distance::{
 };
 pub use expansion::{expand, median_class_size, Expansion};
 pub use format::FormatError;
-pub use views::{describe_views, is_open, ViewParams};
+pub use views::{describe_plane_views, describe_views, is_open, ViewParams};
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
 /// The index file's container kind: magic `HSXINDEX`, format version 8 (version 2 added
@@ -64,13 +64,15 @@ pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 /// fairing of noisy meshes by default; version 6 `IndexParams::standardise`,
 /// `Vocabulary::scale` and 8 SI-HKS bins; version 7 [`Distance::Hellinger`], the default
 /// of new indexes; version 8 the partial views ([`IndexParams::views`],
-/// [`ShapeRecord::views`]). Version 6 and 7 files are read as they were written (no views;
-/// they keep the distance they were built with); older files are refused with a message
-/// that says how to rebuild them, see [`IndexError::Outdated`]. A build that reads only
-/// version 7 refuses a version 8 file as newer, rather than misreading it).
+/// [`ShapeRecord::views`]); version 9 the plane views ([`ViewParams::plane_fraction`],
+/// [`ShapeRecord::plane_views`]). Version 6 to 8 files are read as they were written (6 and
+/// 7 without views, keeping the distance they were built with; 8 without plane views);
+/// older files are refused with a message that says how to rebuild them, see
+/// [`IndexError::Outdated`]. A build that reads only version 8 refuses a version 9 file as
+/// newer, rather than misreading it).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 8,
+    version: 9,
     oldest: 6,
     what: "heatseek index",
 };
@@ -225,6 +227,7 @@ impl ShapeRecord {
             parts: &self.parts,
             local: self.local.as_ref(),
             views: &self.views,
+            plane_views: &self.plane_views,
             open: is_open(self.open_boundary),
         }
     }
@@ -238,6 +241,7 @@ impl MeshBag {
             parts: &self.parts,
             local: self.local.as_ref(),
             views: &self.views,
+            plane_views: &self.plane_views,
             open: is_open(self.open_boundary),
         }
     }
@@ -251,6 +255,7 @@ impl LocalBags {
             parts: &self.parts,
             local: None,
             views: &[],
+            plane_views: &[],
             open: false,
         }
     }
@@ -289,6 +294,8 @@ pub struct ShapeRecord {
     pub content_hash: String,
     /// Bags of its partial views ([`IndexParams::views`]); empty without views.
     pub views: Vec<Vec<f32>>,
+    /// Bags of its plane views ([`ViewParams::plane_fraction`]); empty without them.
+    pub plane_views: Vec<Vec<f32>>,
     /// Its longest boundary loop over √area ([`views::OPEN_FROM`]); 0 when closed.
     pub open_boundary: f32,
 }
@@ -347,6 +354,8 @@ pub struct Described {
     /// SI-HKS of its partial views (library shapes only, [`describe_views`]; empty for a
     /// query and without views).
     pub views: Vec<Descriptors>,
+    /// SI-HKS of its plane views (library shapes only, [`describe_plane_views`]).
+    pub plane_views: Vec<Descriptors>,
     /// The mesh's longest boundary loop over √area (0 for a closed mesh, a point cloud,
     /// or descriptors made from a spectrum alone).
     pub open_boundary: f32,
@@ -378,6 +387,8 @@ pub struct MeshBag {
     pub local: Option<LocalBags>,
     /// Bags of its partial views (from [`Described::views`]; empty for a query).
     pub views: Vec<Vec<f32>>,
+    /// Bags of its plane views (from [`Described::plane_views`]; empty for a query).
+    pub plane_views: Vec<Vec<f32>>,
     /// Its longest boundary loop over √area ([`Described::open_boundary`]).
     pub open_boundary: f32,
     /// The mesh's informative τ band, at its own scale.
@@ -511,6 +522,7 @@ pub fn describe_spectrum(s: &ShapeSpectrum, params: &Params) -> Described {
         components: s.components.len() as u32,
         local,
         views: Vec::new(),
+        plane_views: Vec::new(),
         open_boundary: 0.0,
         refinement: s.refinement.clone(),
         timings: BagTimings {
@@ -614,11 +626,14 @@ impl Index {
             }),
             _ => None,
         };
-        let views = d
-            .views
-            .iter()
-            .map(|v| self.vocabulary.bag(v))
-            .collect::<Result<Vec<_>, _>>()?;
+        let bags = |views: &[Descriptors]| {
+            views
+                .iter()
+                .map(|v| self.vocabulary.bag(v))
+                .collect::<Result<Vec<_>, _>>()
+        };
+        let views = bags(&d.views)?;
+        let plane_views = bags(&d.plane_views)?;
         let sihks = &self.params.descriptor.sihks;
         let fits_window =
             !sihks.bands_must_fit() || fit(d.band, d.rescaled_by, &sihks.window, (1.0, 1.0));
@@ -629,6 +644,7 @@ impl Index {
             parts,
             local,
             views,
+            plane_views,
             open_boundary: d.open_boundary,
             band: d.band,
             rescaled_by: d.rescaled_by,
@@ -667,6 +683,8 @@ impl Index {
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Index, IndexError> {
         let decoded = if legacy::is_before_views(bytes) {
             format::decode::<legacy::IndexV7>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
+        } else if legacy::is_before_planes(bytes) {
+            format::decode::<legacy::IndexV8>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
         } else {
             format::decode::<Index>(&INDEX_FORMAT, bytes)
         };
@@ -796,21 +814,23 @@ impl Index {
                     ));
                 }
             }
-            if s.views.len() > views::MAX_VIEWS {
-                return Err(format!(
-                    "shape {} has {} view bags (at most {})",
-                    s.path,
-                    s.views.len(),
-                    views::MAX_VIEWS
-                ));
-            }
-            for (i, b) in s.views.iter().enumerate() {
-                if b.len() != v || !is_bag(b) {
+            for (what, bags) in [("view", &s.views), ("plane view", &s.plane_views)] {
+                if bags.len() > views::MAX_VIEWS {
                     return Err(format!(
-                        "shape {} view {i} has a bag of {} numbers (or one that is not a distribution) for {v} words",
+                        "shape {} has {} {what} bags (at most {})",
                         s.path,
-                        b.len()
+                        bags.len(),
+                        views::MAX_VIEWS
                     ));
+                }
+                for (i, b) in bags.iter().enumerate() {
+                    if b.len() != v || !is_bag(b) {
+                        return Err(format!(
+                            "shape {} {what} {i} has a bag of {} numbers (or one that is not a distribution) for {v} words",
+                            s.path,
+                            b.len()
+                        ));
+                    }
                 }
             }
             match (&s.local, &self.local_vocabulary) {

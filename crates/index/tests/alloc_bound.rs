@@ -45,6 +45,7 @@ fn small_index() -> Index {
             fits_window: true,
             content_hash: "ab".repeat(32),
             views: Vec::new(),
+            plane_views: Vec::new(),
             open_boundary: 0.0,
         })
         .collect();

@@ -58,6 +58,12 @@ fn index(n: usize, seed: u64) -> Index {
                 } else {
                     Vec::new()
                 },
+                // And one plane view (rows 1..9).
+                plane_views: if i % 2 == 0 {
+                    vec![vocabulary.bag_rows(&rows[dim..9 * dim], &[1.0; 8]).unwrap()]
+                } else {
+                    Vec::new()
+                },
                 open_boundary: if i % 2 == 0 { 1.5 } else { 0.0 },
             }
         })
@@ -163,8 +169,9 @@ fn wrong_magic_and_future_version_have_their_own_messages() {
 fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
     // Version 6 added `IndexParams::standardise` and `Vocabulary::scale` (and 8 SI-HKS
     // bins by default), version 7 `Distance::Hellinger` (same layout, so 6 is still read),
-    // version 8 the partial views (6 and 7 are read without them); 5 and older are refused.
-    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (8, 6));
+    // version 8 the partial views (6 and 7 are read without them), version 9 the plane
+    // views (8 is read without them); 5 and older are refused.
+    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (9, 6));
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("old.hsx");
     for found in [1u32, 2, 3, 4, 5] {
@@ -173,7 +180,7 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
         std::fs::write(&p, &old).unwrap();
         let e = Index::open(&p).unwrap_err();
         assert!(
-            matches!(e, IndexError::Outdated { found: f, supported: 8, .. } if f == found),
+            matches!(e, IndexError::Outdated { found: f, supported: 9, .. } if f == found),
             "{e:?}"
         );
         let msg = e.to_string();
@@ -184,7 +191,7 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
 }
 
 #[test]
-fn version_6_and_7_indexes_are_read_as_they_are_without_views() {
+fn version_6_to_8_indexes_are_read_as_they_are_without_what_came_later() {
     // What a version 6 build wrote: the layout before views, distance L1 (its default);
     // version 7 the same layout with Hellinger.
     for (version, distance) in [(6, Distance::L1), (7, Distance::Hellinger)] {
@@ -193,6 +200,7 @@ fn version_6_and_7_indexes_are_read_as_they_are_without_views() {
         old.params.views = heatseek_index::ViewParams::NONE;
         for s in &mut old.shapes {
             s.views.clear();
+            s.plane_views.clear();
             s.open_boundary = 0.0;
         }
         let bytes = heatseek_index::legacy::encode_before_views(&old, version).unwrap();
@@ -211,11 +219,31 @@ fn version_6_and_7_indexes_are_read_as_they_are_without_views() {
         .unwrap();
         assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
     }
-    // Version 8 keeps the views and boundaries.
-    let v8 = index(4, 5);
+    // What a version 8 build wrote: disc views and boundaries, no plane views.
+    let mut v8 = index(4, 5);
+    v8.params.views.plane_fraction = 0.0;
+    for s in &mut v8.shapes {
+        s.plane_views.clear();
+    }
     assert!(!v8.shapes[0].views.is_empty());
-    let back = Index::from_bytes(&v8.to_bytes().unwrap(), std::path::Path::new("v8.hsx")).unwrap();
+    let bytes = heatseek_index::legacy::encode_before_planes(&v8).unwrap();
+    let back = Index::from_bytes(&bytes, std::path::Path::new("v8.hsx")).unwrap();
     assert_eq!(back, v8);
+    // The current layout under version 8 is refused, not misread.
+    let relabelled = heatseek_index::format::encode(
+        &heatseek_index::format::Kind {
+            version: 8,
+            ..INDEX_FORMAT
+        },
+        &index(4, 5),
+    )
+    .unwrap();
+    assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
+    // Version 9 keeps the plane views.
+    let v9 = index(4, 5);
+    assert!(!v9.shapes[0].plane_views.is_empty());
+    let back = Index::from_bytes(&v9.to_bytes().unwrap(), std::path::Path::new("v9.hsx")).unwrap();
+    assert_eq!(back, v9);
     // New indexes rank with Hellinger; the absolute-time preset keeps L1.
     assert_eq!(IndexParams::default().distance, Distance::Hellinger);
     assert_eq!(IndexParams::absolute_time().distance, Distance::L1);

@@ -36,6 +36,7 @@ fn index(n: usize) -> Index {
             fits_window: true,
             content_hash: format!("{i:064x}"),
             views: Vec::new(),
+            plane_views: Vec::new(),
             open_boundary: 0.0,
         })
         .collect();

@@ -447,6 +447,7 @@ fn a_query_in_pieces_under_hellinger_is_ranked_in_l1() {
         parts: &q_parts,
         local: Some(&q_local),
         views: &[],
+        plane_views: &[],
         open: false,
     };
     let l = ShapeBags {
@@ -454,6 +455,7 @@ fn a_query_in_pieces_under_hellinger_is_ranked_in_l1() {
         parts: &[],
         local: Some(&l_local),
         views: &[],
+        plane_views: &[],
         open: false,
     };
     let one = [1.0f32; 3];
@@ -469,4 +471,49 @@ fn a_query_in_pieces_under_hellinger_is_ranked_in_l1() {
     let got = shape_distance(Distance::Hellinger, true, one_part, l, &one);
     let want = Distance::Hellinger.eval(&q_parts[0].bag, &l_bag, &one);
     assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+}
+
+#[test]
+fn plane_views_meet_open_one_part_queries_and_not_pieces() {
+    use heatseek_index::{pieces_through_views, shape_distance, PartBag, ShapeBags};
+    let one = [1.0f32; 3];
+    let whole = [0.1f32, 0.1, 0.8];
+    let disc = vec![vec![0.1f32, 0.6, 0.3]];
+    let plane = vec![vec![0.7f32, 0.2, 0.1]];
+    let l = ShapeBags {
+        bag: &whole,
+        parts: &[],
+        local: None,
+        views: &disc,
+        plane_views: &plane,
+        open: false,
+    };
+    let d = Distance::L1;
+    // An open one-part query next to the plane view finds it.
+    let q_bag = [0.68f32, 0.22, 0.1];
+    let open = ShapeBags {
+        open: true,
+        ..ShapeBags::whole(&q_bag)
+    };
+    let got = shape_distance(d, true, open, l, &one);
+    assert!(
+        (got - d.eval(&q_bag, &plane[0], &one)).abs() < 1e-6,
+        "{got}"
+    );
+    assert!(got < 0.05);
+    // Closed, it does not meet views at all.
+    let closed = ShapeBags::whole(&q_bag);
+    let got = shape_distance(d, true, closed, l, &one);
+    assert!((got - d.eval(&q_bag, &whole, &one)).abs() < 1e-6, "{got}");
+    // A query's pieces meet the disc views and the whole, never the plane views.
+    let parts = [PartBag {
+        area_fraction: 1.0,
+        bag: q_bag.to_vec(),
+    }];
+    let got = pieces_through_views(d, &parts, l, &one);
+    let want = d
+        .eval(&q_bag, &disc[0], &one)
+        .min(d.eval(&q_bag, &whole, &one));
+    assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+    assert!(got > 0.5);
 }

@@ -17,11 +17,12 @@ use serde::{Deserialize, Serialize};
 /// (`Described::refinement`) and the local signature (`Described::local`); version 4: the
 /// partial views (`Described::views`); version 5: described without spikes
 /// (`heatseek_descriptor::spectrum::despiked`; a version-4 entry of a mesh with spikes
-/// holds its spikes' descriptors). Older entries are recomputed.
+/// holds its spikes' descriptors); version 6: the plane views (`Described::plane_views`).
+/// Older entries are recomputed.
 const CACHE_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXDESC\0",
-    version: 5,
-    oldest: 5,
+    version: 6,
+    oldest: 6,
     what: "heatseek descriptor cache entry",
 };
 
@@ -45,7 +46,7 @@ pub(crate) fn cache_path(dir: &Path, hash: &[u8; 32], params: &IndexParams) -> P
     let p = bincode::serde::encode_to_vec(&params.descriptor, bincode::config::standard())
         .unwrap_or_default();
     h.update(&p);
-    // The views are part of the entry (`Described::views`).
+    // The views are part of the entry (`Described::views`, `Described::plane_views`).
     let v = bincode::serde::encode_to_vec(params.views, bincode::config::standard())
         .unwrap_or_default();
     h.update(&v);
@@ -123,6 +124,7 @@ mod tests {
                 components: tag,
                 local: None,
                 views: Vec::new(),
+                plane_views: Vec::new(),
                 refinement: Default::default(),
                 timings: BagTimings::default(),
                 open_boundary: 0.0,

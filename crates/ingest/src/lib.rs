@@ -57,8 +57,8 @@ use heatseek_descriptor::{
     choose_window, shift_band, weyl_band, window_fit, Descriptors, ShapeSpectrum, TauWindow,
 };
 use heatseek_index::{
-    describe_mesh, describe_spectrum, describe_views, distance, Described, Index, IndexError,
-    IndexParams, LocalBags, PartBag, ShapeRecord, Skipped, Vocabulary,
+    describe_mesh, describe_plane_views, describe_spectrum, describe_views, distance, Described,
+    Index, IndexError, IndexParams, LocalBags, PartBag, ShapeRecord, Skipped, Vocabulary,
 };
 use heatseek_mesh::{Shape, TriMesh};
 use rand::{Rng, SeedableRng};
@@ -912,6 +912,7 @@ fn describe_one(
     if let Shape::Mesh(m) = &mesh {
         let t = std::time::Instant::now();
         d.views = describe_views(m, &params.views, &params.descriptor);
+        d.plane_views = describe_plane_views(m, &params.views, &params.descriptor);
         d.timings.spectrum_s += t.elapsed().as_secs_f64();
     }
     let (vertices, faces) = (mesh.vertex_count() as u32, mesh.face_count() as u32);
@@ -1239,6 +1240,8 @@ pub struct Bagged {
     pub local: Option<LocalBags>,
     /// The partial views' bags.
     pub views: Vec<Vec<f32>>,
+    /// The plane views' bags.
+    pub plane_views: Vec<Vec<f32>>,
     /// The longest boundary loop over √area.
     pub open_boundary: f32,
 }
@@ -1282,6 +1285,7 @@ pub fn bag_shapes(
                 parts: b.parts,
                 local: b.local,
                 views: b.views,
+                plane_views: b.plane_views,
                 open_boundary: b.open_boundary,
             })
         })
@@ -1316,6 +1320,7 @@ fn records_from(
                 parts,
                 local,
                 views,
+                plane_views,
                 open_boundary,
             }) => {
                 let moved = shift_band(d.band, d.rescaled_by);
@@ -1367,6 +1372,7 @@ fn records_from(
                     fits_window: !fit_matters || window_fit(moved, &window, (1.0, 1.0)).fits,
                     content_hash: blake3::Hash::from_bytes(s.hash).to_hex().to_string(),
                     views,
+                    plane_views,
                     open_boundary,
                 });
                 id += 1;

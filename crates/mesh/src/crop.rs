@@ -265,6 +265,66 @@ pub fn without_disc(mesh: &TriMesh, centre: u32, fraction: f64) -> TriMesh {
     remove_faces(mesh, &drop, true, 1)
 }
 
+/// The area-weighted centroid of the vertices (`areas` from [`vertex_areas`]); None
+/// when the mesh has no area.
+fn centroid(mesh: &TriMesh, areas: &[f64]) -> Option<[f64; 3]> {
+    let total: f64 = areas.iter().sum();
+    if total.is_nan() || total <= 0.0 {
+        return None;
+    }
+    let mut c = [0.0; 3];
+    for (p, a) in mesh.positions.iter().zip(areas) {
+        for k in 0..3 {
+            c[k] += p[k] * a / total;
+        }
+    }
+    Some(c)
+}
+
+/// Drops the `fraction` of the area beyond a plane normal to the direction from the
+/// area-weighted centroid to vertex `centre` (the faces whose vertices all lie at or past
+/// it) and keeps the largest remaining piece, repaired to stay manifold: a side cut off
+/// straight, as a scan of one side or a saw leaves it, where [`without_disc`] takes a
+/// region around a point. The mesh as it is when it has no area or `centre` is the
+/// centroid.
+pub fn without_plane(mesh: &TriMesh, centre: u32, fraction: f64) -> TriMesh {
+    let areas = vertex_areas(mesh);
+    let total: f64 = areas.iter().sum();
+    let (Some(c), Some(&p)) = (centroid(mesh, &areas), mesh.positions.get(centre as usize)) else {
+        return mesh.clone();
+    };
+    let d = sub(p, c);
+    let l = norm(d);
+    if !(l > 0.0 && l.is_finite()) {
+        return mesh.clone();
+    }
+    let along: Vec<f64> = mesh
+        .positions
+        .iter()
+        .map(|q| {
+            let q = sub(*q, c);
+            (q[0] * d[0] + q[1] * d[1] + q[2] * d[2]) / l
+        })
+        .collect();
+    // The plane's offset: the vertices furthest along d hold `fraction` of the area.
+    let mut order: Vec<usize> = (0..along.len()).collect();
+    order.sort_by(|&a, &b| along[b].total_cmp(&along[a]).then(a.cmp(&b)));
+    let (mut held, mut cut) = (0.0, f64::INFINITY);
+    for &v in &order {
+        held += areas[v];
+        cut = along[v];
+        if held >= fraction * total {
+            break;
+        }
+    }
+    let drop: Vec<bool> = mesh
+        .faces
+        .iter()
+        .map(|f| f.iter().all(|&u| along[u as usize] >= cut))
+        .collect();
+    remove_faces(mesh, &drop, true, 1)
+}
+
 /// `count` well-spread vertices: the one farthest (straight line) from the area-weighted
 /// centroid, then each next the farthest (geodesically) from those chosen, so a body's
 /// extremities come first. A vertex another component holds counts as infinitely far, so
@@ -272,16 +332,9 @@ pub fn without_disc(mesh: &TriMesh, centre: u32, fraction: f64) -> TriMesh {
 /// mesh has fewer vertices with area.
 pub fn view_centres(mesh: &TriMesh, count: usize) -> Vec<u32> {
     let areas = vertex_areas(mesh);
-    let total: f64 = areas.iter().sum();
-    if count == 0 || total.is_nan() || total <= 0.0 {
+    let Some(c) = centroid(mesh, &areas).filter(|_| count > 0) else {
         return Vec::new();
-    }
-    let mut c = [0.0; 3];
-    for (p, a) in mesh.positions.iter().zip(&areas) {
-        for k in 0..3 {
-            c[k] += p[k] * a / total;
-        }
-    }
+    };
     let with_area = |v: usize| areas[v] > 0.0;
     let Some(first) = (0..mesh.vertex_count())
         .filter(|&v| with_area(v))
@@ -325,12 +378,28 @@ pub fn partial_views(mesh: &TriMesh, count: usize, fractions: &[f64]) -> Vec<Tri
     for &f in fractions {
         for &c in &centres {
             let v = without_disc(mesh, c, f);
-            if v.face_count() * 10 >= mesh.face_count() && v.face_count() > 0 {
+            if keeps_enough(mesh, &v) {
                 out.push(v);
             }
         }
     }
     out
+}
+
+/// The plane views of a library shape: the mesh without the `fraction` of its area beyond
+/// a plane facing each of `count` [`view_centres`] ([`without_plane`]). A view that keeps
+/// less than a tenth of the faces is left out, as in [`partial_views`].
+pub fn plane_views(mesh: &TriMesh, count: usize, fraction: f64) -> Vec<TriMesh> {
+    view_centres(mesh, count)
+        .into_iter()
+        .map(|c| without_plane(mesh, c, fraction))
+        .filter(|v| keeps_enough(mesh, v))
+        .collect()
+}
+
+/// Whether a view of `mesh` keeps at least a tenth of its faces (and some).
+fn keeps_enough(mesh: &TriMesh, view: &TriMesh) -> bool {
+    view.face_count() * 10 >= mesh.face_count() && view.face_count() > 0
 }
 
 /// Length of the longest loop of boundary edges over √(total area): 0 for a closed
@@ -396,6 +465,32 @@ mod tests {
             .collect();
         assert!(sides[0] != sides[1], "{sides:?}");
         assert_eq!(view_centres(&TriMesh::default(), 3), Vec::<u32>::new());
+    }
+
+    #[test]
+    fn a_plane_view_cuts_the_side_facing_its_centre_straight() {
+        let s = icosphere(3);
+        let centres = view_centres(&s, 2);
+        for &c in &centres {
+            let v = without_plane(&s, c, 0.3);
+            let kept = v.total_area() / s.total_area();
+            assert!((kept - 0.7).abs() < 0.05, "{kept}");
+            // What is left lies behind the plane (at 0.4 of the radius for a 30% cap, a
+            // kept face reaching at most an edge past it), and the cut edge is one loop.
+            let p = s.positions[c as usize];
+            let dir = norm(p);
+            let reach = v
+                .positions
+                .iter()
+                .map(|q| (q[0] * p[0] + q[1] * p[1] + q[2] * p[2]) / dir)
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(reach < 0.6 * dir, "{reach} of {dir}");
+            assert_eq!(boundary_loops(&v).len(), 1);
+        }
+        assert_eq!(plane_views(&s, 3, 0.3).len(), 3);
+        assert!(plane_views(&s, 0, 0.3).is_empty());
+        // No area: nothing to cut.
+        assert_eq!(without_plane(&TriMesh::default(), 0, 0.3).face_count(), 0);
     }
 
     #[test]

@@ -1,12 +1,13 @@
 //! Search time of the part-aware searcher (bag given), with query expansion (the default) and
 //! without: a synthetic library of N shapes
 //! (V = 48, k = 10, the index's default distance, quantised engine) without parts, with parts (a share of the
-//! shapes has 2 part bags), and with 4 partial views per shape (HEATSEEK_PARTS_VIEWS=4,8 for
-//! more counts, each its own library); queries without and with 2
-//! parts, and open one-part queries (which also search the views). One thread.
+//! shapes has 2 part bags), and with 4 disc and 4 plane views per shape, as a default index
+//! (HEATSEEK_PARTS_VIEWS=4,4+4,8: other counts, disc or disc+plane, each its own library);
+//! queries without and with 2 parts, and open one-part queries (which also search the
+//! views, disc and plane). One thread.
 //! With HEATSEEK_PARTS_LOCAL=1 every shape and query also has local bags, as in a default
 //! index: a query in pieces is then ranked by the rule for pieces, which also meets the
-//! views part by part (`heatseek_index::pieces_through_views`).
+//! disc views part by part (`heatseek_index::pieces_through_views`).
 //!
 //! Run: `cargo run --release -p heatseek-query --example part_search`
 //! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100.
@@ -24,7 +25,7 @@ fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
         .unwrap_or(d)
 }
 
-fn library(n: usize, share: f64, views: usize, local: bool) -> Index {
+fn library(n: usize, share: f64, (views, planes): (usize, usize), local: bool) -> Index {
     let params = IndexParams::default();
     let v = params.vocab_size;
     let bags = synthetic_bags(n, v, BagKind::Clustered, 5);
@@ -63,6 +64,9 @@ fn library(n: usize, share: f64, views: usize, local: bool) -> Index {
             views: (0..views)
                 .map(|j| bags.row((i * 31 + 17 * j + 5) % n).to_vec())
                 .collect(),
+            plane_views: (0..planes)
+                .map(|j| bags.row((i * 37 + 19 * j + 7) % n).to_vec())
+                .collect(),
             open_boundary: 0.0,
         })
         .collect();
@@ -83,18 +87,24 @@ fn main() {
     println!(
         "{n} shapes, V = 48, k = 10, {d}, quantised, {nq} queries, one thread, local bags {local}"
     );
-    // View counts to measure, comma-separated (the index's default is 4).
-    let view_counts: Vec<usize> = std::env::var("HEATSEEK_PARTS_VIEWS")
-        .unwrap_or_else(|_| "4".into())
+    // View counts to measure, comma-separated: D disc views, or D+P disc and plane views
+    // (the index's default is 4+4).
+    let view_counts: Vec<(usize, usize)> = std::env::var("HEATSEEK_PARTS_VIEWS")
+        .unwrap_or_else(|_| "4+4".into())
         .split(',')
-        .filter_map(|v| v.trim().parse().ok())
+        .filter_map(|v| {
+            let mut it = v.trim().splitn(2, '+');
+            let d = it.next()?.parse().ok()?;
+            let p = it.next().map_or(Some(0), |p| p.parse().ok())?;
+            Some((d, p))
+        })
         .collect();
     let mut configs = vec![
-        ("no parts".to_string(), 0.0, 0),
-        ("with parts".into(), share, 0),
+        ("no parts".to_string(), 0.0, (0, 0)),
+        ("with parts".into(), share, (0, 0)),
     ];
-    for &v in &view_counts {
-        configs.push((format!("{v} views"), 0.0, v));
+    for &(v, p) in &view_counts {
+        configs.push((format!("{v} disc + {p} plane views"), 0.0, (v, p)));
     }
     for (label, sh, views) in configs {
         let t = Instant::now();
@@ -109,7 +119,7 @@ fn main() {
         let p = Searcher::with_options(lib, plain).expect("searcher");
         for (how, s) in [("expanded", &s), ("plain", &p)] {
             for (qparts, open) in [(0usize, false), (2, false), (0, true)] {
-                if open && views == 0 {
+                if open && views.0 + views.1 == 0 {
                     continue;
                 }
                 let mut times = Vec::with_capacity(nq);
@@ -129,6 +139,7 @@ fn main() {
                         parts: &parts,
                         local: (local && qparts > 0).then_some(&query_local),
                         views: &[],
+                        plane_views: &[],
                         open,
                     };
                     let t = Instant::now();

@@ -254,24 +254,33 @@ fn items_of(
     })
 }
 
-/// The views matrix: every shape's partial-view bags (transformed as in [`bag_matrix`]),
-/// keyed by shape id, with the shape index of every row; None when no shape has views.
-/// Searched for open one-part queries only (queries in pieces meet the views through
-/// [`Searcher::shape_and_views`]), so the rows every closed one-part query scans stay whole
-/// and part bags.
+/// The views matrix: every shape's partial-view bags, disc and plane views (transformed as
+/// in [`bag_matrix`]), keyed by shape id, with the shape index of every row; None when no
+/// shape has views. Searched for open one-part queries only (queries in pieces meet the
+/// disc views through [`Searcher::shape_and_views`]), so the rows every closed one-part
+/// query scans stay whole and part bags.
 fn views_matrix(
     shapes: &[ShapeRecord],
     distance: Distance,
     idf: &[f32],
 ) -> Result<Option<(BagMatrix, Metric, Vec<u32>)>, QueryError> {
-    if shapes.iter().all(|s| s.views.is_empty()) {
+    if shapes.iter().all(|s| open_views(s) == 0) {
         return Ok(None);
     }
     let dim = shapes.first().map_or(1, |s| s.bag.len());
     rows_matrix(shapes, dim, distance, idf, |s| {
-        s.views.iter().map(|v| v.as_slice()).collect()
+        s.views
+            .iter()
+            .chain(&s.plane_views)
+            .map(|v| v.as_slice())
+            .collect()
     })
     .map(Some)
+}
+
+/// How many views an open one-part query meets of shape `s`: its disc and plane views.
+fn open_views(s: &ShapeRecord) -> usize {
+    s.views.len() + s.plane_views.len()
 }
 
 /// Several rows per shape (`rows` of each, transformed as in [`bag_matrix`]), keyed by
@@ -367,6 +376,8 @@ pub struct Searcher {
     shape_views: [OnceLock<Result<GroupCodes, String>>; 4],
     /// Most views of one shape.
     views_per_shape: usize,
+    /// Most views of one shape that an open one-part query meets (disc and plane views).
+    open_views_per_shape: usize,
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
     /// The local-signature whole bags (queries in several parts), built on first use.
@@ -433,6 +444,7 @@ impl Searcher {
             .map(|s| s.views.len())
             .max()
             .unwrap_or(0);
+        let open_views_per_shape = index.shapes.iter().map(open_views).max().unwrap_or(0);
         let has_local = index.local_vocabulary.is_some()
             && !index.shapes.is_empty()
             && index.shapes.iter().all(|s| s.local.is_some());
@@ -448,6 +460,7 @@ impl Searcher {
             views: Default::default(),
             shape_views: Default::default(),
             views_per_shape,
+            open_views_per_shape,
             rows_per_shape,
             local: Default::default(),
             has_local,
@@ -610,6 +623,7 @@ impl Searcher {
             parts,
             local: None,
             views: &[],
+            plane_views: &[],
             open: false,
         };
         self.search_bags(q, k, exclusion)
@@ -672,9 +686,9 @@ impl Searcher {
                 // Only an open one-part query meets views (shape_distance).
                 let meets_views = part_matching && q.open && parts.is_empty();
                 let q = transform(d, q.bag, idf)?;
-                if meets_views && self.views_per_shape > 0 {
+                if meets_views && self.open_views_per_shape > 0 {
                     if let Some((views, owner)) = self.views_engine(d)? {
-                        let rows = k.saturating_mul(self.views_per_shape);
+                        let rows = k.saturating_mul(self.open_views_per_shape);
                         let (neigh, _) = views.search(&q, rows, &|r| exclude(owner[r as usize]))?;
                         neigh
                             .iter()

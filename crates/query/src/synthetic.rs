@@ -116,6 +116,7 @@ pub fn synthetic_record(i: usize, classes: usize, id: u32, bag: Vec<f32>) -> Sha
         fits_window: true,
         content_hash: String::new(),
         views: Vec::new(),
+        plane_views: Vec::new(),
         open_boundary: 0.0,
     }
 }

@@ -110,6 +110,7 @@ fn brute(
                     parts: qp,
                     local: None,
                     views: &[],
+                    plane_views: &[],
                     open: false,
                 },
                 ShapeBags {
@@ -117,6 +118,7 @@ fn brute(
                     parts: &s.parts,
                     local: None,
                     views: &[],
+                    plane_views: &[],
                     open: false,
                 },
                 &index.idf,
@@ -358,6 +360,7 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
                     parts: &parts,
                     local: Some(&local),
                     views: &[],
+                    plane_views: &[],
                     open: false,
                 };
                 let local_d = if d == Distance::L2 {
@@ -385,6 +388,7 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
                                 parts: &l.parts,
                                 local: Some(lb),
                                 views: &[],
+                                plane_views: &[],
                                 open: false,
                             },
                             &index.idf,

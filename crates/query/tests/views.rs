@@ -1,6 +1,7 @@
 //! Search over partial views is exact: an open one-part query's k nearest shapes equal a
-//! brute-force scan of min(whole, parts, views), a closed query (or one in parts) never
-//! meets a view, for every distance and strategy.
+//! brute-force scan of min(whole, parts, views, plane views), a closed query (or one in
+//! parts) never meets a view and a query in pieces never a plane view, for every distance
+//! and strategy.
 
 use heatseek_index::{
     shape_distance, Distance, Expansion, Index, IndexParams, PartBag, ShapeBags, ShapeRecord,
@@ -12,12 +13,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// `n` shapes, about two thirds with 1..=4 views (some equal to another shape's whole bag,
-/// so views decide rankings), a fifth with two parts.
+/// so views decide rankings), about half with 1..=2 plane views (some without disc views),
+/// a fifth with two parts.
 fn index_with_views(n: usize) -> Index {
     let params = IndexParams::default();
     let v = params.vocab_size;
     let bags = synthetic_bags(n, v, BagKind::Clustered, 15);
-    let extra = synthetic_bags(n * 6, v, BagKind::Clustered, 16);
+    let extra = synthetic_bags(n * 8, v, BagKind::Clustered, 16);
     let mut rng = ChaCha8Rng::seed_from_u64(19);
     let mut e = 0;
     let mut next = || {
@@ -32,6 +34,20 @@ fn index_with_views(n: usize) -> Index {
                 0
             };
             let views = (0..nv)
+                .map(|_| {
+                    if rng.random_bool(0.2) {
+                        bags.row(rng.random_range(0..n)).to_vec()
+                    } else {
+                        next()
+                    }
+                })
+                .collect();
+            let np = if rng.random_bool(0.5) {
+                rng.random_range(1..=2)
+            } else {
+                0
+            };
+            let plane_views = (0..np)
                 .map(|_| {
                     if rng.random_bool(0.2) {
                         bags.row(rng.random_range(0..n)).to_vec()
@@ -58,6 +74,7 @@ fn index_with_views(n: usize) -> Index {
                 components: 1 + parts.len() as u32,
                 parts,
                 views,
+                plane_views,
                 ..synthetic_record(i, 4, 5 * i as u32 + 1, bags.row(i).to_vec())
             }
         })
@@ -135,7 +152,7 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
             bag: queries.row(11).to_vec(),
         },
     ];
-    let mut view_decided = 0;
+    let (mut view_decided, mut plane_decided) = (0, 0);
     for (d, strategy, s) in searchers(&index) {
         for qi in 0..12 {
             // Queries 0..6 are shapes' own views (found at distance 0 when open).
@@ -155,6 +172,7 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
                     parts,
                     local: None,
                     views: &[],
+                    plane_views: &[],
                     open,
                 };
                 let meets_views = open && parts.is_empty();
@@ -173,6 +191,13 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
                         if meets_views {
                             for v in &l.views {
                                 best = best.min(pair(d, &index.idf, &bag, v));
+                            }
+                            let discs = best;
+                            for v in &l.plane_views {
+                                best = best.min(pair(d, &index.idf, &bag, v));
+                            }
+                            if best < discs {
+                                plane_decided += 1;
                             }
                         }
                         if best < whole_and_parts {
@@ -214,6 +239,10 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
     assert!(
         view_decided > 100,
         "views decided only {view_decided} distances"
+    );
+    assert!(
+        plane_decided > 50,
+        "plane views decided only {plane_decided} distances"
     );
 }
 
@@ -268,6 +297,7 @@ fn a_query_in_pieces_meets_views_part_by_part_exactly() {
                 parts: &parts,
                 local: Some(&ql),
                 views: &[],
+                plane_views: &[],
                 open: false,
             };
             let r = s.search_bags(q, 10, &Exclusion::default());
@@ -301,6 +331,7 @@ fn a_query_in_pieces_meets_views_part_by_part_exactly() {
                 parts: &parts,
                 local: Some(&ql),
                 views: &[],
+                plane_views: &[],
                 open: false,
             };
             let mut want: Vec<(u32, f32)> = index
@@ -314,6 +345,7 @@ fn a_query_in_pieces_meets_views_part_by_part_exactly() {
                         q,
                         ShapeBags {
                             views: &[],
+                            plane_views: &[],
                             ..l.as_bags()
                         },
                         &index.idf,

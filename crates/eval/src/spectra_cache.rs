@@ -195,7 +195,9 @@ impl SpectraCache {
         make: impl FnOnce() -> Result<heatseek_mesh::TriMesh, String>,
     ) -> Result<(f32, Option<heatseek_mesh::TriMesh>), String> {
         let h = variant_hasher(
-            b"heatseek eval variant boundary\0",
+            // The rule's version: loops of a few edges stopped counting
+            // (`heatseek_mesh::crop::DEFECT_LOOP_EDGES`).
+            b"heatseek eval variant boundary, defect loops left out\0",
             source_hash,
             kind,
             strength,

@@ -402,9 +402,17 @@ fn keeps_enough(mesh: &TriMesh, view: &TriMesh) -> bool {
     view.face_count() * 10 >= mesh.face_count() && view.face_count() > 0
 }
 
+/// A boundary loop of at most this many edges is a defect, not a region cut away: a
+/// missing triangle or three, as coarse decimation and repairs leave them. On a mesh of 60
+/// vertices such a loop measures up to 1.1 √area, and 9 of 31 poses decimated to 1% of
+/// their faces (a second generator's `qdec99`) looked open with loops of 2–5 edges (README,
+/// eighteenth pass); every cut of the variant generators has far more edges.
+pub const DEFECT_LOOP_EDGES: usize = 5;
+
 /// Length of the longest loop of boundary edges over √(total area): 0 for a closed
 /// surface, small for a few holes, large for a shape with a region cut away (the variant
 /// generator's partial shapes measure 0.3–4.5, its holes at most 0.4; README, issue 12).
+/// Loops of at most [`DEFECT_LOOP_EDGES`] edges do not count.
 pub fn longest_boundary_loop(mesh: &TriMesh) -> f64 {
     let area = mesh.total_area();
     if area.is_nan() || area <= 0.0 {
@@ -412,6 +420,7 @@ pub fn longest_boundary_loop(mesh: &TriMesh) -> f64 {
     }
     let longest = boundary_loops(mesh)
         .iter()
+        .filter(|l| l.len() > DEFECT_LOOP_EDGES)
         .map(|l| {
             (0..l.len())
                 .map(|i| {
@@ -428,6 +437,23 @@ pub fn longest_boundary_loop(mesh: &TriMesh) -> f64 {
 mod tests {
     use super::*;
     use crate::subdivide::icosphere;
+
+    #[test]
+    fn a_loop_of_a_few_edges_on_a_coarse_mesh_is_a_defect_not_a_cut() {
+        // 42 vertices: one triangle missing is a loop of 3 edges, almost √area long, but
+        // not a region cut away.
+        let s = icosphere(1);
+        let one: Vec<bool> = (0..s.face_count()).map(|f| f == 0).collect();
+        let holed = remove_faces(&s, &one, false, 1);
+        let loops = boundary_loops(&holed);
+        assert_eq!(loops.len(), 1);
+        assert_eq!(loops[0].len(), 3);
+        assert_eq!(longest_boundary_loop(&holed), 0.0);
+        // A disc of a fifth of a finer sphere is a cut (a loop of more edges).
+        let cut = without_disc(&icosphere(2), 0, 0.2);
+        assert!(boundary_loops(&cut)[0].len() > DEFECT_LOOP_EDGES);
+        assert!(longest_boundary_loop(&cut) > 0.5);
+    }
 
     #[test]
     fn a_disc_of_a_fifth_leaves_four_fifths_and_one_boundary_loop() {

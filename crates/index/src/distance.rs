@@ -201,12 +201,20 @@ pub fn shape_distance(
             best = best.min(distance.eval(q.bag, &e.bag, idf));
         }
         if q.open && q.parts.is_empty() {
-            for v in l.views.iter().chain(l.plane_views) {
-                best = best.min(distance.eval(q.bag, v, idf));
-            }
+            best = best.min(nearest_view(distance, q.bag, l, idf));
         }
     }
     best
+}
+
+/// How an open one-part query `bag` meets a library shape through its views: the nearest
+/// of its whole bag, its disc views and its plane views.
+pub fn nearest_view(distance: Distance, bag: &[f32], l: ShapeBags, idf: &[f32]) -> f32 {
+    l.views
+        .iter()
+        .chain(l.plane_views)
+        .map(|v| distance.eval(bag, v, idf))
+        .fold(distance.eval(bag, l.bag, idf), f32::min)
 }
 
 /// How a query in pieces with pieces added meets its source: one of its parts alone,

@@ -48,8 +48,8 @@ use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
 pub use distance::{
-    local_distance, part_alone, pieces_distance, pieces_through_views, shape_distance, Distance,
-    ShapeBags,
+    local_distance, nearest_view, part_alone, pieces_distance, pieces_through_views,
+    shape_distance, Distance, ShapeBags,
 };
 pub use expansion::{expand, median_class_size, Expansion};
 pub use format::FormatError;

@@ -32,7 +32,9 @@ use heatseek_mesh::ShapeRef;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::engine::{check_query_bag, BagMatrix, Engine, EngineError, Metric, Strategy};
+use crate::engine::{
+    check_query_bag, exact_distance, BagMatrix, Engine, EngineError, Metric, Strategy,
+};
 use crate::groups::GroupCodes;
 
 /// One ranked shape.
@@ -254,30 +256,6 @@ fn items_of(
     })
 }
 
-/// The views matrix: every shape's partial-view bags, disc and plane views (transformed as
-/// in [`bag_matrix`]), keyed by shape id, with the shape index of every row; None when no
-/// shape has views. Searched for open one-part queries only (queries in pieces meet the
-/// disc views through [`Searcher::shape_and_views`]), so the rows every closed one-part
-/// query scans stay whole and part bags.
-fn views_matrix(
-    shapes: &[ShapeRecord],
-    distance: Distance,
-    idf: &[f32],
-) -> Result<Option<(BagMatrix, Metric, Vec<u32>)>, QueryError> {
-    if shapes.iter().all(|s| open_views(s) == 0) {
-        return Ok(None);
-    }
-    let dim = shapes.first().map_or(1, |s| s.bag.len());
-    rows_matrix(shapes, dim, distance, idf, |s| {
-        s.views
-            .iter()
-            .chain(&s.plane_views)
-            .map(|v| v.as_slice())
-            .collect()
-    })
-    .map(Some)
-}
-
 /// How many views an open one-part query meets of shape `s`: its disc and plane views.
 fn open_views(s: &ShapeRecord) -> usize {
     s.views.len() + s.plane_views.len()
@@ -370,10 +348,11 @@ pub struct Searcher {
     engines: [OnceLock<Result<Engine, String>>; 4],
     /// Whole + part bags of every shape (part matching), with each row's shape index.
     items: [OnceLock<Result<ItemsEngine, String>>; 4],
-    /// The partial views' bags (open one-part queries), per distance, built on first use.
-    views: [OnceLock<Result<Option<ItemsEngine>, String>>; 4],
-    /// Every shape's whole bag and views, as codes for queries in pieces, per distance.
+    /// Every shape's whole bag and disc views, as codes for queries in pieces, per distance.
     shape_views: [OnceLock<Result<GroupCodes, String>>; 4],
+    /// Every shape's whole bag, disc and plane views, as codes for open one-part queries,
+    /// per distance.
+    open_views: [OnceLock<Result<GroupCodes, String>>; 4],
     /// Most views of one shape.
     views_per_shape: usize,
     /// Most views of one shape that an open one-part query meets (disc and plane views).
@@ -457,8 +436,8 @@ impl Searcher {
             expansion,
             engines: Default::default(),
             items: Default::default(),
-            views: Default::default(),
             shape_views: Default::default(),
+            open_views: Default::default(),
             views_per_shape,
             open_views_per_shape,
             rows_per_shape,
@@ -533,35 +512,36 @@ impl Searcher {
         built.as_ref().map_err(|e| QueryError::Build(e.clone()))
     }
 
-    /// The engine over the shapes' partial views for distance `d` (None without views),
-    /// built on the first open query.
-    fn views_engine(&self, d: Distance) -> Result<Option<&ItemsEngine>, QueryError> {
-        let built = self.views[slot(d)].get_or_init(|| {
-            views_matrix(&self.index.shapes, d, &self.index.idf)
-                .map(|m| {
-                    m.map(|(m, metric, owner)| {
-                        (Engine::build(m, metric, self.options.strategy), owner)
-                    })
-                })
-                .map_err(|e| e.to_string())
-        });
-        match built {
-            Ok(e) => Ok(e.as_ref()),
-            Err(e) => Err(QueryError::Build(e.clone())),
-        }
+    /// The codes of every shape's whole bag and disc views for distance `d`, one group per
+    /// shape (queries in pieces, [`Searcher::pieces_through_views`]), built on first use.
+    fn shape_and_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
+        self.groups(&self.shape_views, d, |s| s.views.iter().collect())
     }
 
-    /// The codes of every shape's whole bag and partial views for distance `d`, one group
-    /// per shape (queries in pieces, [`Searcher::pieces_through_views`]), built on first use.
-    fn shape_and_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
+    /// The codes of every shape's whole bag, disc and plane views for distance `d`, one
+    /// group per shape (open one-part queries), built on first use.
+    fn shape_and_open_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
+        self.groups(&self.open_views, d, |s| {
+            s.views.iter().chain(&s.plane_views).collect()
+        })
+    }
+
+    /// One group per shape, its whole bag then `extra(shape)`, as codes for distance `d`,
+    /// built on first use in `cells`.
+    fn groups<'a>(
+        &'a self,
+        cells: &'a [OnceLock<Result<GroupCodes, String>>; 4],
+        d: Distance,
+        extra: impl Fn(&ShapeRecord) -> Vec<&Vec<f32>>,
+    ) -> Result<&'a GroupCodes, QueryError> {
         let (shapes, idf) = (&self.index.shapes, &self.index.idf);
-        self.shape_views[slot(d)]
+        cells[slot(d)]
             .get_or_init(|| {
                 let dim = shapes.first().map_or(1, |s| s.bag.len());
                 let rows = |i: usize| -> Result<Vec<Vec<f32>>, QueryError> {
                     let s = &shapes[i];
                     std::iter::once(&s.bag)
-                        .chain(&s.views)
+                        .chain(extra(s))
                         .map(|b| transform(d, b, idf))
                         .collect()
                 };
@@ -574,6 +554,36 @@ impl Searcher {
             })
             .as_ref()
             .map_err(|e| QueryError::Build(e.clone()))
+    }
+
+    /// The exact k nearest shapes to an open one-part query `bag` by its nearest of a
+    /// shape's whole bag and views, disc and plane ([`heatseek_index::nearest_view`]): one
+    /// pass over the codes of every shape's group ([`GroupCodes::nearest`] with one part),
+    /// where an engine over every view row searched k × views rows.
+    fn open_through_views(
+        &self,
+        d: Distance,
+        bag: &[f32],
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> Result<Vec<(u32, f32)>, QueryError> {
+        let groups = self.shape_and_open_views(d)?;
+        let (shapes, idf) = (&self.index.shapes, &self.index.idf);
+        let q = transform(d, bag, idf)?;
+        check_query_bag(&q, groups.dim())?;
+        // Scored as the engines score a row (the transformed bags' exact distance), so an
+        // open query's distances and ties are those of its other terms.
+        let m = metric(d);
+        let exact = |i: u32| {
+            let s = &shapes[i as usize];
+            std::iter::once(&s.bag)
+                .chain(&s.views)
+                .chain(&s.plane_views)
+                .filter_map(|r| transform(d, r, idf).ok())
+                .map(|r| exact_distance(m, &q, &r))
+                .fold(f32::INFINITY, f32::min)
+        };
+        Ok(groups.nearest(&[(q.as_slice(), 1.0)], false, k, exclude, &exact))
     }
 
     /// The engine over the local-signature whole bags for distance `d` (already the local
@@ -685,16 +695,12 @@ impl Searcher {
             _ => {
                 // Only an open one-part query meets views (shape_distance).
                 let meets_views = part_matching && q.open && parts.is_empty();
-                let q = transform(d, q.bag, idf)?;
                 if meets_views && self.open_views_per_shape > 0 {
-                    if let Some((views, owner)) = self.views_engine(d)? {
-                        let rows = k.saturating_mul(self.open_views_per_shape);
-                        let (neigh, _) = views.search(&q, rows, &|r| exclude(owner[r as usize]))?;
-                        neigh
-                            .iter()
-                            .for_each(|n| offer(owner[n.row as usize], n.distance));
+                    for (i, dist) in self.open_through_views(d, q.bag, k, &exclude)? {
+                        offer(i, dist);
                     }
                 }
+                let q = transform(d, q.bag, idf)?;
                 if self.rows_per_shape > 1 && part_matching {
                     let (items, owner) = self.items_engine(d)?;
                     let rows = k.saturating_mul(self.rows_per_shape);

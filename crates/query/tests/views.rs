@@ -213,7 +213,10 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
                 let got = top10(&s, q);
                 assert_eq!(got.len(), want.len());
                 for (g, w) in got.iter().zip(&want) {
-                    assert_eq!(g.0, w.0, "{d:?} {strategy:?} query {qi} open {open}");
+                    assert_eq!(
+                        g.0, w.0,
+                        "{d:?} {strategy:?} query {qi} open {open} got {got:?} want {want:?}"
+                    );
                     assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
                 }
                 if qi < 6 && meets_views {

@@ -21,41 +21,32 @@ fn index_with_views(n: usize) -> Index {
     let bags = synthetic_bags(n, v, BagKind::Clustered, 15);
     let extra = synthetic_bags(n * 8, v, BagKind::Clustered, 16);
     let mut rng = ChaCha8Rng::seed_from_u64(19);
-    let mut e = 0;
-    let mut next = || {
-        e += 1;
-        extra.row(e - 1).to_vec()
+    let e = std::cell::Cell::new(0);
+    let next = || {
+        e.set(e.get() + 1);
+        extra.row(e.get() - 1).to_vec()
+    };
+    // With probability `share`, 1..=most view bags, a fifth of them copies of a whole bag.
+    let views_of = |rng: &mut ChaCha8Rng, share: f64, most: usize| -> Vec<Vec<f32>> {
+        let count = if rng.random_bool(share) {
+            rng.random_range(1..=most)
+        } else {
+            0
+        };
+        (0..count)
+            .map(|_| {
+                if rng.random_bool(0.2) {
+                    bags.row(rng.random_range(0..n)).to_vec()
+                } else {
+                    next()
+                }
+            })
+            .collect()
     };
     let shapes: Vec<ShapeRecord> = (0..n)
         .map(|i| {
-            let nv = if rng.random_bool(0.66) {
-                rng.random_range(1..=4)
-            } else {
-                0
-            };
-            let views = (0..nv)
-                .map(|_| {
-                    if rng.random_bool(0.2) {
-                        bags.row(rng.random_range(0..n)).to_vec()
-                    } else {
-                        next()
-                    }
-                })
-                .collect();
-            let np = if rng.random_bool(0.5) {
-                rng.random_range(1..=2)
-            } else {
-                0
-            };
-            let plane_views = (0..np)
-                .map(|_| {
-                    if rng.random_bool(0.2) {
-                        bags.row(rng.random_range(0..n)).to_vec()
-                    } else {
-                        next()
-                    }
-                })
-                .collect();
+            let views = views_of(&mut rng, 0.66, 4);
+            let plane_views = views_of(&mut rng, 0.5, 2);
             let parts = if rng.random_bool(0.2) {
                 vec![
                     PartBag {

@@ -785,23 +785,35 @@ pub fn run_info(a: InfoArgs) -> anyhow::Result<ExitCode> {
         .filter(|s| !s.fits_window)
         .map(|s| s.path.as_str())
         .collect();
+    // The file's own version (an older file is read as it was written; `index` writes
+    // the current one).
+    let mut header = [0u8; 12];
+    let found = std::fs::File::open(&a.library)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut header))
+        .ok()
+        .and_then(|_| heatseek_index::format::version_of(&INDEX_FORMAT, &header))
+        .unwrap_or(INDEX_FORMAT.version);
     if a.json {
-        let v = heatseek_query::report::library_json(
+        let mut v = heatseek_query::report::library_json(
             &a.library.display().to_string(),
             &index,
             a.shapes,
         );
+        v["format_version"] = found.into();
         println!("{v}");
         return Ok(ExitCode::SUCCESS);
     }
     let stdout = std::io::stdout();
     let mut o = stdout.lock();
-    writeln!(
-        o,
-        "library      {} (format version {})",
-        a.library.display(),
-        INDEX_FORMAT.version
-    )?;
+    let version = if found == INDEX_FORMAT.version {
+        format!("format version {found}")
+    } else {
+        format!(
+            "format version {found}; rebuilding writes {}",
+            INDEX_FORMAT.version
+        )
+    };
+    writeln!(o, "library      {} ({version})", a.library.display())?;
     writeln!(
         o,
         "shapes       {} in {} class(es)",

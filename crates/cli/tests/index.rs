@@ -105,6 +105,23 @@ fn index_info_add_remove_round_trip() {
         "{s}"
     );
     assert!(s.contains("      3  long"), "{s}");
+    assert!(s.contains("(format version 9)"), "{s}");
+    assert!(
+        s.contains("and 4 plane views, 30% cut away by a plane"),
+        "{s}"
+    );
+    // A format-8 file (no plane views) is read and named as what it is.
+    let old = dir.path().join("old.hsx");
+    let index = heatseek_index::Index::open(&out).unwrap();
+    let bytes = heatseek_index::legacy::encode_before_planes(&index).unwrap();
+    std::fs::write(&old, bytes).unwrap();
+    let o = heatseek(&["info", p(&old)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("(format version 8; rebuilding writes 9)"), "{s}");
+    let o = heatseek(&["info", p(&old), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["format_version"], 8);
 
     // add a shape from outside the library with an explicit class, then remove it.
     let extra = dir.path().join("extra.off");

@@ -139,6 +139,12 @@ pub fn encode<T: Serialize>(kind: &Kind, value: &T) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// The format version the header of `bytes` claims, when it starts with `kind`'s magic
+/// (nothing checked beyond that: [`decode`] checks the rest).
+pub fn version_of(kind: &Kind, bytes: &[u8]) -> Option<u32> {
+    (bytes.len() >= 12 && bytes[..8] == kind.magic).then(|| le_u32(&bytes[8..12]))
+}
+
 fn le_u32(b: &[u8]) -> u32 {
     u32::from_le_bytes([b[0], b[1], b[2], b[3]])
 }

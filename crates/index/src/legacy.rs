@@ -16,8 +16,7 @@ use crate::{
 /// The format version `bytes` claim, when they are a heatseek index header (a header too
 /// short or damaged to say is left to the current decoder, which names the problem).
 fn version_of(bytes: &[u8]) -> Option<u32> {
-    (bytes.len() >= 12 && bytes[..8] == INDEX_FORMAT.magic)
-        .then(|| u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]))
+    crate::format::version_of(&INDEX_FORMAT, bytes)
 }
 
 /// Whether `bytes` are an index file older than format 8.

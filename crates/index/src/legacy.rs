@@ -29,7 +29,7 @@ pub(crate) fn is_before_planes(bytes: &[u8]) -> bool {
     version_of(bytes) == Some(8)
 }
 
-#[derive(Clone, Serialize, Deserialize)]
+#[derive(Serialize, Deserialize)]
 struct IndexParamsV7 {
     descriptor: Params,
     vocab_size: usize,

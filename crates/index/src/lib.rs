@@ -56,7 +56,7 @@ pub use format::FormatError;
 pub use views::{describe_plane_views, describe_views, is_open, ViewParams};
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 8 (version 2 added
+/// The index file's container kind: magic `HSXINDEX`, format version 9 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing

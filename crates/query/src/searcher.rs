@@ -256,11 +256,6 @@ fn items_of(
     })
 }
 
-/// How many views an open one-part query meets of shape `s`: its disc and plane views.
-fn open_views(s: &ShapeRecord) -> usize {
-    s.views.len() + s.plane_views.len()
-}
-
 /// Several rows per shape (`rows` of each, transformed as in [`bag_matrix`]), keyed by
 /// shape id, with the shape index (position in `shapes`) of every row.
 fn rows_matrix<'a>(
@@ -355,8 +350,8 @@ pub struct Searcher {
     open_views: [OnceLock<Result<GroupCodes, String>>; 4],
     /// Most views of one shape.
     views_per_shape: usize,
-    /// Most views of one shape that an open one-part query meets (disc and plane views).
-    open_views_per_shape: usize,
+    /// Whether some shape has views an open one-part query meets (disc or plane views).
+    has_open_views: bool,
     /// Most rows one shape has in the items engine (1 + its parts); 1 = no shape has parts.
     rows_per_shape: usize,
     /// The local-signature whole bags (queries in several parts), built on first use.
@@ -423,7 +418,10 @@ impl Searcher {
             .map(|s| s.views.len())
             .max()
             .unwrap_or(0);
-        let open_views_per_shape = index.shapes.iter().map(open_views).max().unwrap_or(0);
+        let has_open_views = index
+            .shapes
+            .iter()
+            .any(|s| !s.views.is_empty() || !s.plane_views.is_empty());
         let has_local = index.local_vocabulary.is_some()
             && !index.shapes.is_empty()
             && index.shapes.iter().all(|s| s.local.is_some());
@@ -439,7 +437,7 @@ impl Searcher {
             shape_views: Default::default(),
             open_views: Default::default(),
             views_per_shape,
-            open_views_per_shape,
+            has_open_views,
             rows_per_shape,
             local: Default::default(),
             has_local,
@@ -695,7 +693,7 @@ impl Searcher {
             _ => {
                 // Only an open one-part query meets views (shape_distance).
                 let meets_views = part_matching && q.open && parts.is_empty();
-                if meets_views && self.open_views_per_shape > 0 {
+                if meets_views && self.has_open_views {
                     for (i, dist) in self.open_through_views(d, q.bag, k, &exclude)? {
                         offer(i, dist);
                     }

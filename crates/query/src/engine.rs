@@ -24,6 +24,7 @@
 //! (computed by one function, [`exact_distance`], so the bits agree), ties broken by the
 //! bag's key (the shape id), ascending.
 
+use crate::huge_pages;
 use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -514,15 +515,17 @@ pub(crate) struct Quantised {
 impl Quantised {
     fn build(bags: &BagMatrix, metric: Metric) -> Self {
         let rows = (0..bags.rows()).map(|i| bags.row(i));
-        Self::from_rows(bags.dim(), metric, largest(bags.data()), rows)
+        Self::from_rows(bags.dim(), metric, largest(bags.data()), bags.rows(), rows)
     }
 
     /// The codes of `rows` (each `dim` long) on the step `max / 255`, `max` being the
-    /// largest |value| of them all (the caller's first pass, [`largest`]).
+    /// largest |value| of them all (the caller's first pass, [`largest`]); `count` rows
+    /// are expected (the codes' buffer is made for them, on huge pages).
     pub(crate) fn from_rows<R: AsRef<[f32]>>(
         dim: usize,
         metric: Metric,
         max: f32,
+        count: usize,
         rows: impl Iterator<Item = R>,
     ) -> Self {
         // Step from the largest value (a high quantile instead was measured: more clamped
@@ -530,8 +533,8 @@ impl Quantised {
         // Bags are non-negative histograms. A negative value would be clamped to code 0:
         // the exact per-row error term keeps the bound valid whatever the clamp did.
         let scale = if max > 0.0 { max / 255.0 } else { 1.0 };
-        let mut codes = Vec::new();
-        let mut err = Vec::new();
+        let mut codes = huge_pages::buffer(count.saturating_mul(dim));
+        let mut err = Vec::with_capacity(count);
         let mut deq = vec![0f32; dim];
         for row in rows {
             let row = row.as_ref();
@@ -574,6 +577,22 @@ impl Quantised {
                 .iter_mut()
                 .zip(codes)
                 .for_each(|(o, &c)| *o = (c as f32).sqrt() * s),
+        }
+    }
+
+    /// An integer pre-filter: a row can pass `lower <= thresh` only if its code distance
+    /// to a query of error `qerr` is at most this (computed with the largest row error;
+    /// +1 absorbs rounding), so a larger one is skipped without its real distance.
+    pub(crate) fn code_cut(&self, metric: Metric, thresh: f32, qerr: f32) -> u32 {
+        let real = (thresh + BOUND_ABS_SLACK) / (1.0 - BOUND_REL_SLACK) + self.err_max + qerr;
+        let c = match metric {
+            Metric::L1 => real as f64 / self.scale as f64,
+            Metric::L2 => (real as f64 / self.scale as f64).powi(2),
+        };
+        if c.is_finite() && c < u32::MAX as f64 - 2.0 {
+            c as u32 + 1
+        } else {
+            u32::MAX
         }
     }
 
@@ -638,62 +657,146 @@ fn code_dist_body(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [
     }
 }
 
-/// [`code_dist_body`] with AVX2 instructions LLVM does not find on its own: |a − b| of 16
+/// [`code_dist_body`] with AVX2 instructions LLVM does not find on its own: |a − b| of 32
 /// codes at once by two saturating subtractions, then `psadbw` sums them (L1) or `pmaddwd`
 /// squares and pairs them into 32-bit lanes (L2). Integer arithmetic, so the sums are the
 /// body's exactly (`avx2_code_distances_are_the_scalar_ones`); the open-query search scans
-/// 4M view codes per million shapes with it (README, search times).
+/// 9M codes per million shapes with it (README, search times).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
-    use std::arch::x86_64::*;
     // 32-bit lanes hold at most 2·255²·dim/16: no overflow below 2^16 dimensions.
-    if q.len() != dim || dim >= 1 << 16 {
+    if q.len() != dim || dim == 0 || dim >= 1 << 16 {
         return code_dist_body(metric, q, rows, dim, out);
     }
-    if metric == Metric::L1 {
+    match metric {
         // 32 codes per `vpsadbw`: the many-query kernel with one query.
-        l1_many_avx2::<1>([q], rows, dim, out.len(), out);
-        return;
+        Metric::L1 => {
+            l1_many_avx2::<1>([q], rows, dim, out.len(), out);
+        }
+        Metric::L2 => l2_avx2(q, rows, dim, out),
     }
-    let chunks = dim / 16;
-    let tail = chunks * 16;
-    for (o, r) in out.iter_mut().zip(rows.chunks_exact(dim)) {
-        let mut acc = _mm256_setzero_si256();
-        let mut sad = _mm_setzero_si128();
-        for c in 0..chunks {
-            // SAFETY: 16 * c + 16 ≤ dim = q.len() = r.len(); unaligned loads.
-            let a = _mm_loadu_si128(q.as_ptr().add(16 * c) as *const __m128i);
-            let b = _mm_loadu_si128(r.as_ptr().add(16 * c) as *const __m128i);
-            match metric {
-                Metric::L1 => sad = _mm_add_epi64(sad, _mm_sad_epu8(a, b)),
-                Metric::L2 => {
-                    let d = _mm_or_si128(_mm_subs_epu8(a, b), _mm_subs_epu8(b, a));
-                    let w = _mm256_cvtepu8_epi16(d);
-                    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(w, w));
-                }
+}
+
+/// How far ahead of the row being summed the code kernels prefetch: the scan of a million
+/// shapes' views went from 38 to 28 ms with it (1024 of 512–4096 bytes, measured on the
+/// 2-core machine: the hardware prefetcher alone left the loads waiting).
+const PREFETCH_AHEAD: usize = 1024;
+
+/// Σ(a − b)² of `q` against each row of `rows`, into `out` (one per row), for
+/// 0 < dim = q.len() < 2^16. The index's default 48 dimensions (one 32-code and one
+/// 16-code load per row) get their own copy with the loop counts known: 38 → 29 ms over a
+/// million shapes' views, against the generic loops.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn l2_avx2(q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
+    match dim {
+        48 => l2_avx2_dims::<1, 1>(q, rows, dim, out),
+        _ => l2_avx2_dims::<0, 0>(q, rows, dim, out),
+    }
+}
+
+/// [`l2_avx2`] with `W` 32-code and `H` (0 or 1) 16-code loads per row, or both from `dim`
+/// when they are 0. Eight rows at a time, so that one `vphaddd` tree sums their eight
+/// accumulators together: summing each row's lanes alone cost as much as its squares.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn l2_avx2_dims<const W: usize, const H: usize>(
+    q: &[u8],
+    rows: &[u8],
+    dim: usize,
+    out: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    let (wide, half) = if W + H > 0 {
+        (W, H)
+    } else {
+        (dim / 32, (dim % 32) / 16)
+    };
+    let tail = 32 * wide + 16 * half;
+    let zero = _mm256_setzero_si256();
+    // The squared differences of one row's codes, summed in 8 lanes of 32 bits (a macro:
+    // a closure is not inlined into this AVX2 function and returned its vector by memory).
+    // SAFETY (all loads): offsets + width ≤ dim = q.len() = row.len(); unaligned.
+    macro_rules! squares {
+        ($row:expr) => {{
+            let row: &[u8] = $row;
+            let mut acc = zero;
+            for w in 0..wide {
+                let a = _mm256_loadu_si256(q.as_ptr().add(32 * w) as *const __m256i);
+                let b = _mm256_loadu_si256(row.as_ptr().add(32 * w) as *const __m256i);
+                let d = _mm256_or_si256(_mm256_subs_epu8(a, b), _mm256_subs_epu8(b, a));
+                let (lo, hi) = (_mm256_unpacklo_epi8(d, zero), _mm256_unpackhi_epi8(d, zero));
+                let s = _mm256_add_epi32(_mm256_madd_epi16(lo, lo), _mm256_madd_epi16(hi, hi));
+                acc = _mm256_add_epi32(acc, s);
+            }
+            if half == 1 {
+                let a = _mm_loadu_si128(q.as_ptr().add(32 * wide) as *const __m128i);
+                let b = _mm_loadu_si128(row.as_ptr().add(32 * wide) as *const __m128i);
+                let d = _mm_or_si128(_mm_subs_epu8(a, b), _mm_subs_epu8(b, a));
+                let w = _mm256_cvtepu8_epi16(d);
+                acc = _mm256_add_epi32(acc, _mm256_madd_epi16(w, w));
+            }
+            acc
+        }};
+    }
+    let tail_of = |row: &[u8]| {
+        (tail..dim)
+            .map(|j| {
+                let d = q[j].abs_diff(row[j]) as u32;
+                d * d
+            })
+            .sum::<u32>()
+    };
+    let n = out.len().min(rows.len() / dim);
+    let mut r = 0;
+    while r + 8 <= n {
+        let row = |i: usize| &rows[(r + i) * dim..(r + i + 1) * dim];
+        {
+            let ahead = rows.as_ptr().wrapping_add(r * dim + PREFETCH_AHEAD);
+            let mut o = 0;
+            while o < 8 * dim {
+                _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(o) as *const i8);
+                o += 64;
             }
         }
-        let mut total = match metric {
-            Metric::L1 => (_mm_cvtsi128_si64(sad) + _mm_extract_epi64::<1>(sad)) as u32,
-            Metric::L2 => {
-                let s = _mm_add_epi32(
-                    _mm256_castsi256_si128(acc),
-                    _mm256_extracti128_si256::<1>(acc),
-                );
-                let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b01_00_11_10>(s));
-                let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b10_11_00_01>(s));
-                _mm_cvtsi128_si32(s) as u32
-            }
-        };
-        for j in tail..dim {
-            let d = q[j].abs_diff(r[j]) as u32;
-            total += match metric {
-                Metric::L1 => d,
-                Metric::L2 => d * d,
-            };
+        let acc = [
+            squares!(row(0)),
+            squares!(row(1)),
+            squares!(row(2)),
+            squares!(row(3)),
+            squares!(row(4)),
+            squares!(row(5)),
+            squares!(row(6)),
+            squares!(row(7)),
+        ];
+        // Lane i of the result is the sum of acc[i]'s eight lanes.
+        let h01 = _mm256_hadd_epi32(acc[0], acc[1]);
+        let h23 = _mm256_hadd_epi32(acc[2], acc[3]);
+        let h45 = _mm256_hadd_epi32(acc[4], acc[5]);
+        let h67 = _mm256_hadd_epi32(acc[6], acc[7]);
+        let (h03, h47) = (_mm256_hadd_epi32(h01, h23), _mm256_hadd_epi32(h45, h67));
+        let sums = _mm256_add_epi32(
+            _mm256_permute2x128_si256::<0x20>(h03, h47),
+            _mm256_permute2x128_si256::<0x31>(h03, h47),
+        );
+        let mut s = [0u32; 8];
+        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, sums);
+        for (i, o) in out[r..r + 8].iter_mut().enumerate() {
+            *o = s[i] + tail_of(row(i));
         }
-        *o = total;
+        r += 8;
+    }
+    for (i, o) in out.iter_mut().enumerate().take(n).skip(r) {
+        let row = &rows[i * dim..(i + 1) * dim];
+        let acc = squares!(row);
+        let s = _mm_add_epi32(
+            _mm256_castsi256_si128(acc),
+            _mm256_extracti128_si256::<1>(acc),
+        );
+        let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b01_00_11_10>(s));
+        let s = _mm_add_epi32(s, _mm_shuffle_epi32::<0b10_11_00_01>(s));
+        *o = _mm_cvtsi128_si32(s) as u32 + tail_of(row);
     }
 }
 
@@ -749,6 +852,13 @@ unsafe fn l1_many_avx2<const N: usize>(
     let tail = 32 * wide + 16 * half;
     // SAFETY (all loads below): offsets + width ≤ dim = q.len() = row.len(); unaligned.
     for (r, row) in rows.chunks_exact(dim).enumerate().take(n) {
+        // The row a kilobyte ahead, as in `l2_avx2` (a pointer past the end is only a hint).
+        let ahead = row.as_ptr().wrapping_add(PREFETCH_AHEAD);
+        let mut o = 0;
+        while o < dim {
+            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(o) as *const i8);
+            o += 64;
+        }
         let mut acc = [_mm256_setzero_si256(); N];
         for w in 0..wide {
             let b = _mm256_loadu_si256(row.as_ptr().add(32 * w) as *const __m256i);
@@ -999,7 +1109,6 @@ impl Engine {
         }
         // Query codes and the query's own quantisation error.
         let (qc, qerr) = qz.query(self.metric, q);
-        let scale = qz.scale;
         // Approximate distance in real units. The bounds: exact ∈ [approx − e_x − e_q,
         // approx + e_x + e_q]; a small relative slack covers the f32 rounding of these few
         // operations.
@@ -1010,21 +1119,8 @@ impl Engine {
         let mut cands: Vec<(f32, u32)> = Vec::new(); // (lower bound, row)
         let mut buf = [0u32; BLOCK];
         let mut thresh = f32::INFINITY;
-        // Integer pre-filter: a row can pass `lower <= thresh` only if its code distance is
-        // at most `ccut` (computed with the largest row error; +1 absorbs rounding).
         let metric = self.metric;
-        let code_cut = |thresh: f32| -> u32 {
-            let real = (thresh + BOUND_ABS_SLACK) / (1.0 - BOUND_REL_SLACK) + qz.err_max + qerr;
-            let c = match metric {
-                Metric::L1 => real as f64 / scale as f64,
-                Metric::L2 => (real as f64 / scale as f64).powi(2),
-            };
-            if c.is_finite() && c < u32::MAX as f64 - 2.0 {
-                c as u32 + 1
-            } else {
-                u32::MAX
-            }
-        };
+        let code_cut = |thresh: f32| qz.code_cut(metric, thresh, qerr);
         let mut ccut = u32::MAX;
         for (b, block) in qz.codes.chunks(BLOCK * dim).enumerate() {
             let rows = block.len() / dim;

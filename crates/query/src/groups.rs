@@ -99,7 +99,8 @@ impl GroupCodes {
             start.push(u32::try_from(n).ok()?);
         }
         let all = (0..keys.len()).flat_map(&rows);
-        let quant = Quantised::from_rows(dim, metric, max, all);
+        let count = *start.last().unwrap_or(&0) as usize;
+        let quant = Quantised::from_rows(dim, metric, max, count, all);
         let sizes = start.windows(2).map(|w| w[1] - w[0]);
         let first = sizes.clone().next();
         let rows_each = first.filter(|&f| sizes.clone().all(|s| s == f));

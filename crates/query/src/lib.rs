@@ -31,6 +31,7 @@
 
 pub mod engine;
 pub mod groups;
+mod huge_pages;
 pub mod report;
 pub mod searcher;
 pub mod synthetic;

@@ -10,7 +10,9 @@
 //! disc views part by part (`heatseek_index::pieces_through_views`).
 //!
 //! Run: `cargo run --release -p heatseek-query --example part_search`
-//! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100.
+//! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100;
+//! HEATSEEK_PARTS_OPEN_ONLY=1 measures the open one-part queries alone (expanded, the
+//! libraries with views), for profiling them.
 
 use std::time::Instant;
 
@@ -82,6 +84,7 @@ fn main() {
     let share: f64 = env("HEATSEEK_PARTS_SHARE", 0.2);
     let nq: usize = env("HEATSEEK_PARTS_QUERIES", 100);
     let local = env("HEATSEEK_PARTS_LOCAL", 0u8) == 1;
+    let open_only = env("HEATSEEK_PARTS_OPEN_ONLY", 0u8) == 1;
     let qs = synthetic_bags(3 * nq, 48, BagKind::Clustered, 0xfeed);
     let d = IndexParams::default().distance.name();
     println!(
@@ -103,6 +106,9 @@ fn main() {
         ("no parts".to_string(), 0.0, (0, 0)),
         ("with parts".into(), share, (0, 0)),
     ];
+    if open_only {
+        configs.clear();
+    }
     for &(v, p) in &view_counts {
         configs.push((format!("{v} disc + {p} plane views"), 0.0, (v, p)));
     }
@@ -119,7 +125,7 @@ fn main() {
         let p = Searcher::with_options(lib, plain).expect("searcher");
         for (how, s) in [("expanded", &s), ("plain", &p)] {
             for (qparts, open) in [(0usize, false), (2, false), (0, true)] {
-                if open && views.0 + views.1 == 0 {
+                if open && views.0 + views.1 == 0 || open_only && (!open || how == "plain") {
                     continue;
                 }
                 let mut times = Vec::with_capacity(nq);

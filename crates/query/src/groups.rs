@@ -54,6 +54,10 @@ fn least_of_equal_groups(dist: &[u32], each: usize, out: &mut Vec<u32>) {
         6 => runs::<6>(dist, out),
         7 => runs::<7>(dist, out),
         8 => runs::<8>(dist, out),
+        9 => runs::<9>(dist, out),
+        10 => runs::<10>(dist, out),
+        11 => runs::<11>(dist, out),
+        12 => runs::<12>(dist, out),
         _ => out.extend(
             dist.chunks_exact(each.max(1))
                 .map(|c| c.iter().copied().fold(u32::MAX, u32::min)),
@@ -162,6 +166,8 @@ impl GroupCodes {
         // most the running k-th smallest upper bound.
         let mut ub_top = UpperBounds::new(k);
         let mut thresh = f32::INFINITY;
+        // The code cut of the threshold (Quantised::code_cut), for one piece alone.
+        let mut ccut = u32::MAX;
         let mut cands: Vec<(f32, u32)> = Vec::new();
         let mut buf = vec![0u32; queries.len() * BLOCK_ROWS];
         let (mut quick, mut first, mut reals) = (Vec::new(), Vec::new(), Vec::new());
@@ -194,41 +200,56 @@ impl GroupCodes {
             let groups = g0..g1;
             let m = groups.len();
             let err = &self.group_err[groups.clone()];
+            // One piece on its own: a group whose least code distance exceeds the code cut
+            // of the threshold cannot pass, and most groups end on that integer compare.
+            let one = queries.len() == 1 && !alone;
+            least.clear();
+            if one {
+                match self.rows_each {
+                    Some(each) => least_of_equal_groups(&buf[..rows], each as usize, &mut least),
+                    None => least.extend(groups.clone().map(|g| {
+                        let (a, b) = (self.start[g] as usize - r0, self.start[g + 1] as usize - r0);
+                        buf[a..b].iter().copied().fold(u32::MAX, u32::min)
+                    })),
+                }
+            }
             quick.clear();
             quick.resize(m, 0.0);
             first.clear();
             first.resize(if alone { m } else { 0 }, f32::INFINITY);
-            for (c, (_, qerr, w)) in queries.iter().enumerate() {
-                let dist = &buf[c * rows..(c + 1) * rows];
-                least.clear();
-                heads.clear();
-                match self.rows_each {
-                    Some(each) => {
-                        least_of_equal_groups(dist, each as usize, &mut least);
-                        if alone {
-                            heads.extend(dist.iter().step_by(each as usize));
-                        }
-                    }
-                    None => {
-                        for g in groups.clone() {
-                            let (a, b) =
-                                (self.start[g] as usize - r0, self.start[g + 1] as usize - r0);
-                            least.push(dist[a..b].iter().copied().fold(u32::MAX, u32::min));
+            if !one {
+                for (c, (_, qerr, w)) in queries.iter().enumerate() {
+                    let dist = &buf[c * rows..(c + 1) * rows];
+                    least.clear();
+                    heads.clear();
+                    match self.rows_each {
+                        Some(each) => {
+                            least_of_equal_groups(dist, each as usize, &mut least);
                             if alone {
-                                heads.push(dist[a]);
+                                heads.extend(dist.iter().step_by(each as usize));
+                            }
+                        }
+                        None => {
+                            for g in groups.clone() {
+                                let (a, b) =
+                                    (self.start[g] as usize - r0, self.start[g + 1] as usize - r0);
+                                least.push(dist[a..b].iter().copied().fold(u32::MAX, u32::min));
+                                if alone {
+                                    heads.push(dist[a]);
+                                }
                             }
                         }
                     }
-                }
-                reals.resize(m, 0.0);
-                qz.to_reals(metric, &least, &mut reals);
-                for ((q, &r), &e) in quick.iter_mut().zip(&reals).zip(err) {
-                    *q += w * (r - e - qerr).max(0.0);
-                }
-                if alone {
-                    qz.to_reals(metric, &heads, &mut reals);
-                    for ((f, &r), &e) in first.iter_mut().zip(&reals).zip(err) {
-                        *f = f.min((r - e - qerr).max(0.0));
+                    reals.resize(m, 0.0);
+                    qz.to_reals(metric, &least, &mut reals);
+                    for ((q, &r), &e) in quick.iter_mut().zip(&reals).zip(err) {
+                        *q += w * (r - e - qerr).max(0.0);
+                    }
+                    if alone {
+                        qz.to_reals(metric, &heads, &mut reals);
+                        for ((f, &r), &e) in first.iter_mut().zip(&reals).zip(err) {
+                            *f = f.min((r - e - qerr).max(0.0));
+                        }
                     }
                 }
             }
@@ -237,7 +258,16 @@ impl GroupCodes {
                     *q = q.min(*f);
                 }
             }
-            for (g, &q) in groups.zip(&quick) {
+            for (i, (g, &q)) in groups.zip(&quick).enumerate() {
+                let q = if one {
+                    if least[i] > ccut {
+                        continue;
+                    }
+                    // The quick bound of the group alone (the others' ended above).
+                    (qz.to_real(metric, least[i]) - err[i] - queries[0].1).max(0.0)
+                } else {
+                    q
+                };
                 if q * (1.0 - BOUND_REL_SLACK) - BOUND_ABS_SLACK > thresh {
                     continue;
                 }
@@ -272,6 +302,7 @@ impl GroupCodes {
                 cands.push((lower, g as u32));
                 if let Some(t) = ub_top.offer(upper) {
                     thresh = t;
+                    ccut = qz.code_cut(metric, t, queries[0].1);
                 }
             }
             g0 = g1;
@@ -300,7 +331,8 @@ mod tests {
     use super::*;
 
     /// `n` groups of 8-word rows: `rows` rows each, or 1–5 when `rows` is 0.
-    fn library(n: usize, rows: usize, seed: u64) -> Vec<Vec<Vec<f32>>> {
+    /// `n` groups of `rows` rows (1 to 5 when 0) of `dim` values.
+    fn library(n: usize, rows: usize, dim: usize, seed: u64) -> Vec<Vec<Vec<f32>>> {
         let mut x = seed | 1;
         let mut next = move || {
             x ^= x << 13;
@@ -316,7 +348,7 @@ mod tests {
                     rows
                 };
                 (0..rows)
-                    .map(|_| (0..8).map(|_| (next() % 1000) as f32 / 4000.0).collect())
+                    .map(|_| (0..dim).map(|_| (next() % 1000) as f32 / 4000.0).collect())
                     .collect()
             })
             .collect()
@@ -344,12 +376,15 @@ mod tests {
 
     #[test]
     fn the_nearest_groups_are_the_brute_force_ones() {
-        let queries = library(6, 3, 99);
-        for rows in [0, 5] {
-            let lib = library(700, rows, 7 + rows as u64);
+        // 48 dimensions and 9 rows per group are a default index's (the kernels' and the
+        // group minimum's specialised paths); 8 and 5 the generic ones.
+        for (dim, rows) in [(8, 0), (8, 5), (48, 9)] {
+            let queries = library(6, 3, dim, 99);
+            let lib = library(700, rows, dim, 7 + rows as u64);
             for metric in [Metric::L1, Metric::L2] {
                 let keys = (0..700).rev().collect();
-                let codes = GroupCodes::build(8, metric, keys, |g| lib[g].clone()).expect("codes");
+                let codes =
+                    GroupCodes::build(dim, metric, keys, |g| lib[g].clone()).expect("codes");
                 assert_eq!(codes.rows_each, (rows > 0).then_some(rows as u32));
                 for q in &queries {
                     for (pieces, alone) in [(1, false), (2, true), (3, false), (3, true)] {
@@ -370,7 +405,7 @@ mod tests {
                         // Ties by key, and key = 699 - g.
                         want.sort_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
                         want.truncate(10);
-                        assert_eq!(got, want, "{metric:?}, {rows} rows, {pieces} pieces");
+                        assert_eq!(got, want, "{metric:?}, {dim}×{rows} rows, {pieces} pieces");
                     }
                 }
             }
@@ -379,7 +414,7 @@ mod tests {
 
     #[test]
     fn bad_pieces_give_no_groups() {
-        let lib = library(20, 0, 3);
+        let lib = library(20, 0, 8, 3);
         let codes =
             GroupCodes::build(8, Metric::L1, (0..20).collect(), |g| lib[g].clone()).expect("codes");
         let q = vec![0.1f32; 8];

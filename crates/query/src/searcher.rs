@@ -228,6 +228,16 @@ fn transform(distance: Distance, bag: &[f32], idf: &[f32]) -> Result<Vec<f32>, Q
     }
 }
 
+/// The bags an open one-part query meets in a shape's views' group: its disc and plane
+/// views, or its whole bag when it has none (so that no group is empty).
+fn open_rows(s: &ShapeRecord) -> Vec<&Vec<f32>> {
+    if s.views.is_empty() && s.plane_views.is_empty() {
+        vec![&s.bag]
+    } else {
+        s.views.iter().chain(&s.plane_views).collect()
+    }
+}
+
 /// The items matrix of part matching: every shape's whole bag followed by its part bags
 /// (transformed as in [`bag_matrix`]), keyed by shape id, with the shape index (position
 /// in `shapes`) of every row.
@@ -345,8 +355,8 @@ pub struct Searcher {
     items: [OnceLock<Result<ItemsEngine, String>>; 4],
     /// Every shape's whole bag and disc views, as codes for queries in pieces, per distance.
     shape_views: [OnceLock<Result<GroupCodes, String>>; 4],
-    /// Every shape's whole bag, disc and plane views, as codes for open one-part queries,
-    /// per distance.
+    /// Every shape's disc and plane views, as codes for open one-part queries, per
+    /// distance ([`open_rows`]).
     open_views: [OnceLock<Result<GroupCodes, String>>; 4],
     /// Most views of one shape.
     views_per_shape: usize,
@@ -513,33 +523,33 @@ impl Searcher {
     /// The codes of every shape's whole bag and disc views for distance `d`, one group per
     /// shape (queries in pieces, [`Searcher::pieces_through_views`]), built on first use.
     fn shape_and_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
-        self.groups(&self.shape_views, d, |s| s.views.iter().collect())
-    }
-
-    /// The codes of every shape's whole bag, disc and plane views for distance `d`, one
-    /// group per shape (open one-part queries), built on first use.
-    fn shape_and_open_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
-        self.groups(&self.open_views, d, |s| {
-            s.views.iter().chain(&s.plane_views).collect()
+        self.groups(&self.shape_views, d, |s| {
+            std::iter::once(&s.bag).chain(&s.views).collect()
         })
     }
 
-    /// One group per shape, its whole bag then `extra(shape)`, as codes for distance `d`,
-    /// built on first use in `cells`.
+    /// The codes of every shape's disc and plane views for distance `d` (its whole bag when
+    /// it has none), one group per shape (open one-part queries, whose whole-bag term the
+    /// shapes' engine searches), built on first use.
+    fn open_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
+        self.groups(&self.open_views, d, open_rows)
+    }
+
+    /// One group per shape, the bags `rows(shape)`, as codes for distance `d`, built on
+    /// first use in `cells`.
     fn groups<'a>(
         &'a self,
         cells: &'a [OnceLock<Result<GroupCodes, String>>; 4],
         d: Distance,
-        extra: impl Fn(&ShapeRecord) -> Vec<&Vec<f32>>,
+        rows: impl Fn(&ShapeRecord) -> Vec<&Vec<f32>>,
     ) -> Result<&'a GroupCodes, QueryError> {
         let (shapes, idf) = (&self.index.shapes, &self.index.idf);
         cells[slot(d)]
             .get_or_init(|| {
                 let dim = shapes.first().map_or(1, |s| s.bag.len());
                 let rows = |i: usize| -> Result<Vec<Vec<f32>>, QueryError> {
-                    let s = &shapes[i];
-                    std::iter::once(&s.bag)
-                        .chain(extra(s))
+                    rows(&shapes[i])
+                        .into_iter()
                         .map(|b| transform(d, b, idf))
                         .collect()
                 };
@@ -555,9 +565,12 @@ impl Searcher {
     }
 
     /// The exact k nearest shapes to an open one-part query `bag` by its nearest of a
-    /// shape's whole bag and views, disc and plane ([`heatseek_index::nearest_view`]): one
-    /// pass over the codes of every shape's group ([`GroupCodes::nearest`] with one part),
-    /// where an engine over every view row searched k × views rows.
+    /// shape's views, disc and plane ([`heatseek_index::nearest_view`] without the whole
+    /// bag, which the caller's engine search adds: the k nearest by the smaller of the two
+    /// are among the two lists' k nearest): one pass over the codes of every shape's group
+    /// ([`GroupCodes::nearest`] with one part), where an engine over every view row
+    /// searched k × views rows. Leaving the whole bags out of the groups spares a ninth of
+    /// the codes it reads (README, search times).
     fn open_through_views(
         &self,
         d: Distance,
@@ -565,7 +578,7 @@ impl Searcher {
         k: usize,
         exclude: &dyn Fn(u32) -> bool,
     ) -> Result<Vec<(u32, f32)>, QueryError> {
-        let groups = self.shape_and_open_views(d)?;
+        let groups = self.open_views(d)?;
         let (shapes, idf) = (&self.index.shapes, &self.index.idf);
         let q = transform(d, bag, idf)?;
         check_query_bag(&q, groups.dim())?;
@@ -573,10 +586,8 @@ impl Searcher {
         // open query's distances and ties are those of its other terms.
         let m = metric(d);
         let exact = |i: u32| {
-            let s = &shapes[i as usize];
-            std::iter::once(&s.bag)
-                .chain(&s.views)
-                .chain(&s.plane_views)
+            open_rows(&shapes[i as usize])
+                .into_iter()
                 .filter_map(|r| transform(d, r, idf).ok())
                 .map(|r| exact_distance(m, &q, &r))
                 .fold(f32::INFINITY, f32::min)

@@ -11,8 +11,8 @@
 //!
 //! Run: `cargo run --release -p heatseek-query --example part_search`
 //! Env: HEATSEEK_PARTS_N=1000000, HEATSEEK_PARTS_SHARE=0.2, HEATSEEK_PARTS_QUERIES=100;
-//! HEATSEEK_PARTS_OPEN_ONLY=1 measures the open one-part queries alone (expanded, the
-//! libraries with views), for profiling them.
+//! HEATSEEK_PARTS_KIND=open (or pieces, or closed) measures that kind of query alone,
+//! expanded, on the libraries with views: for profiling one path.
 
 use std::time::Instant;
 
@@ -84,7 +84,7 @@ fn main() {
     let share: f64 = env("HEATSEEK_PARTS_SHARE", 0.2);
     let nq: usize = env("HEATSEEK_PARTS_QUERIES", 100);
     let local = env("HEATSEEK_PARTS_LOCAL", 0u8) == 1;
-    let open_only = env("HEATSEEK_PARTS_OPEN_ONLY", 0u8) == 1;
+    let only: String = env("HEATSEEK_PARTS_KIND", String::new());
     let qs = synthetic_bags(3 * nq, 48, BagKind::Clustered, 0xfeed);
     let d = IndexParams::default().distance.name();
     println!(
@@ -106,7 +106,7 @@ fn main() {
         ("no parts".to_string(), 0.0, (0, 0)),
         ("with parts".into(), share, (0, 0)),
     ];
-    if open_only {
+    if !only.is_empty() {
         configs.clear();
     }
     for &(v, p) in &view_counts {
@@ -125,7 +125,13 @@ fn main() {
         let p = Searcher::with_options(lib, plain).expect("searcher");
         for (how, s) in [("expanded", &s), ("plain", &p)] {
             for (qparts, open) in [(0usize, false), (2, false), (0, true)] {
-                if open && views.0 + views.1 == 0 || open_only && (!open || how == "plain") {
+                let kind = match (qparts, open) {
+                    (0, true) => "open",
+                    (0, false) => "closed",
+                    _ => "pieces",
+                };
+                let skipped = !only.is_empty() && (only != kind || how == "plain");
+                if open && views.0 + views.1 == 0 || skipped {
                     continue;
                 }
                 let mut times = Vec::with_capacity(nq);

@@ -170,7 +170,8 @@ impl GroupCodes {
         let mut ccut = u32::MAX;
         let mut cands: Vec<(f32, u32)> = Vec::new();
         let mut buf = vec![0u32; queries.len() * BLOCK_ROWS];
-        let (mut quick, mut first, mut reals) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut quick, mut upper, mut first) = (Vec::new(), Vec::new(), Vec::new());
+        let mut reals = Vec::new();
         let (mut least, mut heads) = (Vec::new(), Vec::new());
         let n = self.keys.len();
         let mut g0 = 0;
@@ -194,9 +195,6 @@ impl GroupCodes {
                     }
                 }
             }
-            // A quick lower bound per group first, from each piece's smallest code distance
-            // (and first row's, with `alone`) and the group's largest row error: most
-            // groups end here.
             let groups = g0..g1;
             let m = groups.len();
             let err = &self.group_err[groups.clone()];
@@ -213,10 +211,14 @@ impl GroupCodes {
                     })),
                 }
             }
+            // Each group's bounds on its score, from each piece's least code distance (and
+            // first row's, with `alone`) and the group's largest row error.
             quick.clear();
             quick.resize(m, 0.0);
+            upper.clear();
+            upper.resize(m, 0.0);
             first.clear();
-            first.resize(if alone { m } else { 0 }, f32::INFINITY);
+            first.resize(if alone { m } else { 0 }, (f32::INFINITY, f32::INFINITY));
             if !one {
                 for (c, (_, qerr, w)) in queries.iter().enumerate() {
                     let dist = &buf[c * rows..(c + 1) * rows];
@@ -242,65 +244,43 @@ impl GroupCodes {
                     }
                     reals.resize(m, 0.0);
                     qz.to_reals(metric, &least, &mut reals);
-                    for ((q, &r), &e) in quick.iter_mut().zip(&reals).zip(err) {
+                    for (((q, u), &r), &e) in quick.iter_mut().zip(&mut upper).zip(&reals).zip(err)
+                    {
                         *q += w * (r - e - qerr).max(0.0);
+                        *u += w * (r + e + qerr);
                     }
                     if alone {
                         qz.to_reals(metric, &heads, &mut reals);
                         for ((f, &r), &e) in first.iter_mut().zip(&reals).zip(err) {
-                            *f = f.min((r - e - qerr).max(0.0));
+                            f.0 = f.0.min((r - e - qerr).max(0.0));
+                            f.1 = f.1.min(r + e + qerr);
                         }
                     }
                 }
             }
             if alone {
-                for (q, f) in quick.iter_mut().zip(&first) {
-                    *q = q.min(*f);
+                for ((q, u), f) in quick.iter_mut().zip(&mut upper).zip(&first) {
+                    *q = q.min(f.0);
+                    *u = u.min(f.1);
                 }
             }
-            for (i, (g, &q)) in groups.zip(&quick).enumerate() {
-                let q = if one {
+            for (i, g) in groups.enumerate() {
+                let (lo, hi) = if one {
                     if least[i] > ccut {
                         continue;
                     }
-                    // The quick bound of the group alone (the others' ended above).
-                    (qz.to_real(metric, least[i]) - err[i] - queries[0].1).max(0.0)
+                    // The bounds of the group alone (the others' ended above).
+                    let (r, e) = (qz.to_real(metric, least[i]), err[i] + queries[0].1);
+                    ((r - e).max(0.0), r + e)
                 } else {
-                    q
+                    (quick[i], upper[i])
                 };
-                if q * (1.0 - BOUND_REL_SLACK) - BOUND_ABS_SLACK > thresh {
-                    continue;
-                }
-                // The group's bounds from each row's own error.
-                let (a, b) = (self.start[g] as usize, self.start[g + 1] as usize);
-                let (mut lo, mut hi) = (0f32, 0f32);
-                let (mut lo1, mut hi1) = (f32::INFINITY, f32::INFINITY);
-                for (c, (_, qerr, w)) in queries.iter().enumerate() {
-                    let (mut l, mut h) = (f32::INFINITY, f32::INFINITY);
-                    for r in a..b {
-                        let approx = qz.to_real(metric, buf[c * rows + r - r0]);
-                        let e = qz.err[r] + qerr;
-                        l = l.min(approx - e);
-                        h = h.min(approx + e);
-                        if r == a {
-                            lo1 = lo1.min(l.max(0.0));
-                            hi1 = hi1.min(h);
-                        }
-                    }
-                    lo += w * l.max(0.0);
-                    hi += w * h;
-                }
-                if alone {
-                    lo = lo.min(lo1);
-                    hi = hi.min(hi1);
-                }
                 let lower = lo * (1.0 - BOUND_REL_SLACK) - BOUND_ABS_SLACK;
                 if lower > thresh || exclude(g as u32) {
                     continue;
                 }
-                let upper = hi * (1.0 + BOUND_REL_SLACK) + BOUND_ABS_SLACK;
                 cands.push((lower, g as u32));
-                if let Some(t) = ub_top.offer(upper) {
+                if let Some(t) = ub_top.offer(hi * (1.0 + BOUND_REL_SLACK) + BOUND_ABS_SLACK) {
                     thresh = t;
                     ccut = qz.code_cut(metric, t, queries[0].1);
                 }

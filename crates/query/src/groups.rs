@@ -33,7 +33,7 @@ pub struct GroupCodes {
     /// The number of rows of every group, when they all have the same (the usual case:
     /// every shape has its whole bag and the same number of views).
     rows_each: Option<u32>,
-    /// The largest quantisation error of each group's rows (the quick bound's).
+    /// The largest quantisation error of each group's rows (both of its bounds').
     group_err: Vec<f32>,
 }
 

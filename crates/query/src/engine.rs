@@ -683,10 +683,25 @@ unsafe fn code_dist_avx2(metric: Metric, q: &[u8], rows: &[u8], dim: usize, out:
 /// 2-core machine: the hardware prefetcher alone left the loads waiting).
 const PREFETCH_AHEAD: usize = 1024;
 
+/// Prefetches the `bytes` bytes `PREFETCH_AHEAD` past `at`, a line at a time (a pointer
+/// past the end of the codes is only a hint, never read). A macro: the AVX2 kernels that
+/// use it cannot inline a function.
+#[cfg(target_arch = "x86_64")]
+macro_rules! prefetch_ahead {
+    ($at:expr, $bytes:expr) => {{
+        let ahead = ($at).wrapping_add(PREFETCH_AHEAD);
+        let mut o = 0;
+        while o < $bytes {
+            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(o) as *const i8);
+            o += 64;
+        }
+    }};
+}
+
 /// Σ(a − b)² of `q` against each row of `rows`, into `out` (one per row), for
 /// 0 < dim = q.len() < 2^16. The index's default 48 dimensions (one 32-code and one
-/// 16-code load per row) get their own copy with the loop counts known: 38 → 29 ms over a
-/// million shapes' views, against the generic loops.
+/// 16-code load per row) get their own copy with the loop counts known: 44 → 38 ms over
+/// 9M random rows against the generic loops, before the prefetch (a scratch timing).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn l2_avx2(q: &[u8], rows: &[u8], dim: usize, out: &mut [u32]) {
@@ -752,14 +767,7 @@ unsafe fn l2_avx2_dims<const W: usize, const H: usize>(
     let mut r = 0;
     while r + 8 <= n {
         let row = |i: usize| &rows[(r + i) * dim..(r + i + 1) * dim];
-        {
-            let ahead = rows.as_ptr().wrapping_add(r * dim + PREFETCH_AHEAD);
-            let mut o = 0;
-            while o < 8 * dim {
-                _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(o) as *const i8);
-                o += 64;
-            }
-        }
+        prefetch_ahead!(rows.as_ptr().wrapping_add(r * dim), 8 * dim);
         let acc = [
             squares!(row(0)),
             squares!(row(1)),
@@ -852,13 +860,7 @@ unsafe fn l1_many_avx2<const N: usize>(
     let tail = 32 * wide + 16 * half;
     // SAFETY (all loads below): offsets + width ≤ dim = q.len() = row.len(); unaligned.
     for (r, row) in rows.chunks_exact(dim).enumerate().take(n) {
-        // The row a kilobyte ahead, as in `l2_avx2` (a pointer past the end is only a hint).
-        let ahead = row.as_ptr().wrapping_add(PREFETCH_AHEAD);
-        let mut o = 0;
-        while o < dim {
-            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(o) as *const i8);
-            o += 64;
-        }
+        prefetch_ahead!(row.as_ptr(), dim);
         let mut acc = [_mm256_setzero_si256(); N];
         for w in 0..wide {
             let b = _mm256_loadu_si256(row.as_ptr().add(32 * w) as *const __m256i);

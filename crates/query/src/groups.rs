@@ -127,6 +127,39 @@ impl GroupCodes {
         })
     }
 
+    /// Each of `groups`' least code distance in `dist` (one piece's, to the rows of those
+    /// groups alone) into `least`, and into `heads`, when asked, its first row's.
+    fn least_per_group(
+        &self,
+        dist: &[u32],
+        groups: std::ops::Range<usize>,
+        least: &mut Vec<u32>,
+        mut heads: Option<&mut Vec<u32>>,
+    ) {
+        least.clear();
+        if let Some(h) = heads.as_deref_mut() {
+            h.clear();
+        }
+        match self.rows_each {
+            Some(each) => {
+                least_of_equal_groups(dist, each as usize, least);
+                if let Some(h) = heads {
+                    h.extend(dist.iter().step_by(each as usize));
+                }
+            }
+            None => {
+                let r0 = self.start[groups.start] as usize;
+                for g in groups {
+                    let (a, b) = (self.start[g] as usize - r0, self.start[g + 1] as usize - r0);
+                    least.push(dist[a..b].iter().copied().fold(u32::MAX, u32::min));
+                    if let Some(h) = heads.as_deref_mut() {
+                        h.push(dist[a]);
+                    }
+                }
+            }
+        }
+    }
+
     /// The k groups of smallest score for the pieces `parts` (each a transformed bag and its
     /// weight), sorted by (score, key), skipping groups for which `exclude(g)` is true. The
     /// score is Σ_c w_c min_{r ∈ g} d(q_c, r) / Σ_c w_c; with `alone`, the smaller of that
@@ -201,15 +234,8 @@ impl GroupCodes {
             // One piece on its own: a group whose least code distance exceeds the code cut
             // of the threshold cannot pass, and most groups end on that integer compare.
             let one = queries.len() == 1 && !alone;
-            least.clear();
             if one {
-                match self.rows_each {
-                    Some(each) => least_of_equal_groups(&buf[..rows], each as usize, &mut least),
-                    None => least.extend(groups.clone().map(|g| {
-                        let (a, b) = (self.start[g] as usize - r0, self.start[g + 1] as usize - r0);
-                        buf[a..b].iter().copied().fold(u32::MAX, u32::min)
-                    })),
-                }
+                self.least_per_group(&buf[..rows], groups.clone(), &mut least, None);
             }
             // Each group's bounds on its score, from each piece's least code distance (and
             // first row's, with `alone`) and the group's largest row error.
@@ -222,26 +248,8 @@ impl GroupCodes {
             if !one {
                 for (c, (_, qerr, w)) in queries.iter().enumerate() {
                     let dist = &buf[c * rows..(c + 1) * rows];
-                    least.clear();
-                    heads.clear();
-                    match self.rows_each {
-                        Some(each) => {
-                            least_of_equal_groups(dist, each as usize, &mut least);
-                            if alone {
-                                heads.extend(dist.iter().step_by(each as usize));
-                            }
-                        }
-                        None => {
-                            for g in groups.clone() {
-                                let (a, b) =
-                                    (self.start[g] as usize - r0, self.start[g + 1] as usize - r0);
-                                least.push(dist[a..b].iter().copied().fold(u32::MAX, u32::min));
-                                if alone {
-                                    heads.push(dist[a]);
-                                }
-                            }
-                        }
-                    }
+                    let first_rows = alone.then_some(&mut heads);
+                    self.least_per_group(dist, groups.clone(), &mut least, first_rows);
                     reals.resize(m, 0.0);
                     qz.to_reals(metric, &least, &mut reals);
                     for (((q, u), &r), &e) in quick.iter_mut().zip(&mut upper).zip(&reals).zip(err)
@@ -310,7 +318,6 @@ impl GroupCodes {
 mod tests {
     use super::*;
 
-    /// `n` groups of 8-word rows: `rows` rows each, or 1–5 when `rows` is 0.
     /// `n` groups of `rows` rows (1 to 5 when 0) of `dim` values.
     fn library(n: usize, rows: usize, dim: usize, seed: u64) -> Vec<Vec<Vec<f32>>> {
         let mut x = seed | 1;

@@ -531,7 +531,7 @@ impl Searcher {
     /// The codes of every shape's disc and plane views for distance `d` (its whole bag when
     /// it has none), one group per shape (open one-part queries, whose whole-bag term the
     /// shapes' engine searches), built on first use.
-    fn open_views(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
+    fn open_view_groups(&self, d: Distance) -> Result<&GroupCodes, QueryError> {
         self.groups(&self.open_views, d, open_rows)
     }
 
@@ -578,7 +578,7 @@ impl Searcher {
         k: usize,
         exclude: &dyn Fn(u32) -> bool,
     ) -> Result<Vec<(u32, f32)>, QueryError> {
-        let groups = self.open_views(d)?;
+        let groups = self.open_view_groups(d)?;
         let (shapes, idf) = (&self.index.shapes, &self.index.idf);
         let q = transform(d, bag, idf)?;
         check_query_bag(&q, groups.dim())?;

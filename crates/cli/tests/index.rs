@@ -105,7 +105,7 @@ fn index_info_add_remove_round_trip() {
         "{s}"
     );
     assert!(s.contains("      3  long"), "{s}");
-    assert!(s.contains("(format version 9)"), "{s}");
+    assert!(s.contains("(format version 10)"), "{s}");
     assert!(
         s.contains("and 4 plane views, 30% cut away by a plane"),
         "{s}"
@@ -118,7 +118,10 @@ fn index_info_add_remove_round_trip() {
     let o = heatseek(&["info", p(&old)]);
     assert!(o.status.success(), "{}", text(&o));
     let s = String::from_utf8_lossy(&o.stdout);
-    assert!(s.contains("(format version 8; rebuilding writes 9)"), "{s}");
+    assert!(
+        s.contains("(format version 8; rebuilding writes 10)"),
+        "{s}"
+    );
     let o = heatseek(&["info", p(&old), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["format_version"], 8);

@@ -27,6 +27,9 @@ use crate::spectrum::ShapeSpectrum;
 pub struct LocalParams {
     /// t / A per output column; empty turns the local signature off.
     pub times: Vec<f64>,
+    /// No vertex weighs more in a local bag than this many times the shape's median vertex
+    /// weight (0: weights as the mass matrix gives them). See [`local`].
+    pub weight_cap: f64,
 }
 
 impl LocalParams {
@@ -36,11 +39,19 @@ impl LocalParams {
     /// development collection (`explore`: split 0.23 → 0.69 at the same overall mAP for
     /// 0.0091..0.0135; a single time 0.01: 0.66; 0.008..0.016: 0.59; 0.012..0.05: 0.47).
     /// The times are written to 4 digits so they survive a decimal round trip (JSON).
+    ///
+    /// Weights capped at [`Self::STANDARD_WEIGHT_CAP`] × the median.
     pub fn standard() -> Self {
         Self {
             times: vec![0.009, 0.00976, 0.01058, 0.01148, 0.01245, 0.0135],
+            weight_cap: Self::STANDARD_WEIGHT_CAP,
         }
     }
+
+    /// The weight cap of [`Self::standard`], chosen on the development part (protocol 2,
+    /// synth with 2 sources per class and the cat and horse poses; caps 1, 1.5, 2, 3, 4, 8
+    /// and none: README, twentieth pass).
+    pub const STANDARD_WEIGHT_CAP: f64 = 1.5;
 
     /// Whether the signature is computed.
     pub fn is_on(&self) -> bool {
@@ -59,6 +70,15 @@ pub enum TimeUnit {
 
 /// ln(h(x, t·A)·A) per vertex at `params.times`, A as `unit` says. Vertices of parts too
 /// small to describe, or where h is not positive and finite, are flagged invalid.
+///
+/// With `params.weight_cap` > 0, each vertex's weight (its area) is at most that many times
+/// the median weight of the valid vertices. A cut adds surface the source does not have:
+/// a capped half's cap is a few large triangles whose area goes to its rim and its centre,
+/// vertices on a crease or a flat disc that no whole shape has, and a tenth of a
+/// quadruped's area can sit on a hundred such vertices. Their words then made every shape
+/// in pieces nearer to every other one than to its own class's whole shapes (protocol 2:
+/// split queries ranked other classes' split shapes first). SI-HKS bags keep the mass
+/// matrix's weights: capped there, decimated shapes lost (README, first passes).
 pub fn local(s: &ShapeSpectrum, params: &LocalParams, unit: TimeUnit) -> Descriptors {
     let dim = params.times.len();
     let mut out = crate::signature::empty_descriptors(s, dim);
@@ -108,7 +128,28 @@ pub fn local(s: &ShapeSpectrum, params: &LocalParams, unit: TimeUnit) -> Descrip
             }
         }
     }
+    cap_weights(&mut out, params.weight_cap);
     out
+}
+
+/// Caps every vertex weight at `cap` × the median weight of the valid vertices with
+/// positive weight (nothing for `cap` ≤ 0 or no such vertex).
+fn cap_weights(d: &mut Descriptors, cap: f64) {
+    if cap.is_nan() || cap <= 0.0 {
+        return;
+    }
+    let mut w: Vec<f64> = (0..d.vertex_area.len())
+        .filter(|&v| d.valid[v])
+        .map(|v| d.vertex_area[v])
+        .filter(|x| *x > 0.0)
+        .collect();
+    if w.is_empty() {
+        return;
+    }
+    let mid = w.len() / 2;
+    let (_, median, _) = w.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    let most = cap * *median;
+    d.vertex_area.iter_mut().for_each(|x| *x = x.min(most));
 }
 
 #[cfg(test)]
@@ -172,6 +213,40 @@ mod tests {
         assert!((first(&q, 0) - first(&q, 1)).abs() < 1e-3);
         assert!(first(&w, 0) != first(&w, 1));
         assert!(!LocalParams::default().is_on());
+    }
+
+    #[test]
+    fn no_vertex_weighs_more_than_the_cap() {
+        // Weights 1, 1, 1, 1, 10 and an invalid vertex of weight 5: the median of the
+        // valid ones is 1, so 10 (and the invalid 5, which no bag counts) become 1.5.
+        let mut d = Descriptors {
+            dim: 1,
+            values: vec![0.0; 6],
+            vertex_area: vec![1.0, 1.0, 10.0, 1.0, 1.0, 5.0],
+            component: vec![0; 6],
+            valid: vec![true, true, true, true, true, false],
+        };
+        let before = d.clone();
+        cap_weights(&mut d, 0.0);
+        assert_eq!(d, before, "no cap, no change");
+        cap_weights(&mut d, 1.5);
+        assert_eq!(d.vertex_area, [1.0, 1.0, 1.5, 1.0, 1.0, 1.5]);
+        // Through `local`: only the weights differ from the uncapped signature.
+        let m = icosphere(3);
+        let s = spectrum(&m, &params()).unwrap();
+        let mut p = LocalParams::standard();
+        assert_eq!(p.weight_cap, 1.5);
+        let capped = local(&s, &p, TimeUnit::Whole);
+        p.weight_cap = 0.0;
+        let plain = local(&s, &p, TimeUnit::Whole);
+        assert_eq!(plain.vertex_area, s.vertex_area);
+        assert_eq!(capped.values, plain.values);
+        let mut w = s.vertex_area.clone();
+        let mid = w.len() / 2;
+        let median = *w.select_nth_unstable_by(mid, f64::total_cmp).1;
+        for (&a, &c) in s.vertex_area.iter().zip(&capped.vertex_area) {
+            assert_eq!(c, a.min(1.5 * median));
+        }
     }
 }
 

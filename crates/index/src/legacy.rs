@@ -1,11 +1,12 @@
-//! Index files of formats 6 to 8, read into the current types so they answer as they did.
+//! Index files of formats 6 to 9, read into the current types so they answer as they did.
 //! Formats 6 and 7 are the layout before the partial views (no `IndexParams::views`,
 //! `ShapeRecord::views` or boundaries); format 8 has the disc views but not the plane views
-//! (`ViewParams::plane_fraction`, `ShapeRecord::plane_views`). Bincode writes a struct as
-//! its fields one after another, so a format-8 record is a format-7 record followed by
-//! what format 8 added.
+//! (`ViewParams::plane_fraction`, `ShapeRecord::plane_views`); format 9 has both but not the
+//! local bags' weight cap (`LocalParams::weight_cap`, read as 0: weights uncapped, as those
+//! files' local bags were made). Bincode writes a struct as its fields one after another, so
+//! a format-8 record is a format-7 record followed by what format 8 added.
 
-use heatseek_descriptor::Params;
+use heatseek_descriptor::{LocalParams, Params, SiHksParams, SpectrumParams};
 use serde::{Deserialize, Serialize};
 
 use crate::{
@@ -29,9 +30,51 @@ pub(crate) fn is_before_planes(bytes: &[u8]) -> bool {
     version_of(bytes) == Some(8)
 }
 
+/// Whether `bytes` are a format-9 index file (no local weight cap).
+pub(crate) fn is_before_weight_cap(bytes: &[u8]) -> bool {
+    version_of(bytes) == Some(9)
+}
+
+/// The local signature's parameters before format 10: times only.
+#[derive(Serialize, Deserialize)]
+struct LocalParamsV9 {
+    times: Vec<f64>,
+}
+
+/// The descriptor parameters before format 10.
+#[derive(Serialize, Deserialize)]
+struct ParamsV9 {
+    spectrum: SpectrumParams,
+    sihks: SiHksParams,
+    local: LocalParamsV9,
+}
+
+impl From<ParamsV9> for Params {
+    fn from(p: ParamsV9) -> Params {
+        Params {
+            spectrum: p.spectrum,
+            sihks: p.sihks,
+            local: LocalParams {
+                times: p.local.times,
+                weight_cap: 0.0,
+            },
+        }
+    }
+}
+
+fn params_v9(p: &Params) -> ParamsV9 {
+    ParamsV9 {
+        spectrum: p.spectrum.clone(),
+        sihks: p.sihks.clone(),
+        local: LocalParamsV9 {
+            times: p.local.times.clone(),
+        },
+    }
+}
+
 #[derive(Serialize, Deserialize)]
 struct IndexParamsV7 {
-    descriptor: Params,
+    descriptor: ParamsV9,
     vocab_size: usize,
     sample_cap: usize,
     seed: u64,
@@ -97,9 +140,26 @@ pub(crate) struct IndexV8 {
     idf: Vec<f32>,
 }
 
+#[derive(Serialize, Deserialize)]
+struct IndexParamsV9 {
+    before: IndexParamsV7,
+    views: ViewParams,
+}
+
+/// Format 9: the current layout with [`ParamsV9`] inside the parameters.
+#[derive(Serialize, Deserialize)]
+pub(crate) struct IndexV9 {
+    params: IndexParamsV9,
+    vocabulary: Vocabulary,
+    local_vocabulary: Option<Vocabulary>,
+    shapes: Vec<ShapeRecord>,
+    skipped: Vec<Skipped>,
+    idf: Vec<f32>,
+}
+
 fn params_from(p: IndexParamsV7, views: ViewParams) -> IndexParams {
     IndexParams {
-        descriptor: p.descriptor,
+        descriptor: p.descriptor.into(),
         vocab_size: p.vocab_size,
         sample_cap: p.sample_cap,
         seed: p.seed,
@@ -171,9 +231,22 @@ impl From<IndexV8> for Index {
     }
 }
 
+impl From<IndexV9> for Index {
+    fn from(i: IndexV9) -> Index {
+        Index {
+            params: params_from(i.params.before, i.params.views),
+            vocabulary: i.vocabulary,
+            local_vocabulary: i.local_vocabulary,
+            shapes: i.shapes,
+            skipped: i.skipped,
+            idf: i.idf,
+        }
+    }
+}
+
 fn params_v7(p: &IndexParams) -> IndexParamsV7 {
     IndexParamsV7 {
-        descriptor: p.descriptor.clone(),
+        descriptor: params_v9(&p.descriptor),
         vocab_size: p.vocab_size,
         sample_cap: p.sample_cap,
         seed: p.seed,
@@ -252,4 +325,22 @@ pub fn encode_before_planes(index: &Index) -> Result<Vec<u8>, String> {
         idf: index.idf.clone(),
     };
     encode_as(8, &old)
+}
+
+/// The bytes a build of format 9 would have written for `index` (its local weight cap
+/// dropped): for tests of reading old files.
+#[doc(hidden)]
+pub fn encode_before_weight_cap(index: &Index) -> Result<Vec<u8>, String> {
+    let old = IndexV9 {
+        params: IndexParamsV9 {
+            before: params_v7(&index.params),
+            views: index.params.views,
+        },
+        vocabulary: index.vocabulary.clone(),
+        local_vocabulary: index.local_vocabulary.clone(),
+        shapes: index.shapes.clone(),
+        skipped: index.skipped.clone(),
+        idf: index.idf.clone(),
+    };
+    encode_as(9, &old)
 }

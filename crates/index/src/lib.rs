@@ -56,7 +56,7 @@ pub use format::FormatError;
 pub use views::{describe_plane_views, describe_views, is_open, ViewParams};
 pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 
-/// The index file's container kind: magic `HSXINDEX`, format version 9 (version 2 added
+/// The index file's container kind: magic `HSXINDEX`, format version 10 (version 2 added
 /// per-component part bags and `IndexParams::part_matching`; version 3 the refinement of
 /// coarse meshes, the choice of Laplacian in `SpectrumParams`, and the local signature
 /// (`Params::local`, `Index::local_vocabulary`, `ShapeRecord::local`); version 4 the fairing
@@ -65,14 +65,15 @@ pub use vocab::{Assignment, VocabError, Vocabulary, SIGMA_FACTOR};
 /// `Vocabulary::scale` and 8 SI-HKS bins; version 7 [`Distance::Hellinger`], the default
 /// of new indexes; version 8 the partial views ([`IndexParams::views`],
 /// [`ShapeRecord::views`]); version 9 the plane views ([`ViewParams::plane_fraction`],
-/// [`ShapeRecord::plane_views`]). Version 6 to 8 files are read as they were written (6 and
-/// 7 without views, keeping the distance they were built with; 8 without plane views);
-/// older files are refused with a message that says how to rebuild them, see
-/// [`IndexError::Outdated`]. A build that reads only version 8 refuses a version 9 file as
-/// newer, rather than misreading it).
+/// [`ShapeRecord::plane_views`]); version 10 the local bags' weight cap
+/// (`LocalParams::weight_cap`). Version 6 to 9 files are read as they were written (6 and
+/// 7 without views, keeping the distance they were built with; 8 without plane views; 9
+/// with uncapped local weights); older files are refused with a message that says how to
+/// rebuild them, see [`IndexError::Outdated`]. A build that reads only version 9 refuses a
+/// version 10 file as newer, rather than misreading it).
 pub const INDEX_FORMAT: format::Kind = format::Kind {
     magic: *b"HSXINDEX",
-    version: 9,
+    version: 10,
     oldest: 6,
     what: "heatseek index",
 };
@@ -685,6 +686,8 @@ impl Index {
             format::decode::<legacy::IndexV7>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
         } else if legacy::is_before_planes(bytes) {
             format::decode::<legacy::IndexV8>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
+        } else if legacy::is_before_weight_cap(bytes) {
+            format::decode::<legacy::IndexV9>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
         } else {
             format::decode::<Index>(&INDEX_FORMAT, bytes)
         };

@@ -170,8 +170,9 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
     // Version 6 added `IndexParams::standardise` and `Vocabulary::scale` (and 8 SI-HKS
     // bins by default), version 7 `Distance::Hellinger` (same layout, so 6 is still read),
     // version 8 the partial views (6 and 7 are read without them), version 9 the plane
-    // views (8 is read without them); 5 and older are refused.
-    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (9, 6));
+    // views (8 is read without them), version 10 the local weight cap (9 is read without
+    // it); 5 and older are refused.
+    assert_eq!((INDEX_FORMAT.version, INDEX_FORMAT.oldest), (10, 6));
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("old.hsx");
     for found in [1u32, 2, 3, 4, 5] {
@@ -180,7 +181,7 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
         std::fs::write(&p, &old).unwrap();
         let e = Index::open(&p).unwrap_err();
         assert!(
-            matches!(e, IndexError::Outdated { found: f, supported: 9, .. } if f == found),
+            matches!(e, IndexError::Outdated { found: f, supported: 10, .. } if f == found),
             "{e:?}"
         );
         let msg = e.to_string();
@@ -191,11 +192,12 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
 }
 
 #[test]
-fn version_6_to_8_indexes_are_read_as_they_are_without_what_came_later() {
+fn version_6_to_9_indexes_are_read_as_they_are_without_what_came_later() {
     // What a version 6 build wrote: the layout before views, distance L1 (its default);
     // version 7 the same layout with Hellinger.
     for (version, distance) in [(6, Distance::L1), (7, Distance::Hellinger)] {
         let mut old = index(4, 5);
+        old.params.descriptor.local.weight_cap = 0.0;
         old.params.distance = distance;
         old.params.views = heatseek_index::ViewParams::NONE;
         for s in &mut old.shapes {
@@ -221,6 +223,7 @@ fn version_6_to_8_indexes_are_read_as_they_are_without_what_came_later() {
     }
     // What a version 8 build wrote: disc views and boundaries, no plane views.
     let mut v8 = index(4, 5);
+    v8.params.descriptor.local.weight_cap = 0.0;
     v8.params.views.plane_fraction = 0.0;
     for s in &mut v8.shapes {
         s.plane_views.clear();
@@ -239,11 +242,30 @@ fn version_6_to_8_indexes_are_read_as_they_are_without_what_came_later() {
     )
     .unwrap();
     assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
-    // Version 9 keeps the plane views.
-    let v9 = index(4, 5);
+    // What a version 9 build wrote: plane views, local weights uncapped.
+    let mut v9 = index(4, 5);
     assert!(!v9.shapes[0].plane_views.is_empty());
-    let back = Index::from_bytes(&v9.to_bytes().unwrap(), std::path::Path::new("v9.hsx")).unwrap();
+    let bytes = heatseek_index::legacy::encode_before_weight_cap(&v9).unwrap();
+    let back = Index::from_bytes(&bytes, std::path::Path::new("v9.hsx")).unwrap();
+    assert_eq!(back.params.descriptor.local.weight_cap, 0.0);
+    v9.params.descriptor.local.weight_cap = 0.0;
     assert_eq!(back, v9);
+    // The current layout under version 9 is refused, not misread.
+    let relabelled = heatseek_index::format::encode(
+        &heatseek_index::format::Kind {
+            version: 9,
+            ..INDEX_FORMAT
+        },
+        &index(4, 5),
+    )
+    .unwrap();
+    assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
+    // Version 10 keeps the weight cap.
+    let v10 = index(4, 5);
+    assert!(v10.params.descriptor.local.weight_cap > 0.0);
+    let back =
+        Index::from_bytes(&v10.to_bytes().unwrap(), std::path::Path::new("v10.hsx")).unwrap();
+    assert_eq!(back, v10);
     // New indexes rank with Hellinger; the absolute-time preset keeps L1.
     assert_eq!(IndexParams::default().distance, Distance::Hellinger);
     assert_eq!(IndexParams::absolute_time().distance, Distance::L1);

@@ -191,6 +191,22 @@ fn an_index_older_than_version_6_is_refused_with_how_to_rebuild_it() {
     }
 }
 
+/// The current layout under an older version number is refused, not misread.
+fn assert_current_layout_refused_as(version: u32) {
+    let relabelled = heatseek_index::format::encode(
+        &heatseek_index::format::Kind {
+            version,
+            ..INDEX_FORMAT
+        },
+        &index(4, 5),
+    )
+    .unwrap();
+    assert!(
+        Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err(),
+        "version {version}"
+    );
+}
+
 #[test]
 fn version_6_to_9_indexes_are_read_as_they_are_without_what_came_later() {
     // What a version 6 build wrote: the layout before views, distance L1 (its default);
@@ -209,17 +225,7 @@ fn version_6_to_9_indexes_are_read_as_they_are_without_what_came_later() {
         let back = Index::from_bytes(&bytes, std::path::Path::new("old.hsx")).unwrap();
         assert_eq!(back, old, "version {version}");
         assert_eq!(back.params.distance, distance);
-        // The current layout (with views) under an old version number is refused, not
-        // misread.
-        let relabelled = heatseek_index::format::encode(
-            &heatseek_index::format::Kind {
-                version,
-                ..INDEX_FORMAT
-            },
-            &index(4, 5),
-        )
-        .unwrap();
-        assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
+        assert_current_layout_refused_as(version);
     }
     // What a version 8 build wrote: disc views and boundaries, no plane views.
     let mut v8 = index(4, 5);
@@ -232,16 +238,7 @@ fn version_6_to_9_indexes_are_read_as_they_are_without_what_came_later() {
     let bytes = heatseek_index::legacy::encode_before_planes(&v8).unwrap();
     let back = Index::from_bytes(&bytes, std::path::Path::new("v8.hsx")).unwrap();
     assert_eq!(back, v8);
-    // The current layout under version 8 is refused, not misread.
-    let relabelled = heatseek_index::format::encode(
-        &heatseek_index::format::Kind {
-            version: 8,
-            ..INDEX_FORMAT
-        },
-        &index(4, 5),
-    )
-    .unwrap();
-    assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
+    assert_current_layout_refused_as(8);
     // What a version 9 build wrote: plane views, local weights uncapped.
     let mut v9 = index(4, 5);
     assert!(!v9.shapes[0].plane_views.is_empty());
@@ -250,16 +247,7 @@ fn version_6_to_9_indexes_are_read_as_they_are_without_what_came_later() {
     assert_eq!(back.params.descriptor.local.weight_cap, 0.0);
     v9.params.descriptor.local.weight_cap = 0.0;
     assert_eq!(back, v9);
-    // The current layout under version 9 is refused, not misread.
-    let relabelled = heatseek_index::format::encode(
-        &heatseek_index::format::Kind {
-            version: 9,
-            ..INDEX_FORMAT
-        },
-        &index(4, 5),
-    )
-    .unwrap();
-    assert!(Index::from_bytes(&relabelled, std::path::Path::new("x.hsx")).is_err());
+    assert_current_layout_refused_as(9);
     // Version 10 keeps the weight cap.
     let v10 = index(4, 5);
     assert!(v10.params.descriptor.local.weight_cap > 0.0);

@@ -240,13 +240,9 @@ mod tests {
         p.weight_cap = 0.0;
         let plain = local(&s, &p, TimeUnit::Whole);
         assert_eq!(plain.vertex_area, s.vertex_area);
-        assert_eq!(capped.values, plain.values);
-        let mut w = s.vertex_area.clone();
-        let mid = w.len() / 2;
-        let median = *w.select_nth_unstable_by(mid, f64::total_cmp).1;
-        for (&a, &c) in s.vertex_area.iter().zip(&capped.vertex_area) {
-            assert_eq!(c, a.min(1.5 * median));
-        }
+        let mut expected = plain;
+        cap_weights(&mut expected, 1.5);
+        assert_eq!(capped, expected);
     }
 }
 

@@ -7,32 +7,29 @@
 //! a format-8 record is a format-7 record followed by what format 8 added.
 
 use heatseek_descriptor::{LocalParams, Params, SiHksParams, SpectrumParams};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    Distance, Index, IndexParams, LocalBags, PartBag, ShapeRecord, Skipped, ViewParams, Vocabulary,
-    INDEX_FORMAT,
+    Distance, FormatError, Index, IndexParams, LocalBags, PartBag, ShapeRecord, Skipped,
+    ViewParams, Vocabulary, INDEX_FORMAT,
 };
 
-/// The format version `bytes` claim, when they are a heatseek index header (a header too
-/// short or damaged to say is left to the current decoder, which names the problem).
-fn version_of(bytes: &[u8]) -> Option<u32> {
-    crate::format::version_of(&INDEX_FORMAT, bytes)
-}
-
-/// Whether `bytes` are an index file older than format 8.
-pub(crate) fn is_before_views(bytes: &[u8]) -> bool {
-    version_of(bytes).is_some_and(|v| v < 8)
-}
-
-/// Whether `bytes` are a format-8 index file (disc views, no plane views).
-pub(crate) fn is_before_planes(bytes: &[u8]) -> bool {
-    version_of(bytes) == Some(8)
-}
-
-/// Whether `bytes` are a format-9 index file (no local weight cap).
-pub(crate) fn is_before_weight_cap(bytes: &[u8]) -> bool {
-    version_of(bytes) == Some(9)
+/// Decodes `bytes` in the layout of the format version their header claims: formats 6 to 9
+/// through the types below, converted to the current ones; anything else (the current
+/// format, or a header too short or damaged to say) as the current format, whose decoder
+/// names the problem. Versions before 6 reach the decoder of formats 6 and 7, which refuses
+/// them as too old.
+pub(crate) fn decode(bytes: &[u8]) -> Result<(Index, u32), FormatError> {
+    fn old<T: DeserializeOwned + Into<Index>>(bytes: &[u8]) -> Result<(Index, u32), FormatError> {
+        crate::format::decode::<T>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
+    }
+    match crate::format::version_of(&INDEX_FORMAT, bytes) {
+        Some(v) if v < 8 => old::<IndexV7>(bytes),
+        Some(8) => old::<IndexV8>(bytes),
+        Some(9) => old::<IndexV9>(bytes),
+        _ => crate::format::decode::<Index>(&INDEX_FORMAT, bytes),
+    }
 }
 
 /// The local signature's parameters before format 10: times only.
@@ -101,7 +98,7 @@ struct ShapeRecordV7 {
 }
 
 #[derive(Serialize, Deserialize)]
-pub(crate) struct IndexV7 {
+struct IndexV7 {
     params: IndexParamsV7,
     vocabulary: Vocabulary,
     local_vocabulary: Option<Vocabulary>,
@@ -131,7 +128,7 @@ struct ShapeRecordV8 {
 }
 
 #[derive(Serialize, Deserialize)]
-pub(crate) struct IndexV8 {
+struct IndexV8 {
     params: IndexParamsV8,
     vocabulary: Vocabulary,
     local_vocabulary: Option<Vocabulary>,
@@ -148,7 +145,7 @@ struct IndexParamsV9 {
 
 /// Format 9: the current layout with [`ParamsV9`] inside the parameters.
 #[derive(Serialize, Deserialize)]
-pub(crate) struct IndexV9 {
+struct IndexV9 {
     params: IndexParamsV9,
     vocabulary: Vocabulary,
     local_vocabulary: Option<Vocabulary>,

@@ -682,15 +682,7 @@ impl Index {
 
     /// Decodes and validates an index from bytes; `path` only names the file in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Index, IndexError> {
-        let decoded = if legacy::is_before_views(bytes) {
-            format::decode::<legacy::IndexV7>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
-        } else if legacy::is_before_planes(bytes) {
-            format::decode::<legacy::IndexV8>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
-        } else if legacy::is_before_weight_cap(bytes) {
-            format::decode::<legacy::IndexV9>(&INDEX_FORMAT, bytes).map(|(i, v)| (i.into(), v))
-        } else {
-            format::decode::<Index>(&INDEX_FORMAT, bytes)
-        };
+        let decoded = legacy::decode(bytes);
         let (index, _version): (Index, u32) = decoded.map_err(|source| match source {
             FormatError::OlderVersion {
                 found, supported, ..

@@ -11,9 +11,10 @@ use crate::{dense, lanczos, Laplacian, SpectralError};
 #[derive(Clone, Debug, PartialEq)]
 pub struct EigOptions {
     /// Shift σ of shift-invert, *relative* to the operator's scale `s = tr(C)/n`
-    /// (C = A^-½ W A^-½; s scales as 1/length², like the eigenvalues): σ = `shift`·s.
-    /// Must be negative so that `C − σI` is positive definite. Default −1e-6 (for the cat,
-    /// σ ≈ −0.13 against λ₁ ≈ 18).
+    /// (C = A^-½ W A^-½; s scales as 1/length², like the eigenvalues), capped at 16× the
+    /// median of C's diagonal so that a few vertices of almost no mass cannot set it:
+    /// σ = `shift`·s. Must be negative so that `C − σI` is positive definite. Default −1e-6
+    /// (for the cat reference pose, σ ≈ −1.3 against λ₁ ≈ 18).
     pub shift: f64,
     /// Convergence tolerance: a Ritz pair (θ, y) of `(C − σI)^-1` is accepted when its
     /// residual norm `‖(C − σI)^-1 ψ − θ ψ‖ ≤ tol · θ`. This bounds the backward error of

@@ -53,6 +53,45 @@ pub(crate) const ROW_CHUNK: usize = 4096;
 /// components are at the level of the Gram product's own rounding.
 const DROP: f64 = 1e-14;
 
+/// The mean of C's diagonal `W_ii / A_i` (C = A^-½ W A^-½) may be at most this many times its
+/// median before [`operator_scale`] takes the median's multiple instead. The shared poses
+/// measure 3.6–5.5 (the cat 5.5), so every mesh the defaults were measured on keeps its
+/// shift to the bit.
+const MAX_MEAN_OVER_MEDIAN: f64 = 16.0;
+
+/// The operator's scale `s` the shift is relative to (σ = `shift`·s): the mean of C's
+/// diagonal `tr(C)/n`, which scales as 1/length² like the eigenvalues, but at most
+/// [`MAX_MEAN_OVER_MEDIAN`] × its median.
+///
+/// A vertex whose triangles are all slivers has a mass many orders below the others, and a
+/// handful of them made the mean, and so σ, a million times the smallest eigenvalues.
+/// Shift-invert then sees every wanted eigenvalue as 1/(λ − σ) ≈ −1/σ and Lanczos cannot
+/// separate them: a faired noisy cat under the robust Laplacian (masses down to 2.5e-15
+/// against a median of 5e-5) failed with 0 of 100 pairs after 300 restarts (a second
+/// generator's `noised1`; README, any geometry). The median alone would do for those, but
+/// it moves every other mesh's σ, and the two-sphere test's multiplicity-13 cluster
+/// (exact symmetry, block size 4) then lost a copy: the mean stays where it is sane.
+pub(crate) fn operator_scale(lap: &Laplacian) -> f64 {
+    let mut diag: Vec<f64> = lap
+        .stiffness
+        .outer_iterator()
+        .enumerate()
+        .filter_map(|(j, colv)| colv.get(j).map(|&v| v / lap.mass[j]))
+        .collect();
+    if diag.is_empty() {
+        return f64::MIN_POSITIVE;
+    }
+    let mean = diag.iter().sum::<f64>() / lap.len() as f64;
+    let mid = diag.len() / 2;
+    let (_, &mut median, _) = diag.select_nth_unstable_by(mid, f64::total_cmp);
+    let scale = if mean <= MAX_MEAN_OVER_MEDIAN * median {
+        mean
+    } else {
+        MAX_MEAN_OVER_MEDIAN * median
+    };
+    scale.max(f64::MIN_POSITIVE)
+}
+
 /// The factored shifted operator.
 struct ShiftInvert {
     factor: CholeskyFactor,
@@ -508,16 +547,7 @@ pub(crate) fn solve(
     stats.basis_size = m;
     stats.block_size = b;
 
-    // Operator scale and shift.
-    let mut trace = 0.0;
-    for (j, colv) in lap.stiffness.outer_iterator().enumerate() {
-        for (i, &v) in colv.iter() {
-            if i == j {
-                trace += v / lap.mass[i];
-            }
-        }
-    }
-    let scale = (trace / n as f64).max(f64::MIN_POSITIVE);
+    let scale = operator_scale(lap);
     let sigma = if opts.shift < 0.0 {
         opts.shift * scale
     } else {

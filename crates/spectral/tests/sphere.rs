@@ -152,3 +152,37 @@ fn k_is_capped_and_tiny_meshes_work() {
     assert_eq!(ep.values[0], 0.0);
     assert!(ep.values[1] > 0.0);
 }
+
+#[test]
+fn a_few_vertices_of_almost_no_mass_do_not_move_the_shift_off_the_spectrum() {
+    // A faired noisy mesh under the robust Laplacian had vertices whose mass was ten
+    // orders below the median; with the shift relative to the mean of W_ii / A_i those few
+    // set σ a million times past the wanted eigenvalues and Lanczos found none of them.
+    let s = icosphere(4);
+    let mut lap = laplacian(&s, MassKind::Barycentric);
+    for v in [7, 100, 333, 600, 1500, 2400] {
+        lap.mass[v] *= 1e-10;
+    }
+    let (ep, stats) = eigs_with_stats(&lap, 36, &EigOptions::default()).unwrap();
+    assert!(!stats.dense, "the Lanczos path must be tested here");
+    // σ stays below the first nonzero eigenvalue (2), not ~1e6 past it.
+    assert!(
+        stats.shift < 0.0 && -stats.shift < 0.1,
+        "σ = {}",
+        stats.shift
+    );
+    // Six vertices of no mass barely touch the smooth low modes: still l(l + 1).
+    assert_eq!(ep.values[0], 0.0);
+    for (i, &lam) in ep.values.iter().enumerate().skip(1) {
+        let l = (i as f64).sqrt().floor();
+        let exact = l * (l + 1.0);
+        assert!(
+            (lam - exact).abs() <= 0.02 * exact,
+            "λ_{i} = {lam}, expected {exact}"
+        );
+    }
+    // C = A^-½ W A^-½ is 1e10 larger at those six vertices, and so is the residual the
+    // tolerance allows (measured: backward error 1.6e-8); orthogonality is unaffected.
+    let q = quality(&lap, &ep);
+    assert!(q.backward_error < 1e-6 && q.orthogonality < 1e-10, "{q:?}");
+}

@@ -176,6 +176,15 @@ pub fn tfidf_scale(bag: &[f32], idf: &[f32]) -> f32 {
 ///
 /// Measured against using the local bags alone for such queries (explore, development
 /// data, README ablation): add-part 0.88 → 0.94–0.95 at equal or better split.
+///
+/// A one-part query and a library shape in pieces (with local bags on both sides) are
+/// the same two things seen from the other side, so the rule above is also applied with
+/// the roles swapped ([`pieces_rule`]`(l, q)`, a query having no views), and the smaller
+/// distance counts: a whole object finds a broken copy of itself in the library as a broken
+/// query finds the whole one. Before, only the library shape's parts were compared with
+/// the query (an object with pieces added), so every whole query ranked its own class's
+/// broken shapes last (protocol 2, twenty-first pass: poses 0.968 → 0.972, synth 0.942 →
+/// 0.947; README).
 pub fn shape_distance(
     distance: Distance,
     part_matching: bool,
@@ -183,13 +192,9 @@ pub fn shape_distance(
     l: ShapeBags,
     idf: &[f32],
 ) -> f32 {
-    if part_matching && q.uses_local(&l) {
-        if let (Some(ql), Some(ll)) = (q.local, l.local) {
-            let pieces = local_distance(distance).eval(&ql.bag, &ll.bag, &[]);
-            let part = pieces_distance(distance);
-            return pieces
-                .min(part_alone(part, q.parts, l, idf))
-                .min(pieces_through_views(part, q.parts, l, idf));
+    if part_matching {
+        if let Some(d) = pieces_rule(distance, q, l, idf) {
+            return d;
         }
     }
     let mut best = distance.eval(q.bag, l.bag, idf);
@@ -203,8 +208,31 @@ pub fn shape_distance(
         if q.open && q.parts.is_empty() {
             best = best.min(nearest_view(distance, q.bag, l, idf));
         }
+        if q.parts.is_empty() {
+            if let Some(d) = pieces_rule(distance, l, q, idf) {
+                best = best.min(d);
+            }
+        }
     }
     best
+}
+
+/// The distance of the rule for a shape in pieces `q` (see [`shape_distance`]) to `l`:
+/// the smallest of the local bags' distance (pieces of one object), a part of `q` alone
+/// against `l` (an object with pieces added) and `q`'s parts through `l`'s views. `None`
+/// unless `q` is in pieces and both have local bags ([`ShapeBags::uses_local`]).
+pub fn pieces_rule(distance: Distance, q: ShapeBags, l: ShapeBags, idf: &[f32]) -> Option<f32> {
+    if !q.uses_local(&l) {
+        return None;
+    }
+    let (ql, ll) = (q.local?, l.local?);
+    let pieces = local_distance(distance).eval(&ql.bag, &ll.bag, &[]);
+    let part = pieces_distance(distance);
+    Some(
+        pieces
+            .min(part_alone(part, q.parts, l, idf))
+            .min(pieces_through_views(part, q.parts, l, idf)),
+    )
 }
 
 /// How an open one-part query `bag` meets a library shape through its views: the nearest
@@ -286,6 +314,62 @@ pub fn idf<'a>(bags: impl IntoIterator<Item = &'a [f32]>, v: usize) -> Vec<f32> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{LocalBags, PartBag};
+
+    #[test]
+    fn a_whole_shape_meets_a_shape_in_pieces_as_the_pieces_would_meet_it() {
+        // `broken` is `whole` in two pieces: SI-HKS sees each piece as another object,
+        // the local bags (units of the whole area) are the same.
+        let local = LocalBags {
+            bag: vec![0.5, 0.3, 0.2, 0.0],
+            parts: Vec::new(),
+        };
+        let whole = ShapeBags {
+            local: Some(&local),
+            ..ShapeBags::whole(&[0.7, 0.1, 0.1, 0.1])
+        };
+        let parts = vec![
+            PartBag {
+                area_fraction: 0.5,
+                bag: vec![0.1, 0.7, 0.1, 0.1],
+            },
+            PartBag {
+                area_fraction: 0.5,
+                bag: vec![0.1, 0.1, 0.7, 0.1],
+            },
+        ];
+        let broken = ShapeBags {
+            parts: &parts,
+            local: Some(&local),
+            ..ShapeBags::whole(&[0.1, 0.4, 0.4, 0.1])
+        };
+        let idf = [1.0; 4];
+        for d in [Distance::L1, Distance::Hellinger] {
+            // The broken shape as the query: the rule for pieces, local bags at 0.
+            assert_eq!(shape_distance(d, true, broken, whole, &idf), 0.0);
+            // The whole shape as the query finds it at 0 too, where whole vs whole and
+            // whole vs either piece are far.
+            assert_eq!(shape_distance(d, true, whole, broken, &idf), 0.0);
+            let old = parts
+                .iter()
+                .map(|p| d.eval(whole.bag, &p.bag, &idf))
+                .fold(d.eval(whole.bag, broken.bag, &idf), f32::min);
+            assert!(old > 0.3, "{d:?}: {old}");
+            // No local bags, no rule for pieces: the old terms.
+            let (w, b) = (
+                ShapeBags {
+                    local: None,
+                    ..whole
+                },
+                ShapeBags {
+                    local: None,
+                    ..broken
+                },
+            );
+            assert_eq!(shape_distance(d, true, w, b, &idf), old);
+            assert_eq!(pieces_rule(d, whole, broken, &idf), None);
+        }
+    }
 
     #[test]
     fn tfidf_of_a_bag_too_light_to_renormalise_is_finite() {

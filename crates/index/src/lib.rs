@@ -48,7 +48,7 @@ use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
 pub use distance::{
-    local_distance, nearest_view, part_alone, pieces_distance, pieces_through_views,
+    local_distance, nearest_view, part_alone, pieces_distance, pieces_rule, pieces_through_views,
     shape_distance, Distance, ShapeBags,
 };
 pub use expansion::{expand, median_class_size, Expansion};

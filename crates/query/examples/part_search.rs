@@ -149,7 +149,7 @@ fn main() {
                     let q = ShapeBags {
                         bag: qs.row(i),
                         parts: &parts,
-                        local: (local && qparts > 0).then_some(&query_local),
+                        local: local.then_some(&query_local),
                         views: &[],
                         plane_views: &[],
                         open,

@@ -275,17 +275,30 @@ fn rows_matrix<'a>(
     idf: &[f32],
     rows: impl Fn(&'a ShapeRecord) -> Vec<&'a [f32]>,
 ) -> Result<(BagMatrix, Metric, Vec<u32>), QueryError> {
+    rows_matrix_of(shapes, 0..shapes.len() as u32, dim, distance, idf, rows)
+}
+
+/// [`rows_matrix`] over the shapes `which` (indices into `shapes`) only.
+fn rows_matrix_of<'a>(
+    shapes: &'a [ShapeRecord],
+    which: impl IntoIterator<Item = u32>,
+    dim: usize,
+    distance: Distance,
+    idf: &[f32],
+    rows: impl Fn(&'a ShapeRecord) -> Vec<&'a [f32]>,
+) -> Result<(BagMatrix, Metric, Vec<u32>), QueryError> {
     let mut data = Vec::new();
     let mut keys = Vec::new();
     let mut owner = Vec::new();
-    for (i, s) in shapes.iter().enumerate() {
+    for i in which {
+        let s = &shapes[i as usize];
         for b in rows(s) {
             if b.len() != dim {
                 return Err(EngineError::Shape { len: b.len(), dim }.into());
             }
             data.extend(transform(distance, b, idf)?);
             keys.push(s.id);
-            owner.push(i as u32);
+            owner.push(i);
         }
     }
     Ok((BagMatrix::new(dim, data, keys)?, metric(distance), owner))
@@ -368,6 +381,13 @@ pub struct Searcher {
     local: [OnceLock<Result<Engine, String>>; 2],
     /// Every shape has local bags (and the index a local vocabulary).
     has_local: bool,
+    /// The shapes in several parts (with part matching and local bags), which a one-part
+    /// query also meets by the rule for pieces from their side
+    /// ([`heatseek_index::pieces_rule`]).
+    in_pieces: Vec<u32>,
+    /// Over [`Searcher::in_pieces`], per distance: their local whole bags (the local
+    /// distance) and their part bags (the pieces distance), built on first use.
+    in_pieces_engines: [OnceLock<Result<(ItemsEngine, ItemsEngine), String>>; 4],
     /// [`SearchOptions::expansion`] for this library's class sizes
     /// ([`Expansion::for_classes`]).
     expansion: Expansion,
@@ -435,6 +455,13 @@ impl Searcher {
         let has_local = index.local_vocabulary.is_some()
             && !index.shapes.is_empty()
             && index.shapes.iter().all(|s| s.local.is_some());
+        let in_pieces = if has_local && index.params.part_matching {
+            (0..index.shapes.len() as u32)
+                .filter(|&i| !index.shapes[i as usize].parts.is_empty())
+                .collect()
+        } else {
+            Vec::new()
+        };
         let expansion = options.expansion.for_classes(median_class_size(
             index.shapes.iter().map(|s| s.class.as_str()),
         ));
@@ -451,6 +478,8 @@ impl Searcher {
             rows_per_shape,
             local: Default::default(),
             has_local,
+            in_pieces,
+            in_pieces_engines: Default::default(),
             build_s: 0.0,
             descriptor_cache: None,
         };
@@ -610,6 +639,91 @@ impl Searcher {
             .map_err(|e| QueryError::Build(e.clone()))
     }
 
+    /// The exact k nearest shapes in pieces to a one-part query `q` (with local bags) by
+    /// their rule for pieces ([`heatseek_index::pieces_rule`]`(l, q)`): the k nearest by
+    /// their local whole bag, and the k nearest by their nearest part (k × the most parts
+    /// rows, reduced by shape), each among those lists' k nearest. A query with views
+    /// (never one made from a mesh) would add a views term: such a query is scored shape
+    /// by shape.
+    fn meet_in_pieces(
+        &self,
+        d: Distance,
+        q: ShapeBags,
+        k: usize,
+        exclude: &dyn Fn(u32) -> bool,
+    ) -> Result<Vec<(u32, f32)>, QueryError> {
+        let (shapes, idf) = (&self.index.shapes, &self.index.idf);
+        let Some(local) = q.local else {
+            return Ok(Vec::new());
+        };
+        if !q.views.is_empty() {
+            return Ok(self
+                .in_pieces
+                .iter()
+                .filter(|&&i| !exclude(i))
+                .filter_map(|&i| {
+                    heatseek_index::pieces_rule(d, shapes[i as usize].as_bags(), q, idf)
+                        .map(|x| (i, x))
+                })
+                .collect());
+        }
+        let ((local_engine, local_owner), (part_engine, part_owner)) = self.in_pieces_engines(d)?;
+        let mut out = Vec::new();
+        let (neigh, _) =
+            local_engine.search(&transform(local_distance(d), &local.bag, &[])?, k, &|r| {
+                exclude(local_owner[r as usize])
+            })?;
+        out.extend(
+            neigh
+                .iter()
+                .map(|n| (local_owner[n.row as usize], n.distance)),
+        );
+        let rows = k.saturating_mul(self.rows_per_shape.max(2) - 1);
+        let (neigh, _) =
+            part_engine.search(&transform(pieces_distance(d), q.bag, idf)?, rows, &|r| {
+                exclude(part_owner[r as usize])
+            })?;
+        out.extend(
+            neigh
+                .iter()
+                .map(|n| (part_owner[n.row as usize], n.distance)),
+        );
+        Ok(out)
+    }
+
+    /// The engines of [`Searcher::meet_in_pieces`] for distance `d`, built on first use.
+    fn in_pieces_engines(&self, d: Distance) -> Result<&(ItemsEngine, ItemsEngine), QueryError> {
+        let (shapes, idf) = (&self.index.shapes, &self.index.idf);
+        let strategy = self.options.strategy;
+        self.in_pieces_engines[slot(d)]
+            .get_or_init(|| {
+                let which = || self.in_pieces.iter().copied();
+                let first = &shapes[self.in_pieces[0] as usize];
+                let local_dim = first.local.as_ref().map_or(1, |l| l.bag.len());
+                let engine = |(m, metric, owner): (BagMatrix, Metric, Vec<u32>)| {
+                    (Engine::build(m, metric, strategy), owner)
+                };
+                let local =
+                    rows_matrix_of(shapes, which(), local_dim, local_distance(d), &[], |s| {
+                        s.local.iter().map(|l| l.bag.as_slice()).collect()
+                    });
+                let parts = rows_matrix_of(
+                    shapes,
+                    which(),
+                    first.bag.len(),
+                    pieces_distance(d),
+                    idf,
+                    |s| s.parts.iter().map(|p| p.bag.as_slice()).collect(),
+                );
+                match (local, parts) {
+                    (Ok(l), Ok(p)) => Ok((engine(l), engine(p))),
+                    (Err(e), _) | (_, Err(e)) => Err(e.to_string()),
+                }
+            })
+            .as_ref()
+            .map_err(|e| QueryError::Build(e.clone()))
+    }
+
     /// Hits for a bag (already made with this index's parameters), best first.
     /// A bag of the wrong length or with non-finite values gives no hits.
     pub fn search_bag(&self, bag: &[f32], k: usize) -> Vec<Hit> {
@@ -706,6 +820,13 @@ impl Searcher {
                 let meets_views = part_matching && q.open && parts.is_empty();
                 if meets_views && self.has_open_views {
                     for (i, dist) in self.open_through_views(d, q.bag, k, &exclude)? {
+                        offer(i, dist);
+                    }
+                }
+                // Library shapes in pieces meet a one-part query by their rule for pieces
+                // too (shape_distance).
+                if parts.is_empty() && q.local.is_some() && !self.in_pieces.is_empty() {
+                    for (i, dist) in self.meet_in_pieces(d, q, k, &exclude)? {
                         offer(i, dist);
                     }
                 }

@@ -413,3 +413,74 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
         }
     }
 }
+
+#[test]
+fn a_one_part_query_meets_library_shapes_in_pieces_by_their_rule_for_pieces() {
+    // A whole object finds a broken copy of itself: its local whole bag is a library shape
+    // in pieces' local bag. The searcher's top k (one-part queries with local bags) equals
+    // a brute force of the shape distance, for every distance and strategy, exclusions too.
+    let index = with_local(index_with_parts(800, true));
+    let v = index.params.vocab_size;
+    let fresh = synthetic_bags(6, v, BagKind::Clustered, 93);
+    let broken: Vec<&ShapeRecord> = index
+        .shapes
+        .iter()
+        .filter(|s| !s.parts.is_empty())
+        .collect();
+    for d in [
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+        Distance::Hellinger,
+    ] {
+        for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
+            let s = searcher(&index, d, strategy);
+            for qi in 0..6 {
+                let source = broken[(qi * 37) % broken.len()];
+                let local = LocalBags {
+                    bag: source.local.as_ref().unwrap().bag.clone(),
+                    parts: Vec::new(),
+                };
+                let q = ShapeBags {
+                    local: Some(&local),
+                    open: qi % 2 == 1,
+                    ..ShapeBags::whole(fresh.row(qi))
+                };
+                // Some other shape is excluded (not the source).
+                let other =
+                    &index.shapes[qi * 11 + usize::from(index.shapes[qi * 11].id == source.id)];
+                let excl = Exclusion {
+                    paths: vec![other.path.clone()],
+                    source: None,
+                };
+                let mut want: Vec<(u32, f32)> = index
+                    .shapes
+                    .iter()
+                    .filter(|l| l.path != excl.paths[0])
+                    .map(|l| (l.id, shape_distance(d, true, q, l.as_bags(), &index.idf)))
+                    .collect();
+                want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                want.truncate(10);
+                let got: Vec<(u32, f32)> = s
+                    .search_bags(q, 10, &excl)
+                    .unwrap()
+                    .iter()
+                    .map(|h| (h.shape_id, h.distance))
+                    .collect();
+                assert_eq!(got.len(), want.len());
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!(
+                        g.0, w.0,
+                        "{d:?} {strategy:?} query {qi}: {got:?} vs {want:?}"
+                    );
+                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
+                }
+                // The broken source is found at 0, by the rule for pieces from its side.
+                assert!(
+                    got.first() == Some(&(source.id, 0.0)),
+                    "{d:?} {strategy:?} query {qi}: {got:?}"
+                );
+            }
+        }
+    }
+}

@@ -177,14 +177,16 @@ pub fn tfidf_scale(bag: &[f32], idf: &[f32]) -> f32 {
 /// Measured against using the local bags alone for such queries (explore, development
 /// data, README ablation): add-part 0.88 → 0.94–0.95 at equal or better split.
 ///
-/// A one-part query and a library shape in pieces (with local bags on both sides) are
-/// the same two things seen from the other side, so the rule above is also applied with
-/// the roles swapped ([`pieces_rule`]`(l, q)`, a query having no views), and the smaller
-/// distance counts: a whole object finds a broken copy of itself in the library as a broken
-/// query finds the whole one. Before, only the library shape's parts were compared with
-/// the query (an object with pieces added), so every whole query ranked its own class's
-/// broken shapes last (protocol 2, twenty-first pass: poses 0.968 → 0.972, synth 0.942 →
-/// 0.947; README).
+/// A closed one-part query and a library shape in pieces (with local bags on both sides)
+/// are the same two things seen from the other side, so the rule above is also applied
+/// with the roles swapped ([`pieces_rule`]`(l, q)`, a query having no views), and the
+/// smaller distance counts: a whole object finds a broken copy of itself in the library as
+/// a broken query finds the whole one. Before, only the library shape's parts were compared
+/// with the query (an object with pieces added), so every whole query ranked its own
+/// class's broken shapes last (protocol 2, twenty-first pass: poses 0.968 → 0.972, synth
+/// 0.942 → 0.947; README). Not for an open query: a shape with a region cut away is not the
+/// whole object a broken shape's pieces make up (its views explain it), and with it synth's
+/// partial shapes at 40% removed fell 0.821 → 0.793 (closed only: 0.803).
 pub fn shape_distance(
     distance: Distance,
     part_matching: bool,
@@ -208,7 +210,7 @@ pub fn shape_distance(
         if q.open && q.parts.is_empty() {
             best = best.min(nearest_view(distance, q.bag, l, idf));
         }
-        if q.parts.is_empty() {
+        if q.parts.is_empty() && !q.open {
             if let Some(d) = pieces_rule(distance, l, q, idf) {
                 best = best.min(d);
             }
@@ -350,11 +352,17 @@ mod tests {
             // The whole shape as the query finds it at 0 too, where whole vs whole and
             // whole vs either piece are far.
             assert_eq!(shape_distance(d, true, whole, broken, &idf), 0.0);
+            // Not when the one-part shape is open (a region cut away: not the whole).
+            let open = ShapeBags {
+                open: true,
+                ..whole
+            };
             let old = parts
                 .iter()
                 .map(|p| d.eval(whole.bag, &p.bag, &idf))
                 .fold(d.eval(whole.bag, broken.bag, &idf), f32::min);
             assert!(old > 0.3, "{d:?}: {old}");
+            assert_eq!(shape_distance(d, true, open, broken, &idf), old);
             // No local bags, no rule for pieces: the old terms.
             let (w, b) = (
                 ShapeBags {

@@ -381,8 +381,8 @@ pub struct Searcher {
     local: [OnceLock<Result<Engine, String>>; 2],
     /// Every shape has local bags (and the index a local vocabulary).
     has_local: bool,
-    /// The shapes in several parts (with part matching and local bags), which a one-part
-    /// query also meets by the rule for pieces from their side
+    /// The shapes in several parts (with part matching and local bags), which a closed
+    /// one-part query also meets by the rule for pieces from their side
     /// ([`heatseek_index::pieces_rule`]).
     in_pieces: Vec<u32>,
     /// Over [`Searcher::in_pieces`], per distance: their local whole bags (the local
@@ -639,7 +639,7 @@ impl Searcher {
             .map_err(|e| QueryError::Build(e.clone()))
     }
 
-    /// The exact k nearest shapes in pieces to a one-part query `q` (with local bags) by
+    /// The exact k nearest shapes in pieces to a closed one-part query `q` (with local bags) by
     /// their rule for pieces ([`heatseek_index::pieces_rule`]`(l, q)`): the k nearest by
     /// their local whole bag, and the k nearest by their nearest part (k × the most parts
     /// rows, reduced by shape), each among those lists' k nearest. A query with views
@@ -823,9 +823,9 @@ impl Searcher {
                         offer(i, dist);
                     }
                 }
-                // Library shapes in pieces meet a one-part query by their rule for pieces
-                // too (shape_distance).
-                if parts.is_empty() && q.local.is_some() && !self.in_pieces.is_empty() {
+                // Library shapes in pieces meet a closed one-part query by their rule for
+                // pieces too (shape_distance).
+                if parts.is_empty() && !q.open && q.local.is_some() && !self.in_pieces.is_empty() {
                     for (i, dist) in self.meet_in_pieces(d, q, k, &exclude)? {
                         offer(i, dist);
                     }

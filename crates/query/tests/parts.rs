@@ -417,7 +417,8 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
 #[test]
 fn a_one_part_query_meets_library_shapes_in_pieces_by_their_rule_for_pieces() {
     // A whole object finds a broken copy of itself: its local whole bag is a library shape
-    // in pieces' local bag. The searcher's top k (one-part queries with local bags) equals
+    // in pieces' local bag. The searcher's top k (closed and open one-part queries with
+    // local bags) equals
     // a brute force of the shape distance, for every distance and strategy, exclusions too.
     let index = with_local(index_with_parts(800, true));
     let v = index.params.vocab_size;
@@ -475,11 +476,10 @@ fn a_one_part_query_meets_library_shapes_in_pieces_by_their_rule_for_pieces() {
                     );
                     assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
                 }
-                // The broken source is found at 0, by the rule for pieces from its side.
-                assert!(
-                    got.first() == Some(&(source.id, 0.0)),
-                    "{d:?} {strategy:?} query {qi}: {got:?}"
-                );
+                // A closed query finds the broken source at 0, by the rule for pieces from
+                // its side; an open one does not meet that rule.
+                let at_zero = got.first() == Some(&(source.id, 0.0));
+                assert_eq!(at_zero, !q.open, "{d:?} {strategy:?} query {qi}: {got:?}");
             }
         }
     }

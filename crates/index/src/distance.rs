@@ -24,6 +24,14 @@ pub enum Distance {
 }
 
 impl Distance {
+    /// Every distance, in declaration order (tests and benchmarks that try each).
+    pub const ALL: [Distance; 4] = [
+        Distance::L1,
+        Distance::L2,
+        Distance::TfIdf,
+        Distance::Hellinger,
+    ];
+
     /// The distance between bags `a` and `b` (same length); `idf` is used by
     /// [`Distance::TfIdf`] only (one weight per word).
     pub fn eval(&self, a: &[f32], b: &[f32], idf: &[f32]) -> f32 {

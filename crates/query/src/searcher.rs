@@ -355,6 +355,21 @@ pub fn same_source(query: &Path, record_path: &str) -> bool {
     }
 }
 
+/// The `rows` nearest rows of an engine over several rows per shape to `q`, as (shape
+/// index, distance), rows of excluded shapes left out: a shape may appear more than once.
+fn search_rows(
+    (engine, owner): &ItemsEngine,
+    q: &[f32],
+    rows: usize,
+    exclude: &dyn Fn(u32) -> bool,
+) -> Result<Vec<(u32, f32)>, QueryError> {
+    let (neigh, _) = engine.search(q, rows, &|r| exclude(owner[r as usize]))?;
+    Ok(neigh
+        .iter()
+        .map(|n| (owner[n.row as usize], n.distance))
+        .collect())
+}
+
 /// The items engine of part matching and the shape index of each of its rows.
 /// An engine over several rows per shape, and the shape index of every row.
 type ItemsEngine = (Engine, Vec<u32>);
@@ -667,27 +682,12 @@ impl Searcher {
                 })
                 .collect());
         }
-        let ((local_engine, local_owner), (part_engine, part_owner)) = self.in_pieces_engines(d)?;
-        let mut out = Vec::new();
-        let (neigh, _) =
-            local_engine.search(&transform(local_distance(d), &local.bag, &[])?, k, &|r| {
-                exclude(local_owner[r as usize])
-            })?;
-        out.extend(
-            neigh
-                .iter()
-                .map(|n| (local_owner[n.row as usize], n.distance)),
-        );
+        let (local_engine, part_engine) = self.in_pieces_engines(d)?;
+        let local_q = transform(local_distance(d), &local.bag, &[])?;
+        let mut out = search_rows(local_engine, &local_q, k, exclude)?;
         let rows = k.saturating_mul(self.rows_per_shape.max(2) - 1);
-        let (neigh, _) =
-            part_engine.search(&transform(pieces_distance(d), q.bag, idf)?, rows, &|r| {
-                exclude(part_owner[r as usize])
-            })?;
-        out.extend(
-            neigh
-                .iter()
-                .map(|n| (part_owner[n.row as usize], n.distance)),
-        );
+        let part_q = transform(pieces_distance(d), q.bag, idf)?;
+        out.extend(search_rows(part_engine, &part_q, rows, exclude)?);
         Ok(out)
     }
 
@@ -832,12 +832,10 @@ impl Searcher {
                 }
                 let q = transform(d, q.bag, idf)?;
                 if self.rows_per_shape > 1 && part_matching {
-                    let (items, owner) = self.items_engine(d)?;
                     let rows = k.saturating_mul(self.rows_per_shape);
-                    let (neigh, _) = items.search(&q, rows, &|r| exclude(owner[r as usize]))?;
-                    neigh
-                        .iter()
-                        .for_each(|n| offer(owner[n.row as usize], n.distance));
+                    for (i, dist) in search_rows(self.items_engine(d)?, &q, rows, &exclude)? {
+                        offer(i, dist);
+                    }
                 } else {
                     let (neigh, _) = self.engine(d)?.search(&q, k, &exclude)?;
                     neigh.iter().for_each(|n| offer(n.row, n.distance));

@@ -177,12 +177,7 @@ fn searcher(index: &Index, d: Distance, strategy: Strategy) -> Searcher {
 fn part_search_equals_brute_force_for_every_distance_and_strategy() {
     let index = index_with_parts(1500, true);
     let qs = queries(&index);
-    for d in [
-        Distance::L1,
-        Distance::L2,
-        Distance::TfIdf,
-        Distance::Hellinger,
-    ] {
+    for d in Distance::ALL {
         for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
             let s = searcher(&index, d, strategy);
             for (qi, (q, qp)) in qs.iter().enumerate() {
@@ -328,12 +323,7 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
     let index = with_local(index_with_parts(800, true));
     let v = index.params.vocab_size;
     let fresh = synthetic_bags(6, v, BagKind::Clustered, 91);
-    for d in [
-        Distance::L1,
-        Distance::L2,
-        Distance::TfIdf,
-        Distance::Hellinger,
-    ] {
+    for d in Distance::ALL {
         for strategy in [Strategy::Scan, Strategy::Quantised] {
             let s = searcher(&index, d, strategy);
             for qi in 0..6 {
@@ -428,12 +418,7 @@ fn a_one_part_query_meets_library_shapes_in_pieces_by_their_rule_for_pieces() {
         .iter()
         .filter(|s| !s.parts.is_empty())
         .collect();
-    for d in [
-        Distance::L1,
-        Distance::L2,
-        Distance::TfIdf,
-        Distance::Hellinger,
-    ] {
+    for d in Distance::ALL {
         for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
             let s = searcher(&index, d, strategy);
             for qi in 0..6 {

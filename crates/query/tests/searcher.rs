@@ -44,12 +44,7 @@ fn brute(
 fn every_distance_and_strategy_ranks_like_brute_force() {
     let index = fake_index(3000);
     let queries = synthetic_bags(12, index.params.vocab_size, BagKind::Clustered, 77);
-    for d in [
-        Distance::L1,
-        Distance::L2,
-        Distance::TfIdf,
-        Distance::Hellinger,
-    ] {
+    for d in Distance::ALL {
         for strategy in [Strategy::Scan, Strategy::Tree, Strategy::Quantised] {
             let s = Searcher::with_options(
                 index.clone(),

@@ -427,9 +427,17 @@ fn a_one_part_query_meets_library_shapes_in_pieces_by_their_rule_for_pieces() {
                     bag: source.local.as_ref().unwrap().bag.clone(),
                     parts: Vec::new(),
                 };
+                // Query 4 carries views, as a library shape taken as the query does: its
+                // views term joins the rule (the searcher then scores shape by shape).
+                let views: Vec<Vec<f32>> = if qi == 4 {
+                    vec![fresh.row(5).to_vec(), broken[3].parts[0].bag.clone()]
+                } else {
+                    Vec::new()
+                };
                 let q = ShapeBags {
                     local: Some(&local),
                     open: qi % 2 == 1,
+                    views: &views,
                     ..ShapeBags::whole(fresh.row(qi))
                 };
                 // Some other shape is excluded (not the source).

@@ -2,6 +2,9 @@
 //! the shape distance, over synthetic bags with random parts, for every distance and
 //! strategy, with exclusions; and with part matching off it is the whole-bag ranking.
 
+mod common;
+
+use common::assert_same_hits;
 use heatseek_index::{
     expand, pieces_distance, shape_distance, Distance, Expansion, Index, IndexParams, LocalBags,
     PartBag, ShapeBags, ShapeRecord, MAX_PARTS,
@@ -237,11 +240,7 @@ fn expanded_search_equals_expanding_the_brute_force_ranking() {
                     shape_distance(d, true, bags(r), bags(l), &index.idf)
                 });
                 want.truncate(k);
-                assert_eq!(got.len(), want.len());
-                for (g, w) in got.iter().zip(&want) {
-                    assert_eq!(g.0, w.0, "{d:?} query {qi} k {k}: {got:?} vs {want:?}");
-                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
-                }
+                assert_same_hits(&got, &want, &format!("{d:?} query {qi} k {k}"));
                 let before = plain.search_shape(q, qp, k, &excl).unwrap();
                 moved += usize::from(
                     before
@@ -461,14 +460,7 @@ fn a_one_part_query_meets_library_shapes_in_pieces_by_their_rule_for_pieces() {
                     .iter()
                     .map(|h| (h.shape_id, h.distance))
                     .collect();
-                assert_eq!(got.len(), want.len());
-                for (g, w) in got.iter().zip(&want) {
-                    assert_eq!(
-                        g.0, w.0,
-                        "{d:?} {strategy:?} query {qi}: {got:?} vs {want:?}"
-                    );
-                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
-                }
+                assert_same_hits(&got, &want, &format!("{d:?} {strategy:?} query {qi}"));
                 // A closed query finds the broken source at 0, by the rule for pieces from
                 // its side; an open one does not meet that rule.
                 let at_zero = got.first() == Some(&(source.id, 0.0));

@@ -3,6 +3,9 @@
 //! parts) never meets a view and a query in pieces never a plane view, for every distance
 //! and strategy.
 
+mod common;
+
+use common::assert_same_hits;
 use heatseek_index::{
     shape_distance, Distance, Expansion, Index, IndexParams, PartBag, ShapeBags, ShapeRecord,
 };
@@ -202,14 +205,8 @@ fn open_queries_meet_views_exactly_and_closed_ones_never() {
                 want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
                 want.truncate(10);
                 let got = top10(&s, q);
-                assert_eq!(got.len(), want.len());
-                for (g, w) in got.iter().zip(&want) {
-                    assert_eq!(
-                        g.0, w.0,
-                        "{d:?} {strategy:?} query {qi} open {open} got {got:?} want {want:?}"
-                    );
-                    assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
-                }
+                let context = format!("{d:?} {strategy:?} query {qi} open {open}");
+                assert_same_hits(&got, &want, &context);
                 if qi < 6 && meets_views {
                     assert_eq!(got[0].1, 0.0, "an open query equal to a view finds it");
                 }
@@ -353,14 +350,7 @@ fn a_query_in_pieces_meets_views_part_by_part_exactly() {
             want.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
             want.truncate(10);
             let got = top10(&s, q);
-            assert_eq!(got.len(), want.len());
-            for (g, w) in got.iter().zip(&want) {
-                assert_eq!(
-                    g.0, w.0,
-                    "{d:?} {strategy:?} query {qi}: {got:?} vs {want:?}"
-                );
-                assert!((g.1 - w.1).abs() <= 1e-5, "{g:?} vs {w:?}");
-            }
+            assert_same_hits(&got, &want, &format!("{d:?} {strategy:?} query {qi}"));
             assert!(got.iter().any(|h| h.0 == a.id), "the view's owner is found");
         }
     }

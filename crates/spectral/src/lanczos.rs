@@ -71,7 +71,7 @@ const MAX_MEAN_OVER_MEDIAN: f64 = 16.0;
 /// generator's `noised1`; README, any geometry). The median alone would do for those, but
 /// it moves every other mesh's σ, and the two-sphere test's multiplicity-13 cluster
 /// (exact symmetry, block size 4) then lost a copy: the mean stays where it is sane.
-pub(crate) fn operator_scale(lap: &Laplacian) -> f64 {
+fn operator_scale(lap: &Laplacian) -> f64 {
     let mut diag: Vec<f64> = lap
         .stiffness
         .outer_iterator()
@@ -84,12 +84,8 @@ pub(crate) fn operator_scale(lap: &Laplacian) -> f64 {
     let mean = diag.iter().sum::<f64>() / lap.len() as f64;
     let mid = diag.len() / 2;
     let (_, &mut median, _) = diag.select_nth_unstable_by(mid, f64::total_cmp);
-    let scale = if mean <= MAX_MEAN_OVER_MEDIAN * median {
-        mean
-    } else {
-        MAX_MEAN_OVER_MEDIAN * median
-    };
-    scale.max(f64::MIN_POSITIVE)
+    mean.min(MAX_MEAN_OVER_MEDIAN * median)
+        .max(f64::MIN_POSITIVE)
 }
 
 /// The factored shifted operator.

@@ -14,6 +14,19 @@ fn scaled(m: &TriMesh, s: f64, shift: [f64; 3]) -> TriMesh {
     out
 }
 
+/// `values[i]` is the unit sphere's l(l + 1) for l = ⌊√i⌋ (multiplicity 2l + 1), within
+/// `rel` of it; `label` names the case.
+fn assert_unit_sphere_spectrum(values: &[f64], rel: f64, label: &str) {
+    for (i, &lam) in values.iter().enumerate() {
+        let l = (i as f64).sqrt().floor();
+        let exact = l * (l + 1.0);
+        assert!(
+            (lam - exact).abs() <= rel * exact,
+            "{label}: λ_{i} = {lam}, expected {exact} (l = {l})"
+        );
+    }
+}
+
 /// Expected sorted spectrum of spheres of the given radii (first `k` values).
 fn expected(radii: &[f64], k: usize) -> Vec<f64> {
     let mut v = Vec::new();
@@ -39,14 +52,7 @@ fn unit_icosphere_spectrum_in_clusters() {
         let (ep, stats) = eigs_with_stats(&lap, 40, &EigOptions::default()).unwrap();
         assert!(!stats.dense, "the Lanczos path must be tested here");
         assert_eq!(ep.values[0], 0.0);
-        for (i, &lam) in ep.values.iter().enumerate().take(36) {
-            let l = (i as f64).sqrt().floor();
-            let exact = l * (l + 1.0);
-            assert!(
-                (lam - exact).abs() <= 0.01 * exact,
-                "{kind:?}: λ_{i} = {lam}, expected {exact} (l = {l})"
-            );
-        }
+        assert_unit_sphere_spectrum(&ep.values[..36], 0.01, &format!("{kind:?}"));
         // Cluster l = 5 ends exactly at index 35: λ_36 belongs to l = 6 (42).
         assert!(ep.values[36] > 30.0 * 1.2, "λ_36 = {}", ep.values[36]);
         let q = quality(&lap, &ep);
@@ -173,14 +179,7 @@ fn a_few_vertices_of_almost_no_mass_do_not_move_the_shift_off_the_spectrum() {
     );
     // Six vertices of no mass barely touch the smooth low modes: still l(l + 1).
     assert_eq!(ep.values[0], 0.0);
-    for (i, &lam) in ep.values.iter().enumerate().skip(1) {
-        let l = (i as f64).sqrt().floor();
-        let exact = l * (l + 1.0);
-        assert!(
-            (lam - exact).abs() <= 0.02 * exact,
-            "λ_{i} = {lam}, expected {exact}"
-        );
-    }
+    assert_unit_sphere_spectrum(&ep.values, 0.02, "six massless vertices");
     // C = A^-½ W A^-½ is 1e10 larger at those six vertices, and so is the residual the
     // tolerance allows (measured: backward error 1.6e-8); orthogonality is unaffected.
     let q = quality(&lap, &ep);

@@ -24,6 +24,11 @@ and kind). Kinds:
                      0.35..0.65), every connected piece left open and moved 15% of the
                      diagonal away from the centre (on the 31 poses: 3..10 / 5..16
                      pieces over 1% of the area, the largest 47% / 38% at the median)
+  addbox             a closed box of 12 triangles, side 20% of the diagonal, its centre on
+                     a random vertex of the shape (overlapping it, a separate part)
+  addball            a UV sphere (16 x 32), radius 12% of the diagonal, centred a random
+                     vertex's position pushed out by half a radius along the bounding box's
+                     longest axis (intersecting the surface, a separate part)
   qdec97, qdec99     quadric edge-collapse decimation to 3% / 1% of the faces (needs the
                      fast-simplification package: pip install fast-simplification; not
                      made unless named)
@@ -163,6 +168,36 @@ def shot_diag(V, F, rng, frac, s):
     V[idx] += rng.normal(size=(len(idx), 3)) * s * diag
     return V, F
 
+BOX_V = np.array([[x, y, z] for x in (-.5, .5) for y in (-.5, .5) for z in (-.5, .5)])
+BOX_F = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+
+def uv_sphere(rings, segs):
+    V = [[0, 0, 1]] + [[np.sin(np.pi * i / rings) * np.cos(2 * np.pi * j / segs),
+                        np.sin(np.pi * i / rings) * np.sin(2 * np.pi * j / segs),
+                        np.cos(np.pi * i / rings)] for i in range(1, rings) for j in range(segs)] + [[0, 0, -1]]
+    F, at = [], lambda i, j: 1 + (i - 1) * segs + j % segs
+    for j in range(segs):
+        F.append([0, at(1, j), at(1, j + 1)])
+        F.append([len(V) - 1, at(rings - 1, j + 1), at(rings - 1, j)])
+    for i in range(1, rings - 1):
+        for j in range(segs):
+            F += [[at(i, j), at(i + 1, j), at(i + 1, j + 1)], [at(i, j), at(i + 1, j + 1), at(i, j + 1)]]
+    return np.array(V, float), np.array(F)
+
+def add_mesh(V, F, Vp, Fp):
+    return np.vstack([V, Vp]), np.vstack([F, Fp + len(V)])
+
+def add_box(V, F, rng, side):
+    diag = np.linalg.norm(V.max(0) - V.min(0))
+    return add_mesh(V, F, V[rng.integers(len(V))] + BOX_V * side * diag, BOX_F)
+
+def add_ball(V, F, rng, radius):
+    diag = np.linalg.norm(V.max(0) - V.min(0)); r = radius * diag
+    axis = np.zeros(3); axis[np.argmax(V.max(0) - V.min(0))] = 1.0
+    Vs, Fs = uv_sphere(16, 32)
+    return add_mesh(V, F, V[rng.integers(len(V))] + 0.5 * r * axis + Vs * r, Fs)
+
 KINDS = {
     'lscale2': lambda V, F, r: local_scale(V, F, r, 0.15, 2.0),
     'lscale3': lambda V, F, r: local_scale(V, F, r, 0.2, 3.0),
@@ -180,6 +215,8 @@ KINDS = {
     'shot5': lambda V, F, r: shot(V, F, r, 0.05, 4.0),
     'shatter2': lambda V, F, r: shatter(V, F, r, 2),
     'shatter3': lambda V, F, r: shatter(V, F, r, 3),
+    'addbox': lambda V, F, r: add_box(V, F, r, 0.2),
+    'addball': lambda V, F, r: add_ball(V, F, r, 0.12),
     'qdec97': lambda V, F, r: quadric(V, F, r, 0.97),
     'qdec99': lambda V, F, r: quadric(V, F, r, 0.99),
 }

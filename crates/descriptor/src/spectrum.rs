@@ -71,7 +71,8 @@ pub struct SpectrumParams {
     /// leave-one-out 0.997 → 0.981) when every mesh gets it; see `fairing_only_noisy`.
     pub fairing: f64,
     /// Fair only a mesh that looks noisy ([`crate::roughness::looks_noisy`]: it bends both
-    /// ways about equally), not a smooth one; a point cloud, which has no faces to judge,
+    /// ways about equally) once its spikes are put back ([`despiked`]), not a smooth one;
+    /// a point cloud, which has no faces to judge,
     /// is not faired. An index's default (with `fairing` 1e-4): noisy queries are
     /// denoised, clean shapes are described as given. [`SpectrumParams::for_shape`]
     /// resolves it for one shape.
@@ -87,11 +88,22 @@ impl SpectrumParams {
         if !self.fairing_only_noisy {
             return self.clone();
         }
-        let noisy = match shape.into() {
-            ShapeRef::Mesh(m) => crate::roughness::looks_noisy(m),
-            ShapeRef::Cloud(_) => false,
-        };
-        self.resolved(noisy)
+        match shape.into() {
+            ShapeRef::Mesh(m) => self.for_despiked(&despiked(m)),
+            ShapeRef::Cloud(_) => self.resolved(false),
+        }
+    }
+
+    /// [`SpectrumParams::for_shape`] for a mesh whose spikes are already put back: it is
+    /// judged as it will be faired. Judged with its spikes, a mesh most of whose shot
+    /// noise the spike rule takes out was still faired, and a lion faired smooth
+    /// resembles a cat (a second generator's shot noise: mAP 0.979 judged after despiking,
+    /// 0.918 before; README, twenty-second pass).
+    fn for_despiked(&self, mesh: &TriMesh) -> SpectrumParams {
+        if !self.fairing_only_noisy {
+            return self.clone();
+        }
+        self.resolved(crate::roughness::looks_noisy(mesh))
     }
 
     /// `fairing_only_noisy` resolved for a shape already judged (`noisy`: whether
@@ -327,11 +339,11 @@ pub fn surface<'a>(
     params: &SpectrumParams,
 ) -> Result<Surface<'a>, DescriptorError> {
     let shape = shape.into();
-    let params = &params.for_shape(shape);
     match shape {
         ShapeRef::Mesh(given) => {
             check_mesh(given)?;
             let mesh = despiked(given);
+            let params = &params.for_despiked(&mesh);
             let mesh = if params.fairing > 0.0 {
                 Cow::Owned(fair_while_noisy(&mesh, params))
             } else {
@@ -356,6 +368,7 @@ pub fn surface<'a>(
             })
         }
         ShapeRef::Cloud(cloud) => {
+            let params = &params.for_shape(shape);
             let mut surf = cloud_surface(cloud)?;
             if params.fairing > 0.0 {
                 let faired = fair(&surf.mesh, params.fairing, |m| {
@@ -366,6 +379,25 @@ pub fn surface<'a>(
             Ok(surf)
         }
     }
+}
+
+/// The rules, beyond [`SpectrumParams`], that decide which mesh a spectrum describes —
+/// the spike rule ([`heatseek_mesh::spikes::SPIKE_RATIO`],
+/// [`heatseek_mesh::spikes::MIN_HEIGHT`]), the noise thresholds
+/// ([`crate::roughness::NOISY_BALANCE`], [`VERY_NOISY_BALANCE`]) and that a mesh is judged
+/// once its spikes are put back ([`SpectrumParams::for_shape`]) — as bytes for the keys of
+/// caches of descriptions, so that a change of rule recomputes them.
+pub fn surface_rules() -> Vec<u8> {
+    let mut v = b"surface rules 2: judged despiked\0".to_vec();
+    for x in [
+        heatseek_mesh::spikes::SPIKE_RATIO,
+        heatseek_mesh::spikes::MIN_HEIGHT,
+        crate::roughness::NOISY_BALANCE,
+        VERY_NOISY_BALANCE,
+    ] {
+        v.extend_from_slice(&x.to_le_bytes());
+    }
+    v
 }
 
 /// A faired mesh whose bending balance ([`crate::roughness::bending_balance`]) is still

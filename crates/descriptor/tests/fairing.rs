@@ -156,3 +156,31 @@ fn a_sphere_with_spikes_has_the_clean_spectrum() {
     // A clean mesh is described as given.
     assert!(matches!(despiked(&clean), Cow::Borrowed(_)));
 }
+
+/// A mesh is judged noisy or not once its spikes are put back: shot noise the spike rule
+/// takes out leaves a smooth mesh, which is then described unfaired, exactly as the
+/// despiked mesh is.
+#[test]
+fn shot_noise_the_spike_rule_takes_out_is_not_faired_as_well() {
+    let only_noisy = SpectrumParams {
+        fairing_only_noisy: true,
+        ..params(1e-3)
+    };
+    let clean = icosphere(3); // edges ≈ 0.16 on the unit sphere
+    let mut shot = clean.clone();
+    // One vertex in eight moved 3 edges in or out along its normal (the radius).
+    for (i, v) in (0..642).step_by(8).enumerate() {
+        let f = if i % 2 == 0 { 1.5 } else { 0.5 };
+        shot.positions[v] = shot.positions[v].map(|x| x * f);
+    }
+    assert!(heatseek_descriptor::roughness::looks_noisy(&shot));
+    let Cow::Owned(fixed) = despiked(&shot) else {
+        panic!("no spikes found")
+    };
+    assert!(!heatseek_descriptor::roughness::looks_noisy(&fixed));
+    assert_eq!(only_noisy.for_shape(&shot), params(0.0));
+    assert_eq!(
+        spectrum(&shot, &only_noisy).unwrap(),
+        spectrum(&fixed, &params(0.0)).unwrap()
+    );
+}

@@ -32,8 +32,8 @@ fn has_spikes(mesh: &heatseek_mesh::TriMesh) -> bool {
 }
 
 /// `key`, or for a mesh with spikes a key that also names the spike rule
-/// ([`heatseek_mesh::spikes::SPIKE_RATIO`]): the spectra of meshes without spikes keep the
-/// keys they had before the rule.
+/// ([`heatseek_mesh::spikes::SPIKE_RATIO`], [`heatseek_mesh::spikes::MIN_HEIGHT`]): the
+/// spectra of meshes without spikes keep the keys they had before the rule.
 fn with_spikes(key: String, spiky: bool) -> String {
     if !spiky {
         return key;
@@ -41,6 +41,7 @@ fn with_spikes(key: String, spiky: bool) -> String {
     let mut h = blake3::Hasher::new();
     h.update(b"heatseek eval despiked\0");
     h.update(&heatseek_mesh::spikes::SPIKE_RATIO.to_le_bytes());
+    h.update(&heatseek_mesh::spikes::MIN_HEIGHT.to_le_bytes());
     h.update(key.as_bytes());
     h.finalize().to_hex().to_string()
 }
@@ -154,12 +155,11 @@ impl SpectraCache {
 
     /// The key of the only-noisy rule's decision for a variant, from `unresolved`, the
     /// key of its spectrum under the parameters before the rule is resolved, and the
-    /// rule's threshold.
+    /// rules (`heatseek_descriptor::spectrum::surface_rules`).
     fn decision_key(unresolved: &str) -> String {
         let mut h = blake3::Hasher::new();
         h.update(b"heatseek eval fairing and spikes decision\0");
-        h.update(&heatseek_mesh::spikes::SPIKE_RATIO.to_le_bytes());
-        h.update(&heatseek_descriptor::roughness::NOISY_BALANCE.to_le_bytes());
+        h.update(&heatseek_descriptor::spectrum::surface_rules());
         h.update(unresolved.as_bytes());
         h.finalize().to_hex().to_string()
     }

@@ -50,6 +50,9 @@ pub(crate) fn cache_path(dir: &Path, hash: &[u8; 32], params: &IndexParams) -> P
     let v = bincode::serde::encode_to_vec(params.views, bincode::config::standard())
         .unwrap_or_default();
     h.update(&v);
+    // And the rules that pick the mesh described (spikes, fairing): a mesh with spikes is
+    // described anew when they change.
+    h.update(&heatseek_descriptor::spectrum::surface_rules());
     dir.join(format!("{}.hsd", h.finalize().to_hex()))
 }
 

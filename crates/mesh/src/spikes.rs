@@ -1,24 +1,37 @@
-//! Spikes: single vertices thrown far off the surface (scanner outliers, shot noise).
+//! Spikes: single vertices thrown off the surface (scanner outliers, shot noise).
 //!
 //! A spike's few long triangles can hold more area than hundreds of ordinary vertices
 //! (a vertex moved 20 edge lengths away makes its ring's triangles ~20× as large), and a
-//! spectrum in units of area then describes the spikes more than the shape. [`find`]
-//! flags a vertex whose distance `h` from the centroid `c` of its one-ring is more than
-//! [`SPIKE_RATIO`] times the ring's size (the median length of the edges opposite the
-//! vertex, or the ring's median distance from `c` where larger: a vertex at a crease or
-//! at the corner of a fan of slivers has its ring spread around it), *and* whose surface
-//! continues around the ring: its second ring lies further from the spike's axis (the
-//! line from `c` to the vertex) than the ring. Only interior vertices are judged. That second test keeps the apex of a cone
-//! or a needle (its ring bounds the base, whose other vertices lie inside the ring, or
-//! are the ring itself, or go on under it). [`remove`]
-//! moves each flagged vertex to the centroid of its ring's other (unflagged) vertices, in
-//! passes until none is left.
+//! spectrum in units of area then describes the spikes more than the shape; shot noise of
+//! a few edges, on a tenth of the vertices, makes the surface a hedgehog whose bags match
+//! other hedgehogs. [`find`] flags a vertex whose distance `h` from the centroid `c` of its
+//! one-ring is more than [`SPIKE_RATIO`] times the ring's size (the median length of the
+//! edges opposite the vertex, or the ring's median distance from `c` where larger: a vertex
+//! at a crease or at the corner of a fan of slivers has its ring spread around it) and more
+//! than [`MIN_HEIGHT`] median edges of the mesh, *and* whose surface continues around the
+//! ring: its second ring lies further from the spike's axis (the line from `c` to the
+//! vertex) than the ring. Only interior vertices are judged. That second test keeps the
+//! apex of a cone or a needle (its ring bounds the base, whose other vertices lie inside
+//! the ring, or are the ring itself, or go on under it). [`remove`] moves each flagged
+//! vertex to the centroid of its ring's other (unflagged) vertices, in passes until none
+//! is left.
 
 use crate::{dot, norm, sub, TriMesh};
 
 /// `h` over the ring's spacing above which a vertex is a spike (given the second-ring
-/// test).
-pub const SPIKE_RATIO: f64 = 6.0;
+/// test and [`MIN_HEIGHT`]). 6 until stop 38 caught only vertices thrown far off; our own
+/// shot noise (3 mean edges along the normal) stands about 3 ring sizes out, and at 2 the
+/// spike rule takes 90% of it (259 of 287 on a synthetic ball at strength 5, against 0):
+/// synth 0.947 → 0.954 (shot noise 0.926 → 0.975), the second generator's 2% of vertices
+/// thrown 5% of the diagonal 0.920 → 0.989 (README, twenty-second pass). No vertex of the
+/// 31 poses, the 120 synthetic shapes, the bundled library or the second generator's
+/// noise-free kinds is a spike at 2 (with [`MIN_HEIGHT`]).
+pub const SPIKE_RATIO: f64 = 2.0;
+
+/// A spike also stands at least this many median edge lengths (the whole mesh's) off its
+/// ring's centroid: a vertex a fraction of an edge out of a tiny fan of slivers (the cat
+/// poses have one at the nose) is a meshing detail, not an outlier, and holds no area.
+pub const MIN_HEIGHT: f64 = 1.0;
 
 /// A spike's second ring lies around its ring, not under it: its mean distance from the
 /// spike's axis is more than this times the ring's (median) (about 2 on a smooth surface;
@@ -121,6 +134,18 @@ fn spacing(mesh: &TriMesh, opposite: &[(u32, u32)]) -> f64 {
     )
 }
 
+/// The median length of the mesh's edges (each face's three, so an interior edge counts
+/// twice).
+fn median_edge(mesh: &TriMesh) -> f64 {
+    let pos = |i: u32| mesh.positions[i as usize];
+    median(
+        mesh.faces
+            .iter()
+            .flat_map(|f| (0..3).map(move |k| norm(sub(pos(f[k]), pos(f[(k + 1) % 3])))))
+            .collect(),
+    )
+}
+
 /// The median (0 for none).
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -140,6 +165,9 @@ fn find_with(mesh: &TriMesh, rings: &Rings) -> Vec<u32> {
     let none = vec![false; mesh.positions.len()];
     let mut out = Vec::new();
     let mut mark = vec![u32::MAX; mesh.positions.len()];
+    // The mesh's median edge length, computed when a first vertex passes the ratio test
+    // (a clean mesh has none).
+    let mut edge: Option<f64> = None;
     for (v, r) in rings.neighbours.iter().enumerate() {
         // Only interior vertices of a closed fan (as many faces as neighbours): a boundary
         // vertex's ring lies on one side of it by nature.
@@ -153,6 +181,9 @@ fn find_with(mesh: &TriMesh, rings: &Rings) -> Vec<u32> {
         let spread = median(r.iter().map(|&u| norm(sub(pos(u), c))).collect());
         let size = spacing(mesh, &rings.opposite[v]).max(spread);
         if !(size > 0.0 && h > SPIKE_RATIO * size) {
+            continue;
+        }
+        if h <= MIN_HEIGHT * *edge.get_or_insert_with(|| median_edge(mesh)) {
             continue;
         }
         // Distances from the spike's axis (through c, towards v): the ring's median, and
@@ -219,6 +250,50 @@ mod tests {
         assert_eq!(moved, 1);
         assert!(norm(sub(fixed.positions[v], [5.0, 5.0, 0.0])) < 1e-9);
         assert!(find(&fixed).is_empty());
+    }
+
+    #[test]
+    fn shot_noise_of_three_edges_is_found_and_a_meshing_detail_is_not() {
+        // Shot noise as our generator makes it: a vertex moved 3 edges along the normal.
+        let mut m = grid(10);
+        let v = 4 * 11 + 6;
+        m.positions[v][2] = -3.0;
+        assert_eq!(find(&m), vec![v as u32]);
+        // A vertex 0.05 edges above a tiny triangle (side 0.02) inserted in a face: 3 ring
+        // sizes out, but a meshing detail (the cat poses' nose has one), not an outlier.
+        let mut m = grid(10);
+        let [a, b, c] = m.faces[57];
+        let g = [a, b, c].iter().fold([0.0; 3], |acc, &i| {
+            let p = m.positions[i as usize];
+            [
+                acc[0] + p[0] / 3.0,
+                acc[1] + p[1] / 3.0,
+                acc[2] + p[2] / 3.0,
+            ]
+        });
+        let base = m.positions.len() as u32;
+        for &i in &[a, b, c] {
+            let p = m.positions[i as usize];
+            m.positions
+                .push([0, 1, 2].map(|d| g[d] + 0.01 * (p[d] - g[d]) / norm(sub(p, g))));
+        }
+        m.positions.push([g[0], g[1], g[2] + 0.05]);
+        let (p, q, r, tip) = (base, base + 1, base + 2, base + 3);
+        m.faces[57] = [tip, p, q];
+        m.faces.extend([
+            [tip, q, r],
+            [tip, r, p],
+            [a, b, q],
+            [a, q, p],
+            [b, c, r],
+            [b, r, q],
+            [c, a, p],
+            [c, p, r],
+        ]);
+        assert!(find(&m).is_empty());
+        // The same detail at full height (2 edges up) is a spike.
+        m.positions[tip as usize][2] = 2.0;
+        assert_eq!(find(&m), vec![tip]);
     }
 
     #[test]

@@ -98,12 +98,12 @@ pub struct IndexArgs {
     /// Implicit fairing before the eigensolve of a mesh that looks noisy (it bends both
     /// ways about equally): one backward-Euler step of mean-curvature flow of length F ×
     /// each part's area (default 1e-4; 0: off). Removes vertex noise and spikes; clean
-    /// meshes are described as given (README, seventh pass). Stored in the index, so
+    /// meshes are described as given (docs/passes.md, seventh pass). Stored in the index, so
     /// queries use the same.
     #[arg(long, value_name = "F", value_parser = crate::cmd_spectrum::parse_fairing)]
     pub fairing: Option<f64>,
     /// Fair every mesh, not only those that look noisy (costs clean shapes of similar
-    /// classes: README, sixth pass).
+    /// classes: docs/passes.md, sixth pass).
     #[arg(long)]
     pub fair_every_mesh: bool,
     /// SI-HKS frequency bins kept (descriptor dimension).

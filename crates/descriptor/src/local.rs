@@ -50,7 +50,7 @@ impl LocalParams {
 
     /// The weight cap of [`Self::standard`], chosen on the development part (protocol 2,
     /// synth with 2 sources per class and the cat and horse poses; caps 1, 1.5, 2, 3, 4, 8
-    /// and none: README, twentieth pass).
+    /// and none: docs/passes.md, twentieth pass).
     pub const STANDARD_WEIGHT_CAP: f64 = 1.5;
 
     /// Whether the signature is computed.

@@ -67,7 +67,7 @@ pub struct SpectrumParams {
     /// the faired mesh is still very noisy ([`VERY_NOISY_BALANCE`]); 0 (the default, also an
     /// index's) describes the mesh as given. 1e-4 removes vertex noise and spikes, the
     /// detail the heat kernel's small times see most, but costs clean shapes of similar
-    /// classes (README, sixth pass of the ablation: noise 0.81 → 0.95 on the shared poses,
+    /// classes (docs/passes.md, sixth pass: noise 0.81 → 0.95 on the shared poses,
     /// leave-one-out 0.997 → 0.981) when every mesh gets it; see `fairing_only_noisy`.
     pub fairing: f64,
     /// Fair only a mesh that looks noisy ([`crate::roughness::looks_noisy`]: it bends both
@@ -98,7 +98,7 @@ impl SpectrumParams {
     /// judged as it will be faired. Judged with its spikes, a mesh most of whose shot
     /// noise the spike rule takes out was still faired, and a lion faired smooth
     /// resembles a cat (a second generator's shot noise: mAP 0.979 judged after despiking,
-    /// 0.918 before; README, twenty-second pass).
+    /// 0.918 before; docs/passes.md, twenty-second pass).
     fn for_despiked(&self, mesh: &TriMesh) -> SpectrumParams {
         if !self.fairing_only_noisy {
             return self.clone();

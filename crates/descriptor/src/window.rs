@@ -188,7 +188,7 @@ pub fn weyl_band(area: f64, k: usize) -> (f64, f64) {
 /// not move along τ, so the margins that absolute time needs for the |DFT|'s shift
 /// invariance only pad the signal with flat samples, and bins 1..6 of a DFT over a window
 /// twice the band's width spend their resolution on the padding. Measured on the
-/// development data (README, "Fifth pass"): −22..6 with margins 0.912 mAP, windows within
+/// development data (docs/passes.md, "Fifth pass"): −22..6 with margins 0.912 mAP, windows within
 /// the band 0.926–0.937.
 pub fn area_normalised_window(k: usize, step: f64) -> TauWindow {
     let (lo, hi) = weyl_band(1.0, k.max(2));

@@ -18,7 +18,7 @@ pub enum Distance {
     /// sqrt(Σ (√a_i − √b_i)²): L2 between the square roots of the bags (√2 × the
     /// Hellinger distance; in [0, √2] for bags that sum to 1). Words of small mass count
     /// more than under L1 — where a partial, bent or noisy shape still agrees with its
-    /// source once the few heavy words have moved (README, tenth pass: poses mAP 0.932 →
+    /// source once the few heavy words have moved (docs/passes.md, tenth pass: poses mAP 0.932 →
     /// 0.947 on the whole protocol). A query in pieces keeps L1 ([`pieces_distance`]).
     Hellinger,
 }
@@ -137,7 +137,7 @@ pub fn local_distance(distance: Distance) -> Distance {
 /// The distance of the SI-HKS part term of a query in pieces ([`shape_distance`]): the
 /// index's, except Hellinger, for which it is L1. The two explanations of such a query
 /// are compared by their minimum, so they share one distance; with Hellinger for both,
-/// synth's split fell 0.73 → 0.62 (README, ninth pass), with L1 kept it stays.
+/// synth's split fell 0.73 → 0.62 (docs/passes.md, ninth pass), with L1 kept it stays.
 pub fn pieces_distance(distance: Distance) -> Distance {
     match distance {
         Distance::Hellinger => Distance::L1,
@@ -270,9 +270,9 @@ pub fn part_alone(distance: Distance, parts: &[PartBag], l: ShapeBags, idf: &[f3
 /// query no parts. A piece of a broken object resembles its source with a large region
 /// cut away, which is what the views are: on the development sets, with expansion, split
 /// 0.81 → 0.90 (synth) and 0.78 → 0.82 (poses, cat and horse), no new eigensolve
-/// (README, fourteenth pass). The plane views are left out: with them a piece found some
+/// (docs/passes.md, fourteenth pass). The plane views are left out: with them a piece found some
 /// other class's plane view nearer too (a second generator's shapes shattered by two
-/// planes 0.80 → 0.66; README, eighteenth pass).
+/// planes 0.80 → 0.66; docs/passes.md, eighteenth pass).
 pub fn pieces_through_views(
     distance: Distance,
     parts: &[PartBag],

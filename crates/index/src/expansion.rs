@@ -59,7 +59,7 @@ impl Expansion {
 
 impl Default for Expansion {
     /// 10 neighbours at weight 1, over the first 300 hits: chosen on the development sets
-    /// (README, eleventh pass).
+    /// (docs/passes.md, eleventh pass).
     fn default() -> Self {
         Expansion {
             neighbours: 10,

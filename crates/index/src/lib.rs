@@ -90,8 +90,8 @@ fn is_bag(b: &[f32]) -> bool {
 
 /// The index's fairing step (`SpectrumParams::fairing`, in units of each part's area),
 /// applied by default only to meshes that look noisy (`fairing_only_noisy`). Fixed before
-/// measuring (about a third of a squared edge on the shared poses; README, sixth and seventh
-/// passes): on the development poses noise 0.79 → 0.98 and shot noise 0.87 → 0.98 with the
+/// measuring (about a third of a squared edge on the shared poses; docs/passes.md, sixth
+/// and seventh passes): on the development poses noise 0.79 → 0.98 and shot noise 0.87 → 0.98 with the
 /// clean shapes described as given.
 pub const DEFAULT_FAIRING: f64 = 1e-4;
 
@@ -142,7 +142,7 @@ pub struct IndexParams {
 /// SI-HKS frequency bins of an index (1..=8). With [`IndexParams::standardise`], bins 7
 /// and 8 add to the first six what the first six alone did not show: on the development
 /// sets 0.963 → 0.967 (poses, cat + horse) and 0.919 → 0.931 (synth); 8 bins without the
-/// scaling, or 12 with it, did not gain (README, ablation, eighth pass).
+/// scaling, or 12 with it, did not gain (docs/passes.md, eighth pass).
 pub const INDEX_SIHKS_BINS: usize = 8;
 
 impl Default for IndexParams {

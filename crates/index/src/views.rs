@@ -30,7 +30,7 @@ use crate::describe_mesh;
 /// development data partial shapes measure 0.26–1.19 at 5% removed and 1.36–4.47 at 40%,
 /// holes and micro-holes at most 0.40, every other kind at most 0.29. Closed queries must
 /// not meet views: with every one-part query meeting them, synth's shot noise fell
-/// 0.93 → 0.86 (README, thirteenth pass).
+/// 0.93 → 0.86 (docs/passes.md, thirteenth pass).
 pub const OPEN_FROM: f32 = 0.5;
 
 /// Whether a shape whose longest boundary loop over √area is `boundary` is open
@@ -74,7 +74,7 @@ impl Default for ViewParams {
     /// 5, with query expansion; synth / poses-dev, partial queries in brackets): no views
     /// 0.937 / 0.970 (0.68 / 0.88); 4 × 30% 0.947 / 0.972 (0.83 / 0.91); 4 × 40% 0.953 /
     /// 0.973 (0.92 / 0.93); 4 × 50% 0.951 on synth (0.88); 2, 6 or 8 views, or two cut
-    /// sizes mixed, did worse (README, thirteenth pass). And 4 plane views with 30% cut
+    /// sizes mixed, did worse (docs/passes.md, thirteenth pass). And 4 plane views with 30% cut
     /// away ([`DEFAULT_PLANE_FRACTION`]).
     fn default() -> Self {
         ViewParams {
@@ -89,7 +89,7 @@ impl Default for ViewParams {
 /// synth with 2 sources per class / the cat and horse poses; all, then partial queries):
 /// no plane views 0.936 / 0.962 (0.815 / 0.908); 20% 0.936 / 0.962 (0.824 / 0.915); 30%
 /// 0.937 / 0.962 (0.833 / 0.910); 40% 0.936 / 0.962 (0.817 / 0.914). Held out, the lion's
-/// queries: 0.952 → 0.952, partial 0.904 → 0.911 (README, eighteenth pass).
+/// queries: 0.952 → 0.952, partial 0.904 → 0.911 (docs/passes.md, eighteenth pass).
 pub const DEFAULT_PLANE_FRACTION: f64 = 0.3;
 
 /// The SI-HKS descriptors of `mesh`'s partial views under `params` (the index's

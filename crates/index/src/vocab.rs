@@ -442,7 +442,7 @@ impl Vocabulary {
     /// deviation over the samples; the factors are kept in [`Vocabulary::scale`] and
     /// applied to every row bagged later. SI-HKS's DFT magnitudes fall off with the
     /// frequency, so without it the first bins decide every distance and the higher
-    /// ones, which tell local detail apart, hardly count (README, ablation, eighth pass).
+    /// ones, which tell local detail apart, hardly count (docs/passes.md, eighth pass).
     /// A dimension that does not vary keeps factor 1.
     pub fn train_standardised(
         samples: &[f32],

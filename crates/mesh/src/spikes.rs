@@ -23,7 +23,7 @@ use crate::{dot, norm, sub, TriMesh};
 /// shot noise (3 mean edges along the normal) stands about 3 ring sizes out, and at 2 the
 /// spike rule takes 90% of it (259 of 287 on a synthetic ball at strength 5, against 0):
 /// synth 0.947 → 0.954 (shot noise 0.926 → 0.975), the second generator's 2% of vertices
-/// thrown 5% of the diagonal 0.920 → 0.989 (README, twenty-second pass). No vertex of the
+/// thrown 5% of the diagonal 0.920 → 0.989 (docs/passes.md, twenty-second pass). No vertex of the
 /// 31 poses, the 120 synthetic shapes, the bundled library or the second generator's
 /// noise-free kinds is a spike at 2 (with [`MIN_HEIGHT`]).
 pub const SPIKE_RATIO: f64 = 2.0;

@@ -10,14 +10,17 @@
 //! the sample is not scanned. The skip needs a margin ([`MARGIN`]) larger than the
 //! rounding of the f32 distances the scan compares, so that it only skips samples the scan
 //! would give the same word: the words, iterations and σ are those of the plain scan
-//! (tested in `tests/vocab.rs`, measured in `benches/vocab.rs`). Elkan's bounds (one
+//! (tested in `tests/vocab.rs`, measured in `benches/vocab.rs`). A sample the bounds cannot
+//! skip is scanned against the words transposed ([`WordsByDim`]: every word's distance
+//! in the lanes of one vector pass per dimension, to the bit the per-word scan's; 2.6–2.8×
+//! faster training on the shared poses' rows). Elkan's bounds (one
 //! lower bound per sample and word) were tried too: in 6–8 dimensions with 48 words their
 //! bookkeeping costs as much as the distances they save (1.0–1.2× the scan's speed,
 //! against 2.0–3.1× for these).
 
 use rayon::prelude::*;
 
-use crate::vocab::{sq, sq32, WordSearch};
+use crate::vocab::{sq, sq32, WordSearch, WordsByDim};
 
 /// How Lloyd's iterations find each sample's nearest word. Both give the same vocabulary.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -56,21 +59,6 @@ pub(crate) struct Assigner {
 
 fn dist64(a: &[f32], b: &[f32]) -> f64 {
     sq(a, b).sqrt()
-}
-
-/// [`crate::vocab::nearest_exact`] (same word, same squared distance, both through
-/// `sq32`), and the second smallest squared distance (infinite for one word).
-fn nearest_two(words: &[f32], dim: usize, x: &[f32]) -> (usize, f32, f32) {
-    let (mut best, mut d1, mut d2) = (0usize, f32::INFINITY, f32::INFINITY);
-    for (i, w) in words.chunks_exact(dim).enumerate() {
-        let d = sq32(w, x);
-        if d < d1 {
-            (d2, d1, best) = (d1, d, i);
-        } else if d < d2 {
-            d2 = d;
-        }
-    }
-    (best, d1, d2)
 }
 
 impl Assigner {
@@ -159,6 +147,7 @@ impl Assigner {
                     / 2.0
             })
             .collect();
+        let by_dim = WordsByDim::new(centers, dim);
         let out: Vec<ChunkSums> = assign
             .par_chunks_mut(chunk)
             .zip(self.upper.par_chunks_mut(chunk))
@@ -166,37 +155,43 @@ impl Assigner {
             .enumerate()
             .map(|(c, ((out, up), lo))| {
                 let mut acc: ChunkSums = (0, vec![0.0; v * dim], vec![0.0; v], 0.0);
-                for (j, a) in out.iter_mut().enumerate() {
-                    let i = c * chunk + j;
-                    let x = row(i);
-                    if *a != u32::MAX && !moved.is_empty() {
-                        let k = *a as usize;
-                        up[j] += moved[k];
-                        lo[j] -= if k == top_k { second } else { top };
-                        let bound = half[k].max(lo[j]);
-                        let safe = |u: f64| u * (1.0 + MARGIN) < bound;
-                        if safe(up[j]) {
-                            add(k, i, sq32(word(k), x), &mut acc);
-                            continue;
-                        }
-                        // Tighten the upper bound to the distance itself, then try again.
-                        let d2 = sq32(word(k), x);
-                        up[j] = (d2 as f64).sqrt();
-                        if safe(up[j]) {
+                // The scan below, compiled for the CPU's vectors (same bits on every CPU).
+                heatseek_spectral::simd::dispatch(
+                    #[inline(always)]
+                    || {
+                        for (j, a) in out.iter_mut().enumerate() {
+                            let i = c * chunk + j;
+                            let x = row(i);
+                            if *a != u32::MAX && !moved.is_empty() {
+                                let k = *a as usize;
+                                up[j] += moved[k];
+                                lo[j] -= if k == top_k { second } else { top };
+                                let bound = half[k].max(lo[j]);
+                                let safe = |u: f64| u * (1.0 + MARGIN) < bound;
+                                if safe(up[j]) {
+                                    add(k, i, sq32(word(k), x), &mut acc);
+                                    continue;
+                                }
+                                // Tighten the upper bound to the distance itself, then try again.
+                                let d2 = sq32(word(k), x);
+                                up[j] = (d2 as f64).sqrt();
+                                if safe(up[j]) {
+                                    add(k, i, d2, &mut acc);
+                                    continue;
+                                }
+                            }
+                            // Scan: the word as the plain scan picks it, then fresh bounds.
+                            let (k, d2, next) = by_dim.nearest_two(x);
+                            up[j] = (d2 as f64).sqrt();
+                            lo[j] = (next as f64).sqrt();
+                            if *a != k as u32 {
+                                acc.0 += 1;
+                                *a = k as u32;
+                            }
                             add(k, i, d2, &mut acc);
-                            continue;
                         }
-                    }
-                    // Scan: the word as the plain scan picks it, then fresh bounds.
-                    let (k, d2, next) = nearest_two(centers, dim, x);
-                    up[j] = (d2 as f64).sqrt();
-                    lo[j] = (next as f64).sqrt();
-                    if *a != k as u32 {
-                        acc.0 += 1;
-                        *a = k as u32;
-                    }
-                    add(k, i, d2, &mut acc);
-                }
+                    },
+                );
                 acc
             })
             .collect();

@@ -237,6 +237,66 @@ pub(crate) fn sq32(w: &[f32], x: &[f32]) -> f32 {
     w.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum()
 }
 
+/// Words per block of [`WordsByDim::nearest_two`]: its running distances live on the stack.
+const DIM_BLOCK: usize = 64;
+
+/// The words dimension by dimension (`t[d * v + k]`), so that one row's squared distances
+/// to many words are computed at once, the words in vector lanes. Word k's distance is
+/// built in [`sq32`]'s order (d = 0, 1, …; one subtract, one multiply, one add each; no
+/// fused multiply-add), so every distance, and so the nearest word, is the per-word
+/// scan's to the bit. Lloyd's assignment spends most of its time in this scan.
+pub(crate) struct WordsByDim {
+    v: usize,
+    dim: usize,
+    t: Vec<f32>,
+}
+
+impl WordsByDim {
+    /// `words` row-major, `dim` columns.
+    pub(crate) fn new(words: &[f32], dim: usize) -> Self {
+        let v = words.len().checked_div(dim).unwrap_or(0);
+        let mut t = vec![0f32; v * dim];
+        for (k, w) in words.chunks_exact(dim.max(1)).enumerate() {
+            for (d, x) in w.iter().enumerate() {
+                t[d * v + k] = *x;
+            }
+        }
+        Self { v, dim, t }
+    }
+
+    /// The nearest word to `x` and its squared distance, as [`nearest_exact`] finds them
+    /// (the first of equal distances), and the second smallest squared distance (infinite
+    /// for one word). Inline so that a caller's [`heatseek_spectral::simd::dispatch`]
+    /// compiles it for the CPU's vectors.
+    #[inline(always)]
+    pub(crate) fn nearest_two(&self, x: &[f32]) -> (usize, f32, f32) {
+        let (mut best, mut d1, mut d2) = (0usize, f32::INFINITY, f32::INFINITY);
+        let mut acc = [0f32; DIM_BLOCK];
+        let mut b0 = 0;
+        while b0 < self.v {
+            let bw = DIM_BLOCK.min(self.v - b0);
+            let acc = &mut acc[..bw];
+            acc.fill(0.0);
+            for (d, xd) in x.iter().enumerate().take(self.dim) {
+                let row = &self.t[d * self.v + b0..d * self.v + b0 + bw];
+                for (a, w) in acc.iter_mut().zip(row) {
+                    let e = w - xd;
+                    *a += e * e;
+                }
+            }
+            for (j, &d) in acc.iter().enumerate() {
+                if d < d1 {
+                    (d2, d1, best) = (d1, d, b0 + j);
+                } else if d < d2 {
+                    d2 = d;
+                }
+            }
+            b0 += bw;
+        }
+        (best, d1, d2)
+    }
+}
+
 /// Squared distance in f64 (k-means seeding, soft assignment, the bounds of `assign`).
 pub(crate) fn sq(a: &[f32], b: &[f32]) -> f64 {
     a.iter()
@@ -673,4 +733,59 @@ fn weighted_median(items: &mut [(f32, f64)]) -> f32 {
         }
     }
     items[items.len() - 1].0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference: every word through `sq32`, in order (strictly smaller wins).
+    fn nearest_two_per_word(words: &[f32], dim: usize, x: &[f32]) -> (usize, f32, f32) {
+        let (mut best, mut d1, mut d2) = (0usize, f32::INFINITY, f32::INFINITY);
+        for (i, w) in words.chunks_exact(dim).enumerate() {
+            let d = sq32(w, x);
+            if d < d1 {
+                (d2, d1, best) = (d1, d, i);
+            } else if d < d2 {
+                d2 = d;
+            }
+        }
+        (best, d1, d2)
+    }
+
+    #[test]
+    fn the_transposed_scan_is_the_per_word_scan_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for &dim in &[1usize, 3, 6, 8, 12] {
+            for &v in &[1usize, 2, 47, 48, 64, 65, 130] {
+                let mut words: Vec<f32> = (0..v * dim)
+                    .map(|_| rng.random::<f32>() * 4.0 - 2.0)
+                    .collect();
+                // Ties: a repeated word, and one straddling a block edge.
+                if v > 3 {
+                    let w0 = words[..dim].to_vec();
+                    words[2 * dim..3 * dim].copy_from_slice(&w0);
+                }
+                if v > DIM_BLOCK {
+                    let w = words[(DIM_BLOCK - 1) * dim..DIM_BLOCK * dim].to_vec();
+                    words[DIM_BLOCK * dim..(DIM_BLOCK + 1) * dim].copy_from_slice(&w);
+                }
+                let by_dim = WordsByDim::new(&words, dim);
+                for q in 0..200 {
+                    let x: Vec<f32> = if q % 10 == 0 {
+                        // On a word: distance 0, ties with its copies.
+                        words[(q / 10 % v) * dim..(q / 10 % v + 1) * dim].to_vec()
+                    } else {
+                        (0..dim).map(|_| rng.random::<f32>() * 5.0 - 2.5).collect()
+                    };
+                    let want = nearest_two_per_word(&words, dim, &x);
+                    let got = heatseek_spectral::simd::dispatch(|| by_dim.nearest_two(&x));
+                    assert_eq!(got.0, want.0, "dim {dim}, {v} words");
+                    assert_eq!(got.1.to_bits(), want.1.to_bits(), "dim {dim}, {v} words");
+                    assert_eq!(got.2.to_bits(), want.2.to_bits(), "dim {dim}, {v} words");
+                    assert_eq!(got.0, nearest_exact(&words, dim, &x).0);
+                }
+            }
+        }
+    }
 }

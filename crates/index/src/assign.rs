@@ -12,8 +12,10 @@
 //! would give the same word: the words, iterations and σ are those of the plain scan
 //! (tested in `tests/vocab.rs`, measured in `benches/vocab.rs`). A sample the bounds cannot
 //! skip is scanned against the words transposed ([`WordsByDim`]: every word's distance
-//! in the lanes of one vector pass per dimension, to the bit the per-word scan's; 2.6–2.8×
-//! faster training on the shared poses' rows). Elkan's bounds (one
+//! in the lanes of one vector pass per dimension, to the bit the per-word scan's; 2.4–2.9×
+//! faster training on the shared poses' rows, part of it because code compiled for AVX no
+//! longer runs after faer's AVX-512 products with their dirty upper halves, as baseline
+//! code does: see `heatseek_spectral::simd::zero_upper`). Elkan's bounds (one
 //! lower bound per sample and word) were tried too: in 6–8 dimensions with 48 words their
 //! bookkeeping costs as much as the distances they save (1.0–1.2× the scan's speed,
 //! against 2.0–3.1× for these).

@@ -114,6 +114,10 @@ pub fn local(s: &ShapeSpectrum, params: &LocalParams, unit: TimeUnit) -> Descrip
             });
             let mut h = Mat::<f64>::zeros(r1 - r0, dim);
             matmul(&mut h, Accum::Replace, &p, &e, 1.0, Par::Seq);
+            // faer's product can leave the vector registers' upper halves dirty; the
+            // baseline code after it (the logarithms here, the bags after the last block)
+            // would pay a state transition per instruction (`simd::zero_upper`).
+            heatseek_spectral::simd::zero_upper();
             for i in 0..r1 - r0 {
                 let v = c.vertices[r0 + i] as usize;
                 let row = (0..dim).map(|j| h[(i, j)] * a);

@@ -618,11 +618,6 @@ impl Index {
     /// cache) to a bag.
     pub fn bag_for_descriptors(&self, d: &Described) -> Result<MeshBag, IndexError> {
         let t = Instant::now();
-        // The eigensolve's faer products can leave the vector registers' upper halves
-        // dirty, and the soft assignment below is baseline (SSE) code that would pay a
-        // state transition per instruction: the cat's bags took 29-33 ms instead of
-        // 15-22 ms (`benches/query_latency.rs`).
-        heatseek_spectral::simd::zero_upper();
         let bag = self.vocabulary.bag(&d.descriptors)?;
         let parts = self.parts_for_descriptors(&d.descriptors)?;
         let local = match (&self.local_vocabulary, &d.local) {

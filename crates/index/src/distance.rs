@@ -134,6 +134,24 @@ pub fn local_distance(distance: Distance) -> Distance {
     }
 }
 
+/// How much a local-bag distance counts against the SI-HKS distances it is compared with
+/// in the rule for pieces ([`pieces_rule`]). The explanations of a query in pieces are
+/// distances between different descriptors over different vocabularies, and at the same
+/// quality of match the local bags' runs larger: the small-time signature also sees what
+/// is small in the surface (its tessellation, the cut's edges), so with both counted alike
+/// a broken shape's "pieces of one object" lost the minimum to another class's piece or
+/// view by SI-HKS. Chosen on the development part (protocol 2, synth with 2 sources per
+/// class and the cat and horse poses; scales 1, 0.8, 0.75, 0.7, 0.65, 0.6, 0.5): synth
+/// 0.954 → 0.958, cat / horse 0.962 / 0.987 → 0.973 / 0.989, flat from 0.7 to 0.8
+/// (docs/passes.md, twenty-third pass).
+pub const LOCAL_SCALE: f32 = 0.75;
+
+/// The "pieces of one object" explanation of a query in pieces: its local whole bag
+/// against the library shape's, by [`local_distance`], scaled by [`LOCAL_SCALE`].
+pub fn pieces_of_one_object(distance: Distance, q_local: &[f32], l_local: &[f32]) -> f32 {
+    LOCAL_SCALE * local_distance(distance).eval(q_local, l_local, &[])
+}
+
 /// The distance of the SI-HKS part term of a query in pieces ([`shape_distance`]): the
 /// index's, except Hellinger, for which it is L1. The two explanations of such a query
 /// are compared by their minimum, so they share one distance; with Hellinger for both,
@@ -236,7 +254,7 @@ pub fn pieces_rule(distance: Distance, q: ShapeBags, l: ShapeBags, idf: &[f32]) 
         return None;
     }
     let (ql, ll) = (q.local?, l.local?);
-    let pieces = local_distance(distance).eval(&ql.bag, &ll.bag, &[]);
+    let pieces = pieces_of_one_object(distance, &ql.bag, &ll.bag);
     let part = pieces_distance(distance);
     Some(
         pieces
@@ -385,6 +403,52 @@ mod tests {
             assert_eq!(shape_distance(d, true, w, b, &idf), old);
             assert_eq!(pieces_rule(d, whole, broken, &idf), None);
         }
+    }
+
+    #[test]
+    fn pieces_of_one_object_count_less_than_an_sihks_match_as_far() {
+        // A query in two pieces: its local bag is 0.5 (L1) from its source's, while one
+        // piece alone is 0.45 from another shape's whole SI-HKS bag. Counted alike, the
+        // other shape would be nearer; the local term counts LOCAL_SCALE of its distance.
+        let q_local = LocalBags {
+            bag: vec![0.5, 0.5, 0.0],
+            parts: Vec::new(),
+        };
+        let parts = vec![
+            PartBag {
+                area_fraction: 0.6,
+                bag: vec![0.0, 0.0, 1.0],
+            },
+            PartBag {
+                area_fraction: 0.4,
+                bag: vec![0.0, 1.0, 0.0],
+            },
+        ];
+        let query = ShapeBags {
+            parts: &parts,
+            local: Some(&q_local),
+            ..ShapeBags::whole(&[0.0, 0.5, 0.5])
+        };
+        let source_local = LocalBags {
+            bag: vec![0.75, 0.25, 0.0],
+            parts: Vec::new(),
+        };
+        let source = ShapeBags {
+            local: Some(&source_local),
+            ..ShapeBags::whole(&[1.0, 0.0, 0.0])
+        };
+        let other_local = LocalBags {
+            bag: vec![0.0, 0.0, 1.0],
+            parts: Vec::new(),
+        };
+        let other = ShapeBags {
+            local: Some(&other_local),
+            ..ShapeBags::whole(&[0.0, 0.225, 0.775])
+        };
+        let d = |l| shape_distance(Distance::L1, true, query, l, &[]);
+        assert!((d(source) - LOCAL_SCALE * 0.5).abs() < 1e-6, "{}", d(source));
+        assert!((d(other) - 0.45).abs() < 1e-6, "{}", d(other));
+        assert!(LOCAL_SCALE * 0.5 < 0.45 && d(source) < d(other));
     }
 
     #[test]

@@ -48,8 +48,8 @@ use heatseek_mesh::ShapeRef;
 use serde::{Deserialize, Serialize};
 
 pub use distance::{
-    local_distance, nearest_view, part_alone, pieces_distance, pieces_rule, pieces_through_views,
-    shape_distance, Distance, ShapeBags,
+    local_distance, nearest_view, part_alone, pieces_distance, pieces_of_one_object, pieces_rule,
+    pieces_through_views, shape_distance, Distance, ShapeBags, LOCAL_SCALE,
 };
 pub use expansion::{expand, median_class_size, Expansion};
 pub use format::FormatError;

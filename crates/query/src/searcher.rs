@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use heatseek_index::{
     expand, local_distance, median_class_size, pieces_distance, shape_distance, Distance,
-    Expansion, Index, IndexError, PartBag, ShapeBags, ShapeRecord,
+    Expansion, Index, IndexError, PartBag, ShapeBags, ShapeRecord, LOCAL_SCALE,
 };
 use heatseek_mesh::ShapeRef;
 use rayon::prelude::*;
@@ -684,7 +684,10 @@ impl Searcher {
         }
         let (local_engine, part_engine) = self.in_pieces_engines(d)?;
         let local_q = transform(local_distance(d), &local.bag, &[])?;
-        let mut out = search_rows(local_engine, &local_q, k, exclude)?;
+        let mut out: Vec<(u32, f32)> = search_rows(local_engine, &local_q, k, exclude)?
+            .into_iter()
+            .map(|(i, x)| (i, LOCAL_SCALE * x))
+            .collect();
         let rows = k.saturating_mul(self.rows_per_shape.max(2) - 1);
         let part_q = transform(pieces_distance(d), q.bag, idf)?;
         out.extend(search_rows(part_engine, &part_q, rows, exclude)?);
@@ -808,7 +811,10 @@ impl Searcher {
                 // heatseek_index::shape_distance.
                 let local = self.local_engine(local_distance(d))?;
                 let (neigh, _) = local.search(&l.bag, k, &exclude)?;
-                neigh.iter().for_each(|n| offer(n.row, n.distance));
+                // Scaled as heatseek_index::pieces_of_one_object scales it.
+                neigh
+                    .iter()
+                    .for_each(|n| offer(n.row, LOCAL_SCALE * n.distance));
                 part_d = pieces_distance(d);
                 if let Some(found) = self.pieces_through_views(part_d, parts, k, &exclude)? {
                     found.into_iter().for_each(|(i, dist)| offer(i, dist));

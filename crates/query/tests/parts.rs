@@ -7,7 +7,7 @@ mod common;
 use common::assert_same_hits;
 use heatseek_index::{
     expand, pieces_distance, shape_distance, Distance, Expansion, Index, IndexParams, LocalBags,
-    PartBag, ShapeBags, ShapeRecord, MAX_PARTS,
+    PartBag, ShapeBags, ShapeRecord, LOCAL_SCALE, MAX_PARTS,
 };
 use heatseek_query::engine::exact_distance;
 use heatseek_query::synthetic::{synthetic_bags, synthetic_index, synthetic_record, BagKind};
@@ -362,7 +362,8 @@ fn a_query_in_pieces_is_ranked_by_the_better_of_local_whole_and_sihks_part() {
                     .iter()
                     .map(|l| {
                         let lb = l.local.as_ref().unwrap();
-                        let mut best = exact_distance(local_d, &local.bag, &lb.bag);
+                        // The local term counts LOCAL_SCALE of its distance.
+                        let mut best = LOCAL_SCALE * exact_distance(local_d, &local.bag, &lb.bag);
                         // Hellinger's part term is L1 here (pieces_distance).
                         let part_d = pieces_distance(d);
                         for c in &parts {

@@ -446,7 +446,11 @@ mod tests {
             ..ShapeBags::whole(&[0.0, 0.225, 0.775])
         };
         let d = |l| shape_distance(Distance::L1, true, query, l, &[]);
-        assert!((d(source) - LOCAL_SCALE * 0.5).abs() < 1e-6, "{}", d(source));
+        assert!(
+            (d(source) - LOCAL_SCALE * 0.5).abs() < 1e-6,
+            "{}",
+            d(source)
+        );
         assert!((d(other) - 0.45).abs() < 1e-6, "{}", d(other));
         assert!(LOCAL_SCALE * 0.5 < 0.45 && d(source) < d(other));
     }
